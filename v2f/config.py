@@ -1,0 +1,71 @@
+"""Typed configuration: dataclasses filled from a TOML table, then from `--set key=value` overrides."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+from v2f.errors import InputError
+
+T = TypeVar("T")
+
+
+def _coerce(value: Any, kind: Any, where: str) -> Any:
+    if kind is bool:
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.lower() in ("true", "false", "1", "0", "yes", "no"):
+            return value.lower() in ("true", "1", "yes")
+        raise InputError(f"{where}: expected true or false, got {value!r}")
+    if kind in (int, float):
+        try:
+            number = kind(value)
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: expected a number, got {value!r}") from None
+        return number
+    if kind is str:
+        return str(value)
+    origin = typing.get_origin(kind)
+    if origin is tuple:
+        items = value.split(",") if isinstance(value, str) else list(value)
+        (item_kind, *_rest) = typing.get_args(kind)
+        return tuple(_coerce(v, item_kind, where) for v in items)
+    return value
+
+
+def build_config(cls: type[T], table: dict[str, Any] | None = None, overrides: list[str] | None = None,
+                 source: str = "config") -> T:  # fmt: skip
+    """Build `cls` from a TOML table and `key=value` overrides; unknown keys and bad values raise InputError."""
+    hints = typing.get_type_hints(cls)
+    fields = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    values: dict[str, Any] = {}
+    for key, value in (table or {}).items():
+        if key not in fields:
+            raise InputError(f"{source}: unknown key {key!r} (known: {', '.join(sorted(fields))})")
+        values[key] = _coerce(value, hints[key], f"{source}: {key}")
+    for item in overrides or []:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or key not in fields:
+            raise InputError(f"--set {item!r}: expected KEY=VALUE with KEY one of {', '.join(sorted(fields))}")
+        values[key] = _coerce(value.strip(), hints[key], f"--set {key}")
+    return cls(**values)
+
+
+def read_toml_table(path: Path | None, section: str) -> dict[str, Any]:
+    """The `[section]` table of a TOML file (empty when no file is given)."""
+    if path is None:
+        return {}
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    table = data.get(section, {})
+    if not isinstance(table, dict):
+        raise InputError(f"{path}: [{section}] must be a table")
+    return table

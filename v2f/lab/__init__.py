@@ -1,0 +1,1 @@
+"""The virtual compression lab: priors, plate-compression tests, point detection and the dataset."""

@@ -1,0 +1,1 @@
+"""Pure, vectorised contact and fruit physics in SI units (m, N, Pa, kg, s)."""

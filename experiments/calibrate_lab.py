@@ -38,16 +38,18 @@ def mean_fruit(cultivar: str, hydration: str, bioyield_pressure_pa: float) -> Fr
 def yield_stress_kpa(fruit: FruitSample, config: CompressionTestConfig) -> float:
     body = FruitBody(fruit.width_m, fruit.length_m, material_of([fruit]))
     quiet = dataclasses.replace(config, load_cell_noise_n=0.0)
-    _, force_at_yield = run_compression_tests(body, quiet, [np.random.default_rng(0)])
-    return float(force_at_yield[0]) / fruit.projected_area_m2 / 1e3
+    _, bioyield = run_compression_tests(body, quiet, [np.random.default_rng(0)])
+    return float(bioyield[0, 1]) / fruit.projected_area_m2 / 1e3
 
 
 def main() -> None:
     config = CompressionTestConfig()
     for (cultivar, hydration), target in TARGET_STRESS_KPA.items():
-        p = brentq(
-            lambda p: yield_stress_kpa(mean_fruit(cultivar, hydration, p), config) - target, 1e4, 4e5, rtol=1e-4
-        )
+
+        def residual(p: float, cultivar: str = cultivar, hydration: str = hydration, target: float = target) -> float:
+            return yield_stress_kpa(mean_fruit(cultivar, hydration, p), config) - target
+
+        p = brentq(residual, 1e4, 4e5, rtol=1e-4)
         fruit = mean_fruit(cultivar, hydration, p)
         print(f"{cultivar:6s} {hydration:10s} target {target:5.2f} kPa  bioyield pressure {p / 1e3:8.2f} kPa  "
               f"F_y {target * fruit.projected_area_m2 * 1e3:5.3f} N")  # fmt: skip

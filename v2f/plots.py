@@ -7,11 +7,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from v2f.io import atomic_write  # noqa: E402
-from v2f.lab.compression import Curve  # noqa: E402
-from v2f.lab.detect import CurvePoints  # noqa: E402
+from v2f.io import atomic_write
+from v2f.lab.compression import Curve
+from v2f.lab.detect import CurvePoints
 
 
 def save_figure(fig: plt.Figure, path: Path) -> None:

@@ -40,7 +40,8 @@ def run_compression_tests(
 
     All fruits advance in lockstep on one time grid (a vectorised batch) and each record is cut at its own end of
     stroke. `noise[i]` draws fruit i's load-cell noise, so a fruit's curve does not depend on the batch it ran in.
-    Returns the noisy curves and the noise-free force at each fruit's true bioyield deformation.
+    Returns the noisy curves and, per fruit, the true bioyield (deformation m, force N): the first local maximum of
+    the noise-free record, which is the ASAE definition applied to the hidden truth.
     """
     speed = config.speed_mm_per_min / 1000.0 / 60.0
     dt = 1.0 / config.sample_rate_hz
@@ -52,9 +53,9 @@ def run_compression_tests(
     for k, t in enumerate(time):
         forces[k] = body.step(speed * t, dt)
     deformation = speed * time
-    truth_force_at_yield = np.array(
-        [np.interp(body.bioyield_deformation_m[i], deformation, forces[:, i]) for i in range(body.n)]
-    )
+    first_drop = np.argmax(np.diff(forces, axis=0) < 0.0, axis=0)
+    columns = np.arange(body.n)
+    true_bioyield = np.stack([deformation[first_drop], forces[first_drop, columns]], axis=1)
     curves = []
     for i in range(body.n):
         last = int(np.searchsorted(deformation, end[i])) + 1
@@ -62,4 +63,4 @@ def run_compression_tests(
         measured = clean + noise[i].normal(0.0, config.load_cell_noise_n, size=last)
         measured = np.round(measured / config.load_cell_resolution_n) * config.load_cell_resolution_n
         curves.append(Curve(time[:last].copy(), deformation[:last].copy(), measured))
-    return curves, truth_force_at_yield
+    return curves, true_bioyield

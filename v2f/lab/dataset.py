@@ -57,7 +57,7 @@ def _measure(
     }
 
 
-def _truth(fruit: FruitSample, body: FruitBody, i: int, force_at_yield: float) -> dict[str, float]:
+def _truth(fruit: FruitSample, body: FruitBody, i: int, bioyield: np.ndarray) -> dict[str, float]:
     area = fruit.projected_area_m2
     return {
         "truth_Y0_cm": fruit.width_m * 100.0,
@@ -71,10 +71,10 @@ def _truth(fruit: FruitSample, body: FruitBody, i: int, force_at_yield: float) -
         "truth_bioyield_pressure_kPa": fruit.bioyield_pressure_pa / 1e3,
         "truth_skin_N_per_m": fruit.skin_stiffness_n_per_m,
         "truth_flesh_thickness_mm": fruit.flesh_thickness_m * 1e3,
-        "truth_eps_y": 100.0 * body.bioyield_deformation_m[i] / fruit.width_m,
-        "truth_D_y_mm": body.bioyield_deformation_m[i] * 1e3,
-        "truth_F_y_N": force_at_yield,
-        "truth_stress_y_kPa": force_at_yield / area / 1e3,
+        "truth_eps_y": 100.0 * bioyield[0] / fruit.width_m,
+        "truth_D_y_mm": bioyield[0] * 1e3,
+        "truth_F_y_N": bioyield[1],
+        "truth_stress_y_kPa": bioyield[1] / area / 1e3,
         "truth_D_R_mm": body.rupture_deformation_m[i] * 1e3,
     }
 
@@ -90,12 +90,12 @@ def simulate_samples(
         rngs = [sample_rng(seed, i) for i in chunk]
         batch = [draw_fruit(rng) for rng in rngs]
         body = FruitBody([f.width_m for f in batch], [f.length_m for f in batch], material_of(batch))
-        batch_curves, force_at_yield = run_compression_tests(body, config, rngs)
+        batch_curves, bioyield = run_compression_tests(body, config, rngs)
         for k, (i, fruit, curve, rng) in enumerate(zip(chunk, batch, batch_curves, rngs, strict=True)):
             points = detect_points(curve, source=f"sample {i}")
             row = {"sample_id": f"S{i:05d}", "date_type": fruit.cultivar, "hydration_state": fruit.hydration}
             row |= _measure(fruit, curve, points, rng, config)
-            row |= _truth(fruit, body, k, float(force_at_yield[k]))
+            row |= _truth(fruit, body, k, bioyield[k])
             fruits.append(fruit)
             curves.append(curve)
             rows.append(row)
@@ -104,7 +104,9 @@ def simulate_samples(
     return fruits, curves, rows
 
 
-def make_dataset(n: int, seed: int, config: CompressionTestConfig | None = None, progress: bool = False) -> pd.DataFrame:
+def make_dataset(
+    n: int, seed: int, config: CompressionTestConfig | None = None, progress: bool = False
+) -> pd.DataFrame:
     """Generate `n` samples; sample i depends only on (seed, i), so a larger dataset extends a smaller one."""
     if n <= 0:
         raise InputError(f"--n: must be a positive number of samples, got {n}")

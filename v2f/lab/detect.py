@@ -52,7 +52,7 @@ def detect_points(curve: Curve, source: str = "curve") -> CurvePoints:
     window = _window(n, 0.005, 7)
     smooth = savgol_filter(force, window, 2)
     noise = float(np.std(force - smooth)) * np.sqrt(window / (window - 3))
-    peaks, props = find_peaks(smooth, prominence=4.0 * noise)
+    peaks, props = find_peaks(smooth, prominence=2.5 * noise)
     # A peak counts when its drop is a visible share of its own height and it stands clear of the toe region.
     peaks = [
         int(p)
@@ -61,7 +61,10 @@ def detect_points(curve: Curve, source: str = "curve") -> CurvePoints:
     ]
     if not peaks:
         raise InputError(f"{source}: no bioyield point (force never stops rising or dropping by more than noise)")
-    y = int(peaks[0])
+    # The drop after bioyield is sharp, and the smoothing pulls the peak early: refine it on a lightly filtered record.
+    light = savgol_filter(force, 5, 2) if n >= 5 else force
+    light_noise = float(np.std(force - light)) * np.sqrt(5.0 / 2.0) if n >= 5 else 0.0
+    y = _refine_peak(light, int(peaks[0]), window, 2.0 * light_noise)
     slope = savgol_filter(force, _window(n, 0.03, 9), 2, deriv=1) / np.gradient(deformation)
     # The toe (first tenth of the bioyield force) is excluded: the filter's edge and seating make its slope unreliable.
     toe = int(np.argmax(smooth >= 0.1 * smooth[y]))
@@ -70,14 +73,26 @@ def detect_points(curve: Curve, source: str = "curve") -> CurvePoints:
     later = [p for p in peaks if p > y]
     if later:
         drops = [smooth[p] - smooth[p : min(n, p + 2 * window)].min() for p in later]
-        r = int(later[int(np.argmax(drops))])
-        rupture = CurvePoint(r, float(deformation[r]), float(smooth[r]))
+        r = _refine_peak(light, int(later[int(np.argmax(drops))]), window, 2.0 * light_noise)
+        rupture = CurvePoint(r, float(deformation[r]), float(light[r]))
     return CurvePoints(
         linear_limit=CurvePoint(ll, float(deformation[ll]), float(smooth[ll])),
-        bioyield=CurvePoint(y, float(deformation[y]), float(smooth[y])),
+        bioyield=CurvePoint(y, float(deformation[y]), float(light[y])),
         rupture=rupture,
         noise_n=noise,
     )
+
+
+def _refine_peak(signal: np.ndarray, index: int, window: int, tolerance: float) -> int:
+    """The last point near `index` within `tolerance` of the local maximum: the kink where the drop begins.
+
+    A bioyield peak is often a plateau ended by a sharp drop; the plateau's argmax wanders with the noise, its end
+    does not.
+    """
+    lo, hi = max(0, index - window), min(signal.size, index + window + 1)
+    local = signal[lo:hi]
+    near = np.flatnonzero(local >= local.max() - tolerance)
+    return lo + int(near[-1])
 
 
 CURVE_COLUMNS = ("time_s", "force_N", "deformation_mm")
@@ -119,5 +134,8 @@ def write_curve_csv(curve: Curve, path: Path) -> None:
     from v2f.io import atomic_write_text
 
     lines = [",".join(CURVE_COLUMNS)]
-    lines += [f"{t:.4f},{f:.5f},{d * 1000:.5f}" for t, f, d in zip(curve.time_s, curve.force_n, curve.deformation_m, strict=True)]
+    lines += [
+        f"{t:.4f},{f:.5f},{d * 1000:.5f}"
+        for t, f, d in zip(curve.time_s, curve.force_n, curve.deformation_m, strict=True)
+    ]
     atomic_write_text(path, "\n".join(lines) + "\n")

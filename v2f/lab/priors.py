@@ -2,11 +2,12 @@
 
 Sources: the length/width statistics of Barhi and Sagai are Koklu et al. (2021, Math. Probl. Eng. 2021:4793293); the
 mean sizes are set so that the Normal-hydration projected areas match the paper's Table III (7.47, 7.12, 7.13 cm^2);
-Ajwa's shape is an assumption (no Ajwa in Koklu's data). Moduli (0.16-0.8 MPa) sit at and below the low end of Mohsenin's fruit-flesh range (0.3-3 MPa), since Tamr dates
-are soft (an assumption), and are higher when dried (Kamal-Eldin 2020: drying raises firmness); Poisson ratios in 0.3-0.49. The bioyield pressures are
-calibrated (`experiments/calibrate_lab.py`) so that the Normal-hydration yield forces F = sigma_y A0 order as in the
-paper's Table III (Ajwa 1.25 N > Barhi 0.60 N > Sagai 0.30 N) and the dataset's stress spread is of the order of
-Table I's mean-predictor RMSE (about 1.5 kPa). Everything not named above is an assumption.
+Ajwa's shape is an assumption (no Ajwa in Koklu's data). The moduli (0.16-0.8 MPa) sit at and below the low end of
+Mohsenin's fruit-flesh range (0.3-3 MPa), since Tamr dates are soft (an assumption), and are higher when dried
+(Kamal-Eldin 2020: drying raises firmness); Poisson ratios lie in 0.3-0.49. The bioyield pressures are calibrated
+(`experiments/calibrate_lab.py`) so that the Normal-hydration yield forces F = sigma_y A0 order as in the paper's
+Table III (Ajwa 1.25 N > Barhi 0.60 N > Sagai 0.30 N) and the dataset's stress spread is of the order of Table I's
+mean-predictor RMSE (about 1.5 kPa). Everything not named above is an assumption.
 """
 
 from __future__ import annotations

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from v2f.physics.geometry import equivalent_radius_m, pinch_radii_m
-from v2f.physics.hertz import FloatArray, unit_force_contact, effective_modulus_pa
+from v2f.physics.hertz import FloatArray, effective_modulus_pa, unit_force_contact
 
 _POST_YIELD_WIDTH = 0.05  # width of the post-bioyield drop, as a fraction of D_y
 _RUPTURE_WIDTH = 0.02  # width of the rupture drop, as a fraction of D_y
@@ -89,7 +89,7 @@ class FruitBody:
         e_inf = self._arr(m.relaxed_modulus_pa)
         nu = self._arr(m.poisson_ratio)
         self.e_star_relaxed_pa = effective_modulus_pa(e_inf, nu)
-        self.e_star_maxwell_pa = effective_modulus_pa(e_inf * self._arr(m.maxwell_modulus_ratio), nu)
+        self.e_star_maxwell_pa = self.e_star_relaxed_pa * self._arr(m.maxwell_modulus_ratio)
         # Indentation and semi-axes per contact at 1 N with E* = 1 Pa; the geometry sets the shape of the ellipse.
         unit = np.array([unit_force_contact(a, b, 1.0) for a, b in zip(r1, r1p, strict=True)])
         self._unit_indentation = unit[:, 2]
@@ -164,7 +164,9 @@ class FruitBody:
         # Exact exponential integrator of h' = g' - h / tau for g linear over the step.
         tau = self._arr(m.relaxation_time_s)
         decay = np.exp(-dt_s / tau)
-        s["maxwell_force_n"] = s["maxwell_force_n"] * decay + (elastic - s["elastic_force_n"]) * tau / dt_s * (1 - decay)
+        s["maxwell_force_n"] = s["maxwell_force_n"] * decay + (elastic - s["elastic_force_n"]) * tau / dt_s * (
+            1 - decay
+        )
         s["elastic_force_n"] = elastic
         s["time_s"] = s["time_s"] + dt_s
         s["loaded_time_s"] = s["loaded_time_s"] + np.where(d > 0.0, dt_s, 0.0)

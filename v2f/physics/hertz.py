@@ -20,6 +20,7 @@ from scipy.special import ellipe, ellipk
 
 FloatArray = NDArray[np.float64]
 
+
 def effective_modulus_pa(
     youngs_modulus_pa: ArrayLike,
     poisson_ratio: ArrayLike,
@@ -53,13 +54,17 @@ def sphere_contact_radius_m(force_n: ArrayLike, radius_m: ArrayLike, e_star_pa: 
     return np.cbrt(3.0 * force * np.asarray(radius_m, float) / (4.0 * np.asarray(e_star_pa, float)))
 
 
-def peak_pressure_pa(force_n: ArrayLike, semi_axis_a_m: ArrayLike, semi_axis_b_m: ArrayLike | None = None) -> FloatArray:
+def peak_pressure_pa(
+    force_n: ArrayLike, semi_axis_a_m: ArrayLike, semi_axis_b_m: ArrayLike | None = None
+) -> FloatArray:
     """Hertz peak pressure p0 = 3 F / (2 pi a b); pass one semi-axis for a circular contact."""
     b = semi_axis_a_m if semi_axis_b_m is None else semi_axis_b_m
     return 3.0 * np.asarray(force_n, float) / (2.0 * np.pi * np.asarray(semi_axis_a_m, float) * np.asarray(b, float))
 
 
-def mean_pressure_pa(force_n: ArrayLike, semi_axis_a_m: ArrayLike, semi_axis_b_m: ArrayLike | None = None) -> FloatArray:
+def mean_pressure_pa(
+    force_n: ArrayLike, semi_axis_a_m: ArrayLike, semi_axis_b_m: ArrayLike | None = None
+) -> FloatArray:
     """Mean contact pressure F / (pi a b) = 2/3 p0."""
     b = semi_axis_a_m if semi_axis_b_m is None else semi_axis_b_m
     return np.asarray(force_n, float) / (np.pi * np.asarray(semi_axis_a_m, float) * np.asarray(b, float))
@@ -120,19 +125,25 @@ def ellipsoid_plate_contact(
     return a1 * scale, b1 * scale, d1 * scale**2
 
 
-def ellipsoid_plate_force_n(indentation_m: ArrayLike, radius_x_m: float, radius_y_m: float, e_star_pa: float) -> FloatArray:
+def ellipsoid_plate_force_n(
+    indentation_m: ArrayLike, radius_x_m: float, radius_y_m: float, e_star_pa: float
+) -> FloatArray:
     """Force that presses an ellipsoidal body `indentation_m` into a rigid plate (inverse of the contact solution)."""
     _, _, d1 = unit_force_contact(radius_x_m, radius_y_m, e_star_pa)
     delta = np.clip(np.asarray(indentation_m, float), 0.0, None)
     return (delta / d1) ** 1.5
 
 
-def ellipsoid_plate_indentation_m(force_n: ArrayLike, radius_x_m: float, radius_y_m: float, e_star_pa: float) -> FloatArray:
+def ellipsoid_plate_indentation_m(
+    force_n: ArrayLike, radius_x_m: float, radius_y_m: float, e_star_pa: float
+) -> FloatArray:
     """Indentation of an ellipsoidal body on a rigid plate under `force_n`."""
     return ellipsoid_plate_contact(force_n, radius_x_m, radius_y_m, e_star_pa)[2]
 
 
-def two_plate_force_n(total_deformation_m: ArrayLike, radius_x_m: float, radius_y_m: float, e_star_pa: float) -> FloatArray:
+def two_plate_force_n(
+    total_deformation_m: ArrayLike, radius_x_m: float, radius_y_m: float, e_star_pa: float
+) -> FloatArray:
     """Force between two rigid parallel plates squeezing a convex body, symmetric about its mid-plane.
 
     Each contact takes half of the total deformation D; for a sphere of diameter d this is F = E* sqrt(d) D^(3/2) / 3.

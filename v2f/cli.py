@@ -85,6 +85,216 @@ def cmd_dataset_plot_curve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _data_hash(path: Path) -> str:
+    from v2f.model.artifacts import sha256_file
+
+    return sha256_file(path)
+
+
+def _run_dir(path: Path) -> Path:
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from v2f.lab.dataset import load_dataset
+    from v2f.model.artifacts import save_model
+    from v2f.model.v2f_model import V2FModel
+
+    frame = load_dataset(args.data)
+    model = V2FModel(alpha=args.alpha, seed=args.seed, n_members=args.members).fit(frame)
+    eps_prior = {
+        "by_group": {f"{c}/{h}": float(v) for (c, h), v in frame.groupby(["date_type", "hydration_state"])["eps_y"].median().items()},
+        "by_cultivar": {c: float(v) for c, v in frame.groupby("date_type")["eps_y"].median().items()},
+    }  # fmt: skip
+    save_model(model, args.out, {"data": {"path": str(args.data), "sha256": _data_hash(args.data), "rows": len(frame)},
+                                 "eps_y_prior": eps_prior})  # fmt: skip
+    print(
+        f"trained V2F (alpha {args.alpha}, seed {args.seed}, {args.members} members) on {len(frame)} samples -> {args.out}"
+    )
+    return 0
+
+
+def write_evaluation(evaluation, out: Path, meta: dict) -> None:
+    from v2f.io import atomic_write_json, atomic_write_text
+    from v2f.model.evaluate import PROPOSED
+    from v2f.plots import plot_fold_summary
+
+    table = evaluation.table
+    atomic_write_text(out / "table1.csv", table.to_csv(index=False, float_format="%.4f"))
+    atomic_write_text(out / "folds.csv", evaluation.folds.to_csv(index=False, float_format="%.4f"))
+    atomic_write_text(out / "table1.md", _markdown(table, evaluation.holdout_groups))
+    atomic_write_json(out / "results.json", {**meta, "holdout_groups": evaluation.holdout_groups,
+                                             "interval_calibration": evaluation.calibration,
+                                             "seconds_per_model": evaluation.seconds,
+                                             "table1": table.to_dict(orient="records")})  # fmt: skip
+    plot_fold_summary(evaluation.folds, PROPOSED, out / "fold_summary.png")
+
+
+def _markdown(table, holdout_groups: list[str]) -> str:
+    lines = [f"Validation split: held-out groups {', '.join(holdout_groups)}. CV: 5-fold GroupKFold.", "",
+             "| Model | Val RMSE (kPa) | Val R2 | Val MAE (kPa) | CV R2 mean | CV R2 std |", "|---|---|---|---|---|---|"]  # fmt: skip
+    for r in table.itertuples():
+        lines.append(
+            f"| {r.model} | {r.val_rmse_kPa:.3f} | {r.val_r2:.3f} | {r.val_mae_kPa:.3f} | {r.cv_r2_mean:.3f} | {r.cv_r2_std:.3f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def cmd_cv(args: argparse.Namespace) -> int:
+    from v2f.lab.dataset import load_dataset
+    from v2f.model.evaluate import evaluate
+
+    frame = load_dataset(args.data)
+    evaluation = evaluate(frame, alpha=args.alpha, seed=args.seed, progress=not args.quiet)
+    out = _run_dir(args.out)
+    write_evaluation(evaluation, out, {"data": str(args.data), "data_sha256": _data_hash(args.data),
+                                       "alpha": args.alpha, "seed": args.seed})  # fmt: skip
+    print(_markdown(evaluation.table, evaluation.holdout_groups))
+    print(f"interval calibration: {evaluation.calibration}")
+    print(f"wrote {out}/table1.csv, table1.md, folds.csv, results.json, fold_summary.png")
+    return 0
+
+
+def _float_list(text: str, option: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise InputError(f"{option}: expected comma-separated numbers, got {text!r}") from None
+    if not values:
+        raise InputError(f"{option}: empty list")
+    return values
+
+
+def cmd_ablate_alpha(args: argparse.Namespace) -> int:
+    from v2f.io import atomic_write_json, atomic_write_text
+    from v2f.lab.dataset import load_dataset
+    from v2f.model.ablation import ablate_alpha, summarise
+    from v2f.plots import plot_alpha_ablation
+
+    alphas = _float_list(args.alphas, "--alphas")
+    if any(not 0.0 <= a <= 1.0 for a in alphas):
+        raise InputError(f"--alphas: every alpha must lie in [0, 1], got {args.alphas}")
+    if args.seeds < 1:
+        raise InputError(f"--seeds: need at least one seed, got {args.seeds}")
+    frame = load_dataset(args.data)
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    runs = ablate_alpha(frame, alphas, seeds, n_members=args.members, progress=not args.quiet)
+    summary = summarise(runs)
+    out = _run_dir(args.out)
+    atomic_write_text(out / "ablation_runs.csv", runs.to_csv(index=False, float_format="%.4f"))
+    atomic_write_text(out / "ablation.csv", summary.to_csv(index=False, float_format="%.4f"))
+    atomic_write_json(out / "ablation.json", {"data": str(args.data), "data_sha256": _data_hash(args.data),
+                                              "seeds": seeds, "members": args.members,
+                                              "summary": summary.to_dict(orient="records")})  # fmt: skip
+    plot_alpha_ablation(summary, out / "alpha_ablation.png")
+    print(summary.round(4).to_string(index=False))
+    print(f"wrote {out}/ablation.csv, ablation_runs.csv, ablation.json, alpha_ablation.png")
+    return 0
+
+
+def _measurement_row(args: argparse.Namespace, metadata: dict) -> dict:
+    from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
+
+    if args.cultivar not in CULTIVARS:
+        raise InputError(f"--cultivar: unknown cultivar {args.cultivar!r} (expected one of {', '.join(CULTIVARS)})")
+    if args.hydration not in HYDRATION_STATES:
+        raise InputError(
+            f"--hydration: unknown state {args.hydration!r} (expected one of {', '.join(HYDRATION_STATES)})"
+        )
+    row = {"date_type": args.cultivar, "hydration_state": args.hydration}
+    if args.measurement is not None:
+        try:
+            measured = json.loads(args.measurement.read_text())
+        except OSError as exc:
+            raise InputError(f"{args.measurement}: cannot read ({exc.strerror})") from None
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{args.measurement}: not valid JSON ({exc.msg})") from None
+        for key in ("Y0_cm", "Z0_cm", "A0_cm2"):
+            if key not in measured:
+                raise InputError(f"{args.measurement}: missing {key}")
+        row |= {k: measured[k] for k in ("Y0_cm", "Z0_cm", "A0_cm2")}
+        if "V0_cm3" in measured:
+            row["V0_cm3"] = measured["V0_cm3"]
+    else:
+        missing = [flag for flag, value in (("--y0", args.y0), ("--z0", args.z0), ("--a0", args.a0)) if value is None]
+        if missing:
+            raise InputError(f"{', '.join(missing)}: required without --measurement")
+        row |= {"Y0_cm": args.y0, "Z0_cm": args.z0, "A0_cm2": args.a0}
+    for key in ("Y0_cm", "Z0_cm", "A0_cm2"):
+        value = row[key]
+        if not isinstance(value, int | float) or not value > 0 or value != value or value == float("inf"):
+            raise InputError(f"{key}: must be a positive finite number, got {value!r}")
+    row.setdefault("V0_cm3", 2.0 / 3.0 * row["A0_cm2"] * row["Y0_cm"])
+    if args.eps_y is not None:
+        if not args.eps_y > 0:
+            raise InputError(f"--eps-y: must be a positive percentage, got {args.eps_y}")
+        row["eps_y"] = args.eps_y
+    else:
+        prior = metadata["eps_y_prior"]
+        row["eps_y"] = prior["by_group"].get(f"{args.cultivar}/{args.hydration}", prior["by_cultivar"][args.cultivar])
+    return row
+
+
+def cmd_predict(args: argparse.Namespace) -> int:
+    from v2f.config import build_config, read_toml_table
+    from v2f.model.artifacts import load_model
+    from v2f.model.setpoint import GraspEnvelopeConfig, compute_setpoint
+
+    model, metadata = load_model(args.model)
+    row = _measurement_row(args, metadata)
+    source = str(args.config) if args.config else "config"
+    envelope = build_config(GraspEnvelopeConfig, read_toml_table(args.config, "envelope"), args.set, source)
+    setpoint = compute_setpoint(model, row, envelope)
+    print(json.dumps(setpoint.to_json(), indent=2))
+    if not setpoint.feasible:
+        print(f"v2f: refused: {setpoint.reason}", file=sys.stderr)
+        return 3
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """Until the twin exists: the lab dataset, Table I under GroupKFold, a trained model and its Normal set-points."""
+    from v2f.io import atomic_write_json, atomic_write_text
+    from v2f.lab.compression import CompressionTestConfig
+    from v2f.lab.dataset import dataset_metadata, make_dataset, to_csv_text
+    from v2f.model.artifacts import save_model
+    from v2f.model.evaluate import evaluate
+    from v2f.model.setpoint import GraspEnvelopeConfig, compute_setpoint
+    from v2f.model.v2f_model import V2FModel
+
+    out = _run_dir(args.out)
+    config = CompressionTestConfig()
+    frame = make_dataset(args.n, args.seed, config, progress=True)
+    data = out / "dataset.csv"
+    atomic_write_text(data, to_csv_text(frame))
+    atomic_write_json(out / "dataset.csv.meta.json", dataset_metadata(args.n, args.seed, config))
+    evaluation = evaluate(frame, alpha=args.alpha, seed=args.seed, progress=True)
+    write_evaluation(evaluation, out, {"data": str(data), "data_sha256": _data_hash(data), "alpha": args.alpha,
+                                       "seed": args.seed})  # fmt: skip
+    model = V2FModel(alpha=args.alpha, seed=args.seed).fit(frame)
+    prior = frame[frame.hydration_state == "Normal"].groupby("date_type")
+    eps = prior["eps_y"].median()
+    save_model(model, out / "model", {"data": {"path": str(data), "sha256": _data_hash(data), "rows": len(frame)},
+                                      "eps_y_prior": {"by_group": {}, "by_cultivar": {k: float(v) for k, v in eps.items()}}})  # fmt: skip
+    lines = ["cultivar,hydration,area_cm2,sigma_hat_kPa,F_y_N,F_set_N,F_slip_N,slip_margin,feasible"]
+    for cultivar, group in prior:
+        row = {
+            "date_type": cultivar,
+            "hydration_state": "Normal",
+            **group[["Y0_cm", "Z0_cm", "A0_cm2", "V0_cm3", "eps_y"]].median().to_dict(),
+        }
+        sp = compute_setpoint(model, row, GraspEnvelopeConfig())
+        lines.append(f"{cultivar},Normal,{sp.area_cm2:.3f},{sp.sigma_hat_kPa:.3f},{sp.F_y_N:.3f},{sp.F_set_N:.3f},"
+                     f"{sp.F_slip_N:.3f},{sp.slip_margin:.2f},{sp.feasible}")  # fmt: skip
+    atomic_write_text(out / "setpoints.csv", "\n".join(lines) + "\n")
+    print(_markdown(evaluation.table, evaluation.holdout_groups))
+    print("Set-points for the median Normal fruit of each cultivar:")
+    print("\n".join(lines))
+    print(f"wrote {out}: dataset.csv, table1.csv/md, folds.csv, results.json, fold_summary.png, model/, setpoints.csv")
+    return 0
+
+
 def _add_lab_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", type=Path, help="TOML file; its [lab] table sets the compression test")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one [lab] setting")
@@ -122,6 +332,54 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--save-csv", type=Path, help="also write the curve as CSV")
     _add_lab_options(plot)
     plot.set_defaults(func=cmd_dataset_plot_curve)
+
+    train = sub.add_parser("train", help="fit the V2F model and save its artifacts")
+    train.add_argument("--data", type=Path, required=True)
+    train.add_argument("--out", type=Path, required=True, help="model directory")
+    train.add_argument("--alpha", type=float, default=0.2)
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--members", type=int, default=5, help="ensemble size for the uncertainty")
+    train.set_defaults(func=cmd_train)
+
+    cv = sub.add_parser("cv", help="Table I: V2F against the 12 baselines under GroupKFold")
+    cv.add_argument("--data", type=Path, required=True)
+    cv.add_argument("--out", type=Path, required=True, help="run directory")
+    cv.add_argument("--alpha", type=float, default=0.2)
+    cv.add_argument("--seed", type=int, default=0)
+    cv.add_argument("--quiet", action="store_true")
+    cv.set_defaults(func=cmd_cv)
+
+    ablate = sub.add_parser("ablate-alpha", help="CV R2 against the physics-loss weight alpha")
+    ablate.add_argument("--data", type=Path, required=True)
+    ablate.add_argument("--alphas", default="0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1")
+    ablate.add_argument("--seeds", type=int, default=3, help="number of seeds")
+    ablate.add_argument("--seed", type=int, default=0, help="first seed")
+    ablate.add_argument("--members", type=int, default=1, help="ensemble members per fit")
+    ablate.add_argument("--out", type=Path, required=True)
+    ablate.add_argument("--quiet", action="store_true")
+    ablate.set_defaults(func=cmd_ablate_alpha)
+
+    predict = sub.add_parser("predict", help="safe grasp force set-point for one fruit, as JSON")
+    predict.add_argument("--model", type=Path, required=True)
+    predict.add_argument("--cultivar", required=True)
+    predict.add_argument("--hydration", required=True)
+    predict.add_argument("--y0", type=float, help="width Y0 (cm)")
+    predict.add_argument("--z0", type=float, help="length Z0 (cm)")
+    predict.add_argument("--a0", type=float, help="projected area A0 (cm^2)")
+    predict.add_argument("--eps-y", type=float, help="strain at bioyield (percent); default: the training prior")
+    predict.add_argument("--measurement", type=Path, help="JSON from `v2f vision measure` (Y0_cm, Z0_cm, A0_cm2)")
+    predict.add_argument("--config", type=Path, help="TOML file; its [envelope] table sets the grasp envelope")
+    predict.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="override one [envelope] setting"
+    )
+    predict.set_defaults(func=cmd_predict)
+
+    demo = sub.add_parser("demo", help="the main job: lab data, Table I, a trained model and set-points")
+    demo.add_argument("--out", type=Path, default=Path("runs/demo"))
+    demo.add_argument("--n", type=int, default=500)
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--alpha", type=float, default=0.2)
+    demo.set_defaults(func=cmd_demo)
     return parser
 
 

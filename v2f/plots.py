@@ -5,6 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
+import numpy as np
+import pandas as pd
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -38,4 +40,39 @@ def plot_force_deformation(curve: Curve, points: CurvePoints, path: Path, title:
     ax.set_xlim(left=0)
     ax.set_ylim(0, 1.2 * float(curve.force_n.max()))
     ax.grid(alpha=0.3)
+    save_figure(fig, path)
+
+
+def plot_fold_summary(folds: pd.DataFrame, model: str, path: Path) -> None:
+    """The paper's fold-summary figure: per-fold train and validation R2 and RMSE, dashed means."""
+    data = folds[folds["model"] == model]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    x = np.arange(len(data))
+    for ax, metric, label in ((axes[0], "r2", "R$^2$"), (axes[1], "rmse", "RMSE (kPa)")):
+        for split, color in (("train", "tab:blue"), ("val", "tab:orange")):
+            values = data[f"{split}_{metric}"].to_numpy()
+            ax.bar(x + (-0.2 if split == "train" else 0.2), values, 0.4, color=color, label=split.capitalize())
+            ax.axhline(values.mean(), color=color, ls="--", lw=1)
+        ax.set_xticks(x, [f"Fold {k}" for k in data["fold"]])
+        ax.set_ylabel(label)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].legend()
+    fig.suptitle(f"{model}: GroupKFold over (date_type, hydration_state)")
+    save_figure(fig, path)
+
+
+def plot_alpha_ablation(summary: pd.DataFrame, path: Path) -> None:
+    """CV R2 against alpha, with the Stage-2-alone and Stage-3-alone references as horizontal lines."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    sweep = summary[summary["variant"] == "V2F"].sort_values("alpha")
+    ax.errorbar(sweep["alpha"], sweep["cv_r2_mean"], yerr=sweep["cv_r2_seed_std"].fillna(0), marker="o", capsize=3,
+                label="V2F")  # fmt: skip
+    for (variant, row), style in zip(
+        summary[summary["variant"] != "V2F"].set_index("variant").iterrows(), (":", "-."), strict=False
+    ):
+        ax.axhline(row["cv_r2_mean"], ls=style, color="0.4", label=variant)
+    ax.set_xlabel(r"$\alpha$ (weight of the physics loss)")
+    ax.set_ylabel("CV R$^2$ (mean over folds)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
     save_figure(fig, path)

@@ -1,0 +1,82 @@
+"""From a predicted yield stress to a grasp force set-point that is safe by construction.
+
+F_y = sigma A0 with A0 the projected area (the paper's sigma = F / A0). The set-point F_set = safety_factor * F_y
+at the lower confidence bound of sigma; it must clear the Coulomb minimum F_slip = m (g + a_max) / (2 mu) by the
+required margin, else the grasp is refused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import pandas as pd
+
+from v2f.model.v2f_model import V2FModel
+from v2f.physics.slip import coulomb_min_grip_force_n
+
+
+@dataclass(frozen=True)
+class GraspEnvelopeConfig:
+    safety_factor: float = 0.9  # fraction of the lower-bound yield force
+    density_g_cm3: float = 1.0  # fruit density for the mass from V0
+    friction_coefficient: float = 0.3  # the paper's conservative mu_s
+    max_acceleration_m_s2: float = 2.0  # transport a_max
+    slip_margin_required: float = 1.5  # F_set must exceed this multiple of F_slip
+
+
+@dataclass(frozen=True)
+class SetPoint:
+    inputs: dict
+    E_kPa: float
+    nu: float
+    sigma_H_raw_kPa: float
+    hertz_scale: float
+    sigma_H_kPa: float
+    r_hat_kPa: float
+    sigma_hat_kPa: float
+    sigma_interval_kPa: tuple[float, float]
+    area_cm2: float
+    mass_g: float
+    F_y_N: float
+    F_y_lower_N: float
+    F_set_N: float
+    F_slip_N: float
+    slip_margin: float  # F_set / F_slip
+    bioyield_margin: float | None  # F_y / F_set; None when F_set is zero
+    feasible: bool
+    reason: str
+    envelope: dict
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def compute_setpoint(model: V2FModel, row: dict, config: GraspEnvelopeConfig) -> SetPoint:
+    """Set-point for one fruit described by the dataset's feature columns."""
+    detail = model.predict_details(pd.DataFrame([row]), source="measurement").iloc[0]
+    area_cm2 = float(row["A0_cm2"])
+    mass_kg = config.density_g_cm3 * float(row["V0_cm3"]) / 1000.0
+    f_y = float(detail["sigma_hat_kPa"]) * area_cm2 * 0.1  # kPa x cm^2 = 0.1 N
+    f_y_lower = max(float(detail["sigma_lower_kPa"]), 0.0) * area_cm2 * 0.1
+    f_set = config.safety_factor * f_y_lower
+    f_slip = float(coulomb_min_grip_force_n(mass_kg, config.friction_coefficient, config.max_acceleration_m_s2))
+    slip_margin = f_set / f_slip
+    feasible = f_slip * config.slip_margin_required <= f_set
+    reason = (
+        "ok"
+        if feasible
+        else (
+            f"infeasible envelope: set-point {f_set:.3f} N (safety factor {config.safety_factor} x lower-bound yield "
+            f"force {f_y_lower:.3f} N) is below {config.slip_margin_required} x the Coulomb minimum {f_slip:.3f} N"
+        )
+    )
+    return SetPoint(
+        inputs=dict(row), E_kPa=float(detail["E_kPa"]), nu=float(detail["nu"]),
+        sigma_H_raw_kPa=float(detail["sigma_H_raw_kPa"]), hertz_scale=model.hertz_scale_,
+        sigma_H_kPa=float(detail["sigma_H_kPa"]), r_hat_kPa=float(detail["r_hat_kPa"]),
+        sigma_hat_kPa=float(detail["sigma_hat_kPa"]),
+        sigma_interval_kPa=(float(detail["sigma_lower_kPa"]), float(detail["sigma_upper_kPa"])),
+        area_cm2=area_cm2, mass_g=mass_kg * 1000.0, F_y_N=f_y, F_y_lower_N=f_y_lower, F_set_N=f_set,
+        F_slip_N=f_slip, slip_margin=float(slip_margin), bioyield_margin=float(f_y / f_set) if f_set > 0 else None,
+        feasible=bool(feasible), reason=reason, envelope=asdict(config),
+    )  # fmt: skip

@@ -33,7 +33,9 @@ def test_stage2_equals_the_papers_closed_form(frame):
 def test_alpha_one_predicts_the_hertz_stress(frame):
     model = V2FModel(alpha=1.0, learn_hertz_scale=False, **FAST).fit(frame)
     details = model.predict_details(frame)
-    np.testing.assert_allclose(details["sigma_hat_kPa"], details["sigma_H_raw_kPa"], atol=0.02 * frame.stress_y_kPa.std())
+    np.testing.assert_allclose(
+        details["sigma_hat_kPa"], details["sigma_H_raw_kPa"], atol=0.02 * frame.stress_y_kPa.std()
+    )
     assert model.hertz_scale_ == 1.0
 
 
@@ -71,7 +73,9 @@ def test_training_is_deterministic_for_a_seed(frame):
 def saved(frame, tmp_path_factory):
     directory = tmp_path_factory.mktemp("model")
     model = V2FModel(seed=1, **FAST).fit(frame)
-    save_model(model, directory, {"eps_y_prior": {"by_group": {}, "by_cultivar": {"Ajwa": 4.0, "Barhi": 3.0, "Sagai": 2.0}}})
+    save_model(
+        model, directory, {"eps_y_prior": {"by_group": {}, "by_cultivar": {"Ajwa": 4.0, "Barhi": 3.0, "Sagai": 2.0}}}
+    )
     return model, directory
 
 
@@ -87,7 +91,10 @@ def test_tampered_or_truncated_artifacts_are_refused(saved, tmp_path):
     import shutil
 
     _, directory = saved
-    for name, damage in (("stage3_member0.pt", lambda b: b[: len(b) // 2]), ("stage1_E.skops", lambda b: b[:-10] + b"0123456789")):
+    for name, damage in (
+        ("stage3_member0.pt", lambda b: b[: len(b) // 2]),
+        ("stage1_E.skops", lambda b: b[:-10] + b"0123456789"),
+    ):
         copy = tmp_path / name
         shutil.copytree(directory, copy)
         (copy / name).write_bytes(damage((copy / name).read_bytes()))
@@ -152,7 +159,23 @@ def test_predict_cli_bad_input(saved, capsys):
 def test_cv_and_ablation_commands_write_their_outputs(tmp_path, capsys):
     data = tmp_path / "d.csv"
     make_dataset(180, seed=2).to_csv(data, index=False)
-    assert main(["ablate-alpha", "--data", str(data), "--alphas", "0,1", "--seeds", "1", "--out", str(tmp_path / "ab"), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "ablate-alpha",
+                "--data",
+                str(data),
+                "--alphas",
+                "0,1",
+                "--seeds",
+                "1",
+                "--out",
+                str(tmp_path / "ab"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     summary = pd.read_csv(tmp_path / "ab" / "ablation.csv")
     assert set(summary["variant"]) == {"V2F", "Stage 2 alone (Hertz)", "Stage 3 without Stage 2 (data MLP)"}
     assert (tmp_path / "ab" / "alpha_ablation.png").stat().st_size > 1000

@@ -53,7 +53,7 @@ def save_model(model: V2FModel, directory: Path, extra: dict) -> None:
         "scaler": {"mean": model.x_mean_.tolist(), "scale": model.x_scale_.tolist()},
         "residual_scale_kPa": model.residual_scale_,
         "hertz_scale": model.hertz_scale_,
-        "aleatoric_kPa": model.aleatoric_kpa_,
+        "aleatoric_relative": model.aleatoric_relative_,
         "training": [vars(log) for log in model.logs_],
         "versions": {"v2f": __version__, "torch": torch.__version__, "sklearn": sklearn.__version__,
                      "numpy": np.__version__, "skops": _skops_version(), "python": platform.python_version()},
@@ -103,7 +103,7 @@ def load_model(directory: Path) -> tuple[V2FModel, dict]:
     model.x_scale_ = np.array(metadata["scaler"]["scale"])
     model.residual_scale_ = float(metadata["residual_scale_kPa"])
     model.hertz_scale_ = float(metadata["hertz_scale"])
-    model.aleatoric_kpa_ = float(metadata["aleatoric_kPa"])
+    model.aleatoric_relative_ = float(metadata["aleatoric_relative"])
     model.logs_ = [TrainingLog(**log) for log in metadata["training"]]
     model.members_ = []
     for i in range(params["n_members"]):

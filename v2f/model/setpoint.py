@@ -20,7 +20,7 @@ class GraspEnvelopeConfig:
     safety_factor: float = 0.9  # fraction of the lower-bound yield force
     density_g_cm3: float = 1.0  # fruit density for the mass from V0
     friction_coefficient: float = 0.3  # the paper's conservative mu_s
-    max_acceleration_m_s2: float = 2.0  # transport a_max
+    max_acceleration_m_s2: float = 0.5  # transport a_max (slow pick-and-place)
     slip_margin_required: float = 1.5  # F_set must exceed this multiple of F_slip
 
 

@@ -52,6 +52,7 @@ class TrainingLog:
     epochs: int
     best_inner_loss: float
     inner_residual_rmse_kpa: float
+    inner_relative_rmse: float  # RMS of (sigma_hat - sigma) / sigma on the inner split
 
 
 class V2FModel(BaseEstimator, RegressorMixin):
@@ -126,16 +127,20 @@ class V2FModel(BaseEstimator, RegressorMixin):
         self.members_: list[ResidualNet] = []
         self.logs_: list[TrainingLog] = []
         for member in range(self.n_members):
-            net, log = self._train_member(x, residual, self.seed * 1000 + member)
+            net, log = self._train_member(x, residual, target, self.seed * 1000 + member)
             self.members_.append(net)
             self.logs_.append(log)
+        # The error scales with the stress (a dried date's errors are kPa, a soaked one's tenths), so the aleatoric
+        # part of the interval is relative.
         if self.members_:
-            self.aleatoric_kpa_ = float(np.sqrt(np.mean([log.inner_residual_rmse_kpa**2 for log in self.logs_])))
+            self.aleatoric_relative_ = float(np.sqrt(np.mean([log.inner_relative_rmse**2 for log in self.logs_])))
         else:  # Stage 2 alone: the Hertz term's own training error is the spread
-            self.aleatoric_kpa_ = float(np.sqrt(np.mean(residual**2)))
+            self.aleatoric_relative_ = float(np.sqrt(np.mean((residual / target) ** 2)))
         return self
 
-    def _train_member(self, x: np.ndarray, residual: np.ndarray, seed: int) -> tuple[ResidualNet, TrainingLog]:
+    def _train_member(
+        self, x: np.ndarray, residual: np.ndarray, target: np.ndarray, seed: int
+    ) -> tuple[ResidualNet, TrainingLog]:
         torch.manual_seed(seed)
         rng = np.random.default_rng(seed)
         order = rng.permutation(len(x))
@@ -166,7 +171,10 @@ class V2FModel(BaseEstimator, RegressorMixin):
         net.eval()
         with torch.no_grad():
             inner_error = (net(xs[inner]) - rs[inner]).numpy() * self.residual_scale_
-        return net, TrainingLog(best_epoch + 1, best, float(np.sqrt(np.mean(inner_error**2))))
+        relative = inner_error / target[inner]
+        return net, TrainingLog(
+            best_epoch + 1, best, float(np.sqrt(np.mean(inner_error**2))), float(np.sqrt(np.mean(relative**2)))
+        )
 
     def _loss(self, r_hat: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
         # sigma_hat - sigma_H = r_hat, so L_phys is the mean square of the predicted residual.
@@ -192,8 +200,8 @@ class V2FModel(BaseEstimator, RegressorMixin):
         sigma_h = self.hertz_scale_ * sigma_h_raw
         members = self.residuals(x)
         r_hat = members.mean(axis=0)
-        spread = np.sqrt(members.var(axis=0) + self.aleatoric_kpa_**2)
         sigma_hat = sigma_h + r_hat
+        spread = np.sqrt(members.var(axis=0) + (self.aleatoric_relative_ * np.abs(sigma_hat)) ** 2)
         return pd.DataFrame({
             "E_kPa": e_kpa, "nu": nu, "sigma_H_raw_kPa": sigma_h_raw, "sigma_H_kPa": sigma_h, "r_hat_kPa": r_hat, "sigma_hat_kPa": sigma_hat,
             "sigma_std_kPa": spread, "sigma_lower_kPa": sigma_hat - Z_90 * spread,

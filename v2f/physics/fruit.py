@@ -108,7 +108,6 @@ class FruitBody:
         """Forget the loading history: an intact, unloaded fruit."""
         zeros = np.zeros(self.n)
         self._state = {
-            "time_s": zeros.copy(),
             "peak_deformation_m": zeros.copy(),
             "peak_elastic_force_n": zeros.copy(),  # unit-modulus flesh force at the peak
             "elastic_force_n": zeros.copy(),
@@ -168,7 +167,6 @@ class FruitBody:
             1 - decay
         )
         s["elastic_force_n"] = elastic
-        s["time_s"] = s["time_s"] + dt_s
         s["loaded_time_s"] = s["loaded_time_s"] + np.where(d > 0.0, dt_s, 0.0)
         skin = self._arr(m.skin_stiffness_n_per_m) * d_peak * np.where(loading, 1.0, unloaded_fraction)
         flesh = self.e_star_relaxed_pa * elastic + self.e_star_maxwell_pa * s["maxwell_force_n"]

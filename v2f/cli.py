@@ -300,6 +300,13 @@ def _add_lab_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one [lab] setting")
 
 
+def _add_fit_options(p: argparse.ArgumentParser, out_help: str) -> None:
+    p.add_argument("--data", type=Path, required=True, help="dataset CSV")
+    p.add_argument("--out", type=Path, required=True, help=out_help)
+    p.add_argument("--alpha", type=float, default=0.2, help="weight of the physics loss")
+    p.add_argument("--seed", type=int, default=0)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="v2f", description="V2F: vision-to-force grasping of date fruits")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -334,18 +341,12 @@ def build_parser() -> argparse.ArgumentParser:
     plot.set_defaults(func=cmd_dataset_plot_curve)
 
     train = sub.add_parser("train", help="fit the V2F model and save its artifacts")
-    train.add_argument("--data", type=Path, required=True)
-    train.add_argument("--out", type=Path, required=True, help="model directory")
-    train.add_argument("--alpha", type=float, default=0.2)
-    train.add_argument("--seed", type=int, default=0)
+    _add_fit_options(train, "model directory")
     train.add_argument("--members", type=int, default=5, help="ensemble size for the uncertainty")
     train.set_defaults(func=cmd_train)
 
     cv = sub.add_parser("cv", help="Table I: V2F against the 12 baselines under GroupKFold")
-    cv.add_argument("--data", type=Path, required=True)
-    cv.add_argument("--out", type=Path, required=True, help="run directory")
-    cv.add_argument("--alpha", type=float, default=0.2)
-    cv.add_argument("--seed", type=int, default=0)
+    _add_fit_options(cv, "run directory")
     cv.add_argument("--quiet", action="store_true")
     cv.set_defaults(func=cmd_cv)
 

@@ -33,7 +33,7 @@ _BATCH = 100  # fruits compressed in lockstep; bounds the memory of the force ar
 
 
 def _measure(
-    fruit: FruitSample, curve: Curve, points: CurvePoints, rng: np.random.Generator, config: CompressionTestConfig
+    fruit: FruitSample, points: CurvePoints, rng: np.random.Generator, config: CompressionTestConfig
 ) -> dict[str, float]:
     """What the lab records for one fruit: calipers, image area, the detected points and the moduli derived from them."""
     width = fruit.width_m + rng.normal(0.0, config.caliper_noise_mm / 1000.0)
@@ -94,7 +94,7 @@ def simulate_samples(
         for k, (i, fruit, curve, rng) in enumerate(zip(chunk, batch, batch_curves, rngs, strict=True)):
             points = detect_points(curve, source=f"sample {i}")
             row = {"sample_id": f"S{i:05d}", "date_type": fruit.cultivar, "hydration_state": fruit.hydration}
-            row |= _measure(fruit, curve, points, rng, config)
+            row |= _measure(fruit, points, rng, config)
             row |= _truth(fruit, body, k, bioyield[k])
             fruits.append(fruit)
             curves.append(curve)

@@ -187,7 +187,3 @@ class FruitBody:
         crept = ratio / (1.0 + ratio) * (1.0 - np.exp(-s["loaded_time_s"] / self._arr(m.relaxation_time_s)))
         delayed = crept * (d_peak - d_set) * np.exp(-time_since_release_s / self._arr(m.retardation_time_s))
         return d_set + delayed
-
-    @property
-    def peak_deformation_m(self) -> FloatArray:
-        return self._state["peak_deformation_m"].copy()

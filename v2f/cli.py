@@ -295,6 +295,45 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _scene_config(args: argparse.Namespace):
+    from v2f.config import build_config, read_toml_table
+    from v2f.sim.config import SceneConfig
+
+    source = str(args.config) if args.config else "config"
+    overrides = list(args.set) + ([f"models={args.models}"] if args.models else [])
+    config = build_config(SceneConfig, read_toml_table(args.config, "scene"), overrides, source)
+    config.validate(source)
+    return config
+
+
+def cmd_sim_render(args: argparse.Namespace) -> int:
+    from v2f.sim.snapshot import make_twin, render_to_dir
+
+    twin = make_twin(_scene_config(args), args.cultivar, args.hydration, args.seed)
+    written = render_to_dir(twin, args.seed, args.out)
+    print(f"wrote {', '.join(p.name for p in written)} to {args.out}")
+    return 0
+
+
+def cmd_sim_export(args: argparse.Namespace) -> int:
+    from v2f.sim.snapshot import export_scene, make_twin
+
+    twin = make_twin(_scene_config(args), args.cultivar, args.hydration, args.seed)
+    path = export_scene(twin, args.out)
+    print(f"wrote {path} and {len(twin.assets)} asset files; open it with: python -m mujoco.viewer --mjcf {path}")
+    return 0
+
+
+def _add_scene_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--cultivar", default="Ajwa")
+    p.add_argument("--hydration", default="Normal")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, required=True, help="directory to write")
+    p.add_argument("--models", choices=("builtin", "menagerie"), help="robot models (default: the project's own)")
+    p.add_argument("--config", type=Path, help="TOML file; its [scene] table sets the twin scene")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one [scene] setting")
+
+
 def _add_lab_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", type=Path, help="TOML file; its [lab] table sets the compression test")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one [lab] setting")
@@ -374,6 +413,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--set", action="append", default=[], metavar="KEY=VALUE", help="override one [envelope] setting"
     )
     predict.set_defaults(func=cmd_predict)
+
+    sim = sub.add_parser("sim", help="the digital twin: render a scene, export its MJCF")
+    ssub = sim.add_subparsers(dest="sim_command", required=True)
+    render = ssub.add_parser("render", help="stereo RGB, depth, mask and ground truth of one settled scene")
+    _add_scene_options(render)
+    render.set_defaults(func=cmd_sim_render)
+    export = ssub.add_parser("export", help="the assembled scene as a self-contained scene.xml with its assets")
+    _add_scene_options(export)
+    export.set_defaults(func=cmd_sim_export)
 
     demo = sub.add_parser("demo", help="the main job: lab data, Table I, a trained model and set-points")
     demo.add_argument("--out", type=Path, default=Path("runs/demo"))

@@ -146,6 +146,13 @@ class FruitBody:
             d_peak - d_y, 0.0, None
         )
 
+    def quasi_static_force_n(self, deformation_m: ArrayLike) -> FloatArray:
+        """Plate force of a first, slow loading to D (N): the relaxed flesh and the skin, less the incipient damage."""
+        d = np.clip(np.asarray(deformation_m, float), 0.0, None)
+        flesh = self.e_star_relaxed_pa * self.unit_flesh_force_n(d)
+        skin = self._arr(self.material.skin_stiffness_n_per_m) * d
+        return (1.0 - self.damage(d)) * (flesh + skin)
+
     # --- history ---------------------------------------------------------------------------------------------------
 
     def step(self, deformation_m: ArrayLike, dt_s: float) -> FloatArray:

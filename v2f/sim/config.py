@@ -1,0 +1,49 @@
+"""Typed configuration of the twin scene (TOML section [scene]; SI units, positions in the world frame)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    models: str = "builtin"  # "builtin" (the project's MJCF) or "menagerie" (needs MENAGERIE_ROOT)
+    timestep_s: float = 0.0005  # the stiffest calibrated fruit contact needs it (see contact.py)
+    table_height_m: float = 0.75
+    robot_base_m: tuple[float, float, float] = (0.0, 0.0, 0.75)
+    pick_stand_m: tuple[float, float] = (0.55, -0.05)  # stand centre on the table (x, y)
+    place_stand_m: tuple[float, float] = (0.55, 0.05)
+    stand_height_m: float = 0.025
+    stand_width_m: float = 0.012  # narrower than any date, so the pads reach below its equator
+    stand_length_m: float = 0.05
+    pad_friction: float = 0.3  # pad-date Coulomb friction (the paper's mu)
+    stand_friction: float = 0.6
+    impratio: float = 50.0  # stiff friction relative to the soft, calibrated normal direction
+    density_scale: float = 1.0
+    # ZED-like stereo pair (ZED Mini at VGA): intrinsics in pixels, baseline along the image x axis.
+    camera_width: int = 672
+    camera_height: int = 376
+    camera_fx: float = 366.0
+    camera_fy: float = 366.0
+    camera_cx: float = 336.0
+    camera_cy: float = 188.0
+    camera_baseline_m: float = 0.063
+    # Straight down from 0.22 m over the stands; the arm grasps from the side, below the camera.
+    camera_position_m: tuple[float, float, float] = (0.55, 0.0, 1.01)  # middle of the pair
+    camera_target_m: tuple[float, float, float] = (0.55, 0.0, 0.79)
+    camera_up_m: tuple[float, float, float] = (1.0, 0.0, 0.0)  # world direction that is up in the image
+    camera_jitter_m: float = 0.0  # random offset of the camera position per scene (domain randomisation)
+    light_jitter: float = 0.0  # random relative change of the light intensities
+    shadows: bool = True
+
+    def validate(self, source: str = "scene") -> None:
+        from v2f.errors import InputError
+
+        if self.models not in ("builtin", "menagerie"):
+            raise InputError(f"{source}: models must be 'builtin' or 'menagerie', got {self.models!r}")
+        if not 1e-4 <= self.timestep_s <= 5e-3:
+            raise InputError(f"{source}: timestep_s must lie in [1e-4, 5e-3] s, got {self.timestep_s}")
+        if self.camera_width < 16 or self.camera_height < 16 or self.camera_fx <= 0 or self.camera_fy <= 0:
+            raise InputError(f"{source}: camera resolution and focal lengths must be positive")
+        if self.pad_friction <= 0 or self.stand_friction <= 0:
+            raise InputError(f"{source}: friction coefficients must be positive")

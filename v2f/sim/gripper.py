@@ -1,0 +1,189 @@
+"""Robotiq 2F-85 with a load cell behind each pad, built with MjSpec, and the gripper's firmware.
+
+The real finger is a four-bar linkage whose pads stay parallel; here each finger is a slide joint, which keeps the
+pads parallel and stops them rotating on a point contact (the failure facts.md measured on the linkage model).
+The actuator takes the real POS register (0-255), the firmware emulation below limits its rate to the real SPE range
+and sets the force limit from FOR, and stalls are reported as the real OBJ codes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from v2f.sim.ur10e import ROBOT_CONAFFINITY, ROBOT_CONTYPE
+
+STROKE_M = 0.085
+POS_OPEN = 3.0  # POS count at full opening
+POS_CLOSED = 230.0  # POS count at zero width
+STROKE_PER_COUNT_M = STROKE_M / (POS_CLOSED - POS_OPEN)  # ~0.37 mm per count
+SPEED_RANGE_M_S = (0.020, 0.150)  # opening-width rate at SPE 0 and 255
+FORCE_RANGE_N = (20.0, 235.0)  # grip force limit at FOR 0 and 255
+PAD_HALF_SIZE_M = (0.011, 0.004, 0.01875)  # 22 mm wide, 8 mm thick, 37.5 mm long (the real pad)
+TCP_OFFSET_M = 0.156  # flange to the pinch point between the pads (the real 2F-85 on its coupling)
+FINGER_MASS_KG = 0.05
+PAD_MASS_KG = 0.01  # pad with its load cell
+FINGER_STIFFNESS_N_M = 60_000.0  # the worm drive is not back-drivable: a stiff servo
+FINGER_DAMPING_N_S_M = 120.0
+SIDES: tuple[str, ...] = ("left", "right")
+
+
+def width_of_pos(pos: float) -> float:
+    """Opening between the pads (m) for a POS count."""
+    return float(STROKE_M - np.clip(pos - POS_OPEN, 0.0, POS_CLOSED - POS_OPEN) * STROKE_PER_COUNT_M)
+
+
+def pos_of_width(width_m: float) -> float:
+    """POS count (fractional) that opens the pads to `width_m`."""
+    return float(POS_OPEN + (STROKE_M - np.clip(width_m, 0.0, STROKE_M)) / STROKE_PER_COUNT_M)
+
+
+def speed_of_spe(spe: int) -> float:
+    """Opening-width rate (m/s) for SPE 0-255."""
+    lo, hi = SPEED_RANGE_M_S
+    return lo + (hi - lo) * float(np.clip(spe, 0, 255)) / 255.0
+
+
+def force_of_for(force_register: int) -> float:
+    """Grip force limit (N) for FOR 0-255: the motor-current limit, not a closed-loop force."""
+    lo, hi = FORCE_RANGE_N
+    return lo + (hi - lo) * float(np.clip(force_register, 0, 255)) / 255.0
+
+
+def add_2f85(spec, parent, prefix: str = "", pad_friction: float = 0.3) -> None:
+    """Add the gripper under MjSpec site/body `parent` frame (z out of the flange, y the pinch axis)."""
+    import mujoco
+
+    base = parent.add_body(name=prefix + "gripper_base")
+    base.explicitinertial = True
+    base.mass = 0.825
+    base.ipos = [0.0, 0.0, 0.05]
+    base.inertia = [1.2e-3, 1.2e-3, 8e-4]
+    base.add_geom(name=prefix + "coupling", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.0375, 0.007, 0],
+                  pos=[0, 0, 0.007], material="robotiq_black", contype=0, conaffinity=0, group=2)  # fmt: skip
+    base.add_geom(name=prefix + "housing", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.03, 0.045, 0.042],
+                  pos=[0, 0, 0.056], material="robotiq_black", group=2, contype=ROBOT_CONTYPE,
+                  conaffinity=ROBOT_CONAFFINITY)  # fmt: skip
+    base.add_site(name=prefix + "tcp", pos=[0, 0, TCP_OFFSET_M], size=[0.003, 0, 0], group=4)
+    for side, sign in zip(SIDES, (1.0, -1.0), strict=True):
+        finger = base.add_body(name=prefix + f"{side}_finger", pos=[0, sign * STROKE_M / 2, TCP_OFFSET_M])
+        finger.explicitinertial = True
+        finger.mass = FINGER_MASS_KG
+        finger.ipos = [0, sign * 0.012, -0.03]
+        finger.inertia = [2e-5, 2e-5, 5e-6]
+        finger.add_joint(name=prefix + f"{side}_finger_slide", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, -sign, 0],
+                         range=[0.0, STROKE_M / 2], armature=0.01)  # fmt: skip
+        # The finger plate behind the pad, reaching up to the housing.
+        finger.add_geom(name=prefix + f"{side}_finger_plate", type=mujoco.mjtGeom.mjGEOM_BOX,
+                        size=[0.011, 0.005, 0.045], pos=[0, sign * 0.017, -0.02], material="robotiq_grey",
+                        contype=0, conaffinity=0, group=2)  # fmt: skip
+        pad = finger.add_body(name=prefix + f"{side}_pad", pos=[0, sign * PAD_HALF_SIZE_M[1], 0])
+        pad.explicitinertial = True
+        pad.mass = PAD_MASS_KG
+        pad.ipos = [0.0, 0.0, 0.0]
+        pad.inertia = [1.5e-6, 1.5e-6, 5e-7]
+        pad.add_geom(name=prefix + f"{side}_pad", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(PAD_HALF_SIZE_M),
+                     material="robotiq_pad", friction=[pad_friction, 0.005, 0.0001], group=2,
+                     contype=ROBOT_CONTYPE, conaffinity=ROBOT_CONAFFINITY, priority=1, solref=[0.002, 1.0],
+                     solimp=[0.95, 0.99, 0.001, 0.5, 2.0])  # fmt: skip
+        # Load cell between pad and finger: its z axis points into the grasp, so a squeeze reads positive.
+        pad.add_site(name=prefix + f"{side}_load_cell", pos=[0, sign * (PAD_HALF_SIZE_M[1] + 0.004), 0],
+                     quat=[np.cos(sign * np.pi / 4), np.sin(sign * np.pi / 4), 0, 0], size=[0.004, 0, 0],
+                     group=4)  # fmt: skip
+        finger.add_geom(name=prefix + f"{side}_load_cell_body", type=mujoco.mjtGeom.mjGEOM_BOX,
+                        size=[0.008, 0.004, 0.008], pos=[0, sign * (2 * PAD_HALF_SIZE_M[1] + 0.004), 0],
+                        material="load_cell", contype=0, conaffinity=0, group=2)  # fmt: skip
+        spec.add_sensor(name=prefix + f"{side}_load_cell", type=mujoco.mjtSensor.mjSENS_FORCE,
+                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=prefix + f"{side}_load_cell")  # fmt: skip
+    spec.add_exclude(bodyname1=prefix + "left_pad", bodyname2=prefix + "right_pad")
+    tendon = spec.add_tendon(name=prefix + "fingers")
+    for side in SIDES:
+        tendon.wrap_joint(prefix + f"{side}_finger_slide", 0.5)
+    coupling = spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1=prefix + "left_finger_slide",
+                                 name2=prefix + "right_finger_slide", objtype=mujoco.mjtObj.mjOBJ_JOINT)  # fmt: skip
+    coupling.data[:5] = [0.0, 1.0, 0.0, 0.0, 0.0]
+    # Position servo on the mean finger travel; ctrl is the POS register. Tendon force splits half to each finger.
+    kp, kv = 2 * FINGER_STIFFNESS_N_M, 2 * FINGER_DAMPING_N_S_M
+    travel_per_count = STROKE_PER_COUNT_M / 2
+    act = spec.add_actuator(name=prefix + "fingers", target=prefix + "fingers", trntype=mujoco.mjtTrn.mjTRN_TENDON)
+    act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+    act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+    act.gainprm[0] = kp * travel_per_count
+    act.biasprm[:3] = [-kp * travel_per_count * POS_OPEN, -kp, -kv]
+    act.ctrlrange = [0.0, 255.0]
+    act.forcerange = [-2 * FORCE_RANGE_N[1], 2 * FORCE_RANGE_N[1]]
+
+
+@dataclass
+class RobotiqRegisters:
+    """The requested registers and the read-only status, as on the real gripper."""
+
+    act: int = 0
+    gto: int = 0
+    pos_request: int = 0
+    speed: int = 255
+    force: int = 0
+    sta: int = 0  # 0 reset, 3 active
+    obj: int = 0  # 0 moving, 1 contact opening, 2 contact closing, 3 at target
+    flt: int = 0
+    position: int = 0
+
+
+class RobotiqFirmware:
+    """What the gripper's own controller does: ramp POS at the SPE rate, limit the force by FOR, detect objects."""
+
+    def __init__(self, model, data, prefix: str = "") -> None:
+        import mujoco
+
+        self.model, self.data = model, data
+        self.actuator = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, prefix + "fingers")
+        self.joints = [model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
+                                                           prefix + f"{s}_finger_slide")] for s in SIDES]  # fmt: skip
+        self.dofs = [model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
+                                                        prefix + f"{s}_finger_slide")] for s in SIDES]  # fmt: skip
+        self.registers = RobotiqRegisters()
+        self._target = float(data.ctrl[self.actuator])
+
+    def activate(self) -> None:
+        self.registers.act, self.registers.sta = 1, 3
+        self._target = self.actual_pos()
+
+    def request(self, pos: int, speed: int = 255, force: int = 0) -> None:
+        """SET POS SPE FOR GTO 1."""
+        if self.registers.sta != 3:
+            self.registers.flt = 5  # action delayed: activation must complete first
+            return
+        self.registers.pos_request = int(np.clip(pos, 0, 255))
+        self.registers.speed = int(np.clip(speed, 0, 255))
+        self.registers.force = int(np.clip(force, 0, 255))
+        self.registers.gto = 1
+        self.registers.obj = 0
+        limit = 2 * force_of_for(self.registers.force)
+        self.model.actuator_forcerange[self.actuator] = [-limit, limit]
+
+    def width_m(self) -> float:
+        return STROKE_M - float(sum(self.data.qpos[j] for j in self.joints))
+
+    def actual_pos(self) -> float:
+        return pos_of_width(self.width_m())
+
+    def step(self, dt_s: float) -> None:
+        """Advance the POS ramp by one control period and update the status registers."""
+        r = self.registers
+        if r.sta != 3 or not r.gto:
+            return
+        rate = speed_of_spe(r.speed) / STROKE_PER_COUNT_M  # counts per second
+        # Requests beyond the stroke (POS 0-3, 230-255) mean fully open or closed.
+        error = float(np.clip(r.pos_request, POS_OPEN, POS_CLOSED)) - self._target
+        self._target += float(np.clip(error, -rate * dt_s, rate * dt_s))
+        self.data.ctrl[self.actuator] = self._target
+        actual = self.actual_pos()
+        r.position = round(actual)
+        moving = abs(float(self.data.qvel[self.dofs[0]])) > 1e-3
+        if abs(float(np.clip(r.pos_request, POS_OPEN, POS_CLOSED)) - self._target) > 1e-9 or moving:
+            r.obj = 0
+        elif abs(actual - r.pos_request) > 2.0:
+            r.obj = 2 if r.pos_request > actual else 1
+        else:
+            r.obj = 3

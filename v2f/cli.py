@@ -300,8 +300,7 @@ def _scene_config(args: argparse.Namespace):
     from v2f.sim.config import SceneConfig
 
     source = str(args.config) if args.config else "config"
-    overrides = list(args.set) + ([f"models={args.models}"] if args.models else [])
-    config = build_config(SceneConfig, read_toml_table(args.config, "scene"), overrides, source)
+    config = build_config(SceneConfig, read_toml_table(args.config, "scene"), args.set, source)
     config.validate(source)
     return config
 
@@ -329,7 +328,6 @@ def _add_scene_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--hydration", default="Normal")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, required=True, help="directory to write")
-    p.add_argument("--models", choices=("builtin", "menagerie"), help="robot models (default: the project's own)")
     p.add_argument("--config", type=Path, help="TOML file; its [scene] table sets the twin scene")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one [scene] setting")
 

@@ -7,7 +7,6 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class SceneConfig:
-    models: str = "builtin"  # "builtin" (the project's MJCF) or "menagerie" (needs MENAGERIE_ROOT)
     timestep_s: float = 0.0005  # the stiffest calibrated fruit contact needs it (see contact.py)
     table_height_m: float = 0.75
     robot_base_m: tuple[float, float, float] = (0.0, 0.0, 0.75)
@@ -39,8 +38,6 @@ class SceneConfig:
     def validate(self, source: str = "scene") -> None:
         from v2f.errors import InputError
 
-        if self.models not in ("builtin", "menagerie"):
-            raise InputError(f"{source}: models must be 'builtin' or 'menagerie', got {self.models!r}")
         if not 1e-4 <= self.timestep_s <= 5e-3:
             raise InputError(f"{source}: timestep_s must lie in [1e-4, 5e-3] s, got {self.timestep_s}")
         if self.camera_width < 16 or self.camera_height < 16 or self.camera_fx <= 0 or self.camera_fy <= 0:

@@ -152,3 +152,58 @@ def add_ur10e_servos(spec, prefix: str = "") -> None:
         act.set_to_position(kp=float(SERVO_KP[i]))
         act.ctrlrange = [-JOINT_LIMIT_RAD[i], JOINT_LIMIT_RAD[i]]
         act.forcerange = [-JOINT_TORQUE_LIMIT_NM[i], JOINT_TORQUE_LIMIT_NM[i]]
+
+
+def dh_jacobian(q: ArrayLike) -> np.ndarray:
+    """Geometric Jacobian (6x6: linear rows, then angular) of the flange in the base frame."""
+    q = np.asarray(q, float)
+    origins, axes = [], []
+    pose = np.eye(4)
+    for i in range(6):
+        origins.append(pose[:3, 3].copy())
+        axes.append(pose[:3, 2].copy())
+        joint = np.eye(4)
+        joint[:3, :3] = _rot_z(q[i])
+        fixed = np.eye(4)
+        fixed[:3, 3], fixed[:3, :3] = dh_link_transform(i)
+        pose = pose @ joint @ fixed
+    tip = pose[:3, 3]
+    jac = np.zeros((6, 6))
+    for i in range(6):
+        jac[:3, i] = np.cross(axes[i], tip - origins[i])
+        jac[3:, i] = axes[i]
+    return jac
+
+
+def _rotation_error(current: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Axis-angle vector that rotates `current` onto `target` (both 3x3, base frame)."""
+    delta = target @ current.T
+    angle = np.arccos(np.clip((np.trace(delta) - 1.0) / 2.0, -1.0, 1.0))
+    if angle < 1e-9:
+        return np.zeros(3)
+    axis = np.array([delta[2, 1] - delta[1, 2], delta[0, 2] - delta[2, 0], delta[1, 0] - delta[0, 1]])
+    return axis * angle / (2.0 * np.sin(angle)) if angle < np.pi - 1e-6 else axis
+
+
+def solve_ik(target: np.ndarray, q_start: ArrayLike, tool_offset_m: ArrayLike = (0.0, 0.0, 0.0),
+             tolerance_m: float = 1e-5, max_iterations: int = 500, damping: float = 1e-3,
+             max_step_rad: float = 0.2) -> np.ndarray:  # fmt: skip
+    """Joint angles that put the tool frame (flange + `tool_offset_m` along the flange axes) at `target` (4x4,
+    base frame), by damped least squares from `q_start`; raises ValueError when it does not converge."""
+    q = np.asarray(q_start, float).copy()
+    offset = np.asarray(tool_offset_m, float)
+    for _ in range(max_iterations):
+        flange = dh_forward_kinematics(q)
+        tool_pos = flange[:3, 3] + flange[:3, :3] @ offset
+        error = np.concatenate([target[:3, 3] - tool_pos, _rotation_error(flange[:3, :3], target[:3, :3])])
+        if np.linalg.norm(error[:3]) < tolerance_m and np.linalg.norm(error[3:]) < 1e-4:
+            return q
+        jac = dh_jacobian(q)
+        # The tool point moves with the flange's angular velocity: v_tool = v_flange + w x (R offset).
+        lever = flange[:3, :3] @ offset
+        jac[:3] -= np.cross(lever, jac[3:].T).T
+        step = jac.T @ np.linalg.solve(jac @ jac.T + damping * np.eye(6), error)
+        # Small steps keep the linearisation honest far from the target.
+        q += step * min(1.0, max_step_rad / max(float(np.abs(step).max()), 1e-12))
+        q = np.clip(q, -JOINT_LIMIT_RAD, JOINT_LIMIT_RAD)
+    raise ValueError("inverse kinematics did not converge: the pose may be out of reach")

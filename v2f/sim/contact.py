@@ -56,11 +56,6 @@ def static_contact_force_n(penetration_m: ArrayLike, stiffness: float, dmin: flo
     return stiffness * d**2 * r / (dmax**2 * (1.0 - d) * invweight)
 
 
-def fruit_contact_force_n(body: FruitBody, indentation_m: ArrayLike) -> np.ndarray:
-    """Force on one pad when each of the two pads indents the fruit by `indentation_m` (slow first loading)."""
-    return body.quasi_static_force_n(2.0 * np.asarray(indentation_m, float))[..., 0] if body.n == 1 else None
-
-
 def contact_frequency_rad_s(penetration_m: float, stiffness: float, dmin: float, dmax: float, width_m: float) -> float:
     """Natural frequency of the contact's reference dynamics at penetration r: sqrt(k) d(r) / dmax."""
     return float(np.sqrt(stiffness) * impedance(penetration_m, dmin, dmax, width_m) / dmax)
@@ -78,7 +73,7 @@ def calibrate_contact(body: FruitBody, invweight: float, force_range_n: tuple[fl
     lo, hi = force_range_n
     # Indentation per pad over the range, from the fruit's loading curve (monotonic below bioyield).
     r_grid = np.geomspace(1e-6, body.bioyield_deformation_m[0] / 2.0, 400)
-    f_grid = np.array([float(fruit_contact_force_n(body, r)) for r in r_grid])
+    f_grid = body.quasi_static_force_n(2.0 * r_grid)  # each pad indents by r
     keep = (f_grid >= lo) & (f_grid <= hi)
     if keep.sum() < 5:
         raise ValueError(f"force range {force_range_n} N is outside this fruit's loading curve below bioyield")
@@ -107,4 +102,5 @@ def calibrate_contact(body: FruitBody, invweight: float, force_range_n: tuple[fl
     f_fine = static_contact_force_n(r_fine, k, dmin, dmax, width, invweight)
     r_mujoco = np.interp(f_fit, f_fine, r_fine)
     error = float(np.max(np.abs(r_mujoco / r_fit - 1.0)))
-    return ContactCalibration(k, 2.0 * damping_ratio * np.sqrt(k), float(dmin), float(dmax), width, (lo, hi), error)
+    damping = float(2.0 * damping_ratio * np.sqrt(k))
+    return ContactCalibration(k, damping, float(dmin), float(dmax), width, (float(lo), float(hi)), error)

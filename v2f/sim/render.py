@@ -2,19 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 import v2f.sim  # noqa: F401  (GL backend first)
 from v2f.sim.scene import CAMERAS, Twin
-
-
-@dataclass
-class StereoFrame:
-    rgb: dict[str, np.ndarray]  # camera -> (h, w, 3) uint8
-    depth: dict[str, np.ndarray]  # camera -> (h, w) float32, metres along the optical axis
-    mask: dict[str, np.ndarray]  # camera -> (h, w) bool, the date's visible pixels
 
 
 def camera_intrinsics(twin: Twin) -> dict:
@@ -86,10 +77,3 @@ class StereoRenderer:
 
         seg = self._render(camera, "segmentation")
         return (seg[:, :, 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & (seg[:, :, 0] == self.twin.ids.date_visual)
-
-    def frame(self, cameras: tuple[str, ...] = CAMERAS) -> StereoFrame:
-        return StereoFrame(
-            rgb={c: self.rgb(c) for c in cameras},
-            depth={c: self.depth(c) for c in cameras},
-            mask={c: self.mask(c) for c in cameras},
-        )

@@ -58,7 +58,7 @@ def look_at_quat(position: np.ndarray, target: np.ndarray, up: np.ndarray) -> np
     return quat
 
 
-def _materials(spec, assets: dict[str, bytes], rng: np.random.Generator) -> None:
+def _materials(spec) -> None:
     import mujoco
 
     def material(name: str, rgba, specular=0.3, shininess=0.3, reflectance=0.0, texture=None, texrepeat=None):
@@ -183,7 +183,7 @@ def build_spec(config: SceneConfig, date: DateInstance | None, rng: np.random.Ge
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = config.impratio
     assets: dict[str, bytes] = {}
-    _materials(spec, assets, rng)
+    _materials(spec)
     _world(spec, config, rng)
     base = spec.worldbody.add_body(name="ur10e_base", pos=list(config.robot_base_m))
     base.add_geom(name="ur10e_base_geom", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.095, 0.045, 0],
@@ -200,13 +200,13 @@ def build_spec(config: SceneConfig, date: DateInstance | None, rng: np.random.Ge
             spec.add_pair(name=f"{side}_pad_date", geomname1=f"{side}_pad", geomname2=DATE_COLLISION, condim=4,
                           friction=[config.pad_friction, config.pad_friction, 0.002, 0.0001, 0.0001])  # fmt: skip
     key = spec.add_key(name="home")
-    key.qpos = _home_qpos(spec, date)
+    key.qpos = _home_qpos(date)
     key.ctrl = [*HOME_Q.tolist(), robotiq.POS_OPEN]
     spec.assets = assets
     return spec, assets
 
 
-def _home_qpos(spec, date: DateInstance | None) -> list[float]:
+def _home_qpos(date: DateInstance | None) -> list[float]:
     qpos = [*HOME_Q.tolist(), 0.0, 0.0]
     if date is not None:
         half_yaw = date.yaw_rad / 2

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import json
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -112,7 +112,6 @@ def export_scene(twin: Twin, out: Path) -> Path:
         mujoco.MjModel.from_xml_path(str(out / "scene.xml"))
     except ValueError as exc:  # an export that does not load again is a bug, not a user mistake
         raise RuntimeError(f"exported scene does not compile: {exc}") from exc
-    atomic_write_json(out / "scene.meta.json", {"assets": sorted(twin.assets), "mujoco": mujoco.__version__,
-                                               "calibration": json.loads(json.dumps(twin.calibration.__dict__,
-                                                                                     default=float))})  # fmt: skip
+    meta = {"assets": sorted(twin.assets), "mujoco": mujoco.__version__, "calibration": asdict(twin.calibration)}
+    atomic_write_json(out / "scene.meta.json", meta)
     return out / "scene.xml"

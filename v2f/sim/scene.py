@@ -38,10 +38,6 @@ class DateInstance:
     yaw_rad: float = 0.0
     set_per_side_m: float = 0.0  # residual flattening shown by the mesh
 
-    @property
-    def mass_kg(self) -> float:
-        return self.sample.mass_kg
-
 
 def look_at_quat(position: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
     """MuJoCo camera orientation (looks along its -z, x to the right of the image) towards `target`."""
@@ -158,7 +154,7 @@ def add_date(spec, assets: dict[str, bytes], date: DateInstance, config: SceneCo
     body.add_freejoint(name="date_free")
     # Inertia of the solid ellipsoid of the mesh's extents; the mass is the fruit's (volume x density).
     a, b, c = mesh.length_m / 2, mesh.width_m / 2, mesh.thickness_m / 2
-    m = date.mass_kg * config.density_scale
+    m = date.sample.mass_kg * config.density_scale
     body.explicitinertial = True
     body.mass = m
     body.ipos = [0.0, 0.0, 0.0]  # MjSpec otherwise takes the body's own position as the centre of mass
@@ -240,7 +236,6 @@ class Twin:
         self.model = self.spec.compile()
         if self.date is not None:
             self.calibration = self._calibrate_contact()
-            self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         self.ids = _Ids(self.model)
         self.reset()
@@ -258,9 +253,12 @@ class Twin:
         bioyield_force = float(fruit.quasi_static_force_n(fruit.bioyield_deformation_m)[0])
         force_range = (min(0.05, 0.2 * bioyield_force), OPERATING_FRACTION_OF_BIOYIELD * bioyield_force)
         calibration = calibrate_contact(fruit, invweight, force_range, self.config.timestep_s)
+        # Into the spec for export, and into the compiled model so it needs no second compile.
         for pair in self.spec.pairs:
             pair.solref = calibration.solref
             pair.solimp = calibration.solimp
+        self.model.pair_solref[:] = calibration.solref
+        self.model.pair_solimp[:] = calibration.solimp
         return calibration
 
     def reset(self) -> None:

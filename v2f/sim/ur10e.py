@@ -51,18 +51,23 @@ def dh_link_transform(index: int) -> tuple[np.ndarray, np.ndarray]:
     return np.array([DH_A[index], 0.0, DH_D[index]]), _rot_x(DH_ALPHA[index])
 
 
-def dh_forward_kinematics(q: ArrayLike) -> np.ndarray:
-    """4x4 pose of the tool flange in the base frame, from UR's DH parameters (the controller's getActualTCPPose
-    with a zero TCP offset)."""
+def dh_frames(q: ArrayLike) -> list[np.ndarray]:
+    """The seven 4x4 DH frames in the base frame: frame i carries joint i+1's axis (its z); the last is the flange."""
     q = np.asarray(q, float)
-    pose = np.eye(4)
+    frames = [np.eye(4)]
     for i in range(6):
         joint = np.eye(4)
         joint[:3, :3] = _rot_z(q[i])
         fixed = np.eye(4)
         fixed[:3, 3], fixed[:3, :3] = dh_link_transform(i)
-        pose = pose @ joint @ fixed
-    return pose
+        frames.append(frames[-1] @ joint @ fixed)
+    return frames
+
+
+def dh_forward_kinematics(q: ArrayLike) -> np.ndarray:
+    """4x4 pose of the tool flange in the base frame, from UR's DH parameters (the controller's getActualTCPPose
+    with a zero TCP offset)."""
+    return dh_frames(q)[-1]
 
 
 def _mat_to_quat(rot: np.ndarray) -> list[float]:
@@ -156,22 +161,12 @@ def add_ur10e_servos(spec, prefix: str = "") -> None:
 
 def dh_jacobian(q: ArrayLike) -> np.ndarray:
     """Geometric Jacobian (6x6: linear rows, then angular) of the flange in the base frame."""
-    q = np.asarray(q, float)
-    origins, axes = [], []
-    pose = np.eye(4)
-    for i in range(6):
-        origins.append(pose[:3, 3].copy())
-        axes.append(pose[:3, 2].copy())
-        joint = np.eye(4)
-        joint[:3, :3] = _rot_z(q[i])
-        fixed = np.eye(4)
-        fixed[:3, 3], fixed[:3, :3] = dh_link_transform(i)
-        pose = pose @ joint @ fixed
-    tip = pose[:3, 3]
+    frames = dh_frames(q)
+    tip = frames[-1][:3, 3]
     jac = np.zeros((6, 6))
-    for i in range(6):
-        jac[:3, i] = np.cross(axes[i], tip - origins[i])
-        jac[3:, i] = axes[i]
+    for i, frame in enumerate(frames[:6]):
+        jac[:3, i] = np.cross(frame[:3, 2], tip - frame[:3, 3])
+        jac[3:, i] = frame[:3, 2]
     return jac
 
 

@@ -323,6 +323,59 @@ def cmd_sim_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _vision_config(args: argparse.Namespace):
+    from v2f.config import build_config, read_toml_table
+    from v2f.vision.config import VisionConfig
+
+    source = str(args.config) if args.config else "config"
+    config = build_config(VisionConfig, read_toml_table(args.config, "vision"), args.set, source)
+    config.validate(source)
+    return config
+
+
+def cmd_vision_measure(args: argparse.Namespace) -> int:
+    from v2f.vision.io import read_depth, read_intrinsics, read_rgb
+    from v2f.vision.measure import stereo_depth
+    from v2f.vision.pipeline import measure_frame
+    from v2f.vision.segment import make_segmenter
+
+    config = _vision_config(args)
+    intrinsics = read_intrinsics(args.intrinsics)
+    left = read_rgb(args.left)
+    if args.depth is not None:
+        depth = read_depth(args.depth)
+    elif args.right is not None:
+        right = read_rgb(args.right)
+        if right.shape != left.shape:
+            raise InputError(f"{args.right}: size {right.shape[1]}x{right.shape[0]} differs from the left image's")
+        depth = stereo_depth(left, right, intrinsics)
+    else:
+        raise InputError("--right or --depth: one is needed for metric size")
+    detections = measure_frame(left, depth, intrinsics, config, make_segmenter(config), source=str(args.left))
+    records = [d.measurement.to_json() | {"score": d.score} for d in detections]
+    print(json.dumps(records[0] if config.multiple == "refuse" else records, indent=2))
+    return 0
+
+
+def cmd_vision_eval(args: argparse.Namespace) -> int:
+    from v2f.io import atomic_write_text
+    from v2f.vision.evaluate import default_segmenters, evaluate_vision, summarise
+
+    config = _vision_config(args)
+    frame = evaluate_vision(args.n, args.seed, config, default_segmenters(config), progress=not args.json)
+    table = summarise(frame)
+    if args.out:
+        atomic_write_text(args.out, frame.to_csv(index=False))
+    if args.json:
+        print(json.dumps({"n": args.n, "seed": args.seed, "summary": table.to_dict(orient="records")}, indent=2))
+    else:
+        import pandas as pd
+
+        with pd.option_context("display.width", 220, "display.max_columns", 20):
+            print(table.round(3).to_string(index=False))
+    return 0
+
+
 def _add_scene_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cultivar", default="Ajwa")
     p.add_argument("--hydration", default="Normal")
@@ -420,6 +473,25 @@ def build_parser() -> argparse.ArgumentParser:
     export = ssub.add_parser("export", help="the assembled scene as a self-contained scene.xml with its assets")
     _add_scene_options(export)
     export.set_defaults(func=cmd_sim_export)
+
+    vision = sub.add_parser("vision", help="segment, refine and measure a date from images")
+    vsub = vision.add_subparsers(dest="vision_command", required=True)
+    measure = vsub.add_parser("measure", help="Y0, Z0, A0, V0 of the date in an image, as JSON")
+    measure.add_argument("--left", type=Path, required=True, help="left (reference) RGB image")
+    measure.add_argument("--right", type=Path, help="right image of a rectified pair: depth by StereoSGBM")
+    measure.add_argument("--depth", type=Path, help="depth of the left image (.npy, metres along the optical axis)")
+    measure.add_argument("--intrinsics", type=Path, required=True, help="intrinsics.json (v2f sim render writes one)")
+    measure.add_argument("--config", type=Path, help="TOML file; its [vision] table sets the pipeline")
+    measure.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one setting")
+    measure.set_defaults(func=cmd_vision_measure)
+    veval = vsub.add_parser("eval", help="score the segmenters on fresh twin renders against ground truth")
+    veval.add_argument("--n", type=int, default=100, help="number of scenes")
+    veval.add_argument("--seed", type=int, default=0)
+    veval.add_argument("--json", action="store_true", help="print the summary as JSON")
+    veval.add_argument("--out", type=Path, help="also write the per-scene rows as CSV")
+    veval.add_argument("--config", type=Path, help="TOML file; its [vision] table sets the pipeline")
+    veval.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one setting")
+    veval.set_defaults(func=cmd_vision_eval)
 
     demo = sub.add_parser("demo", help="the main job: lab data, Table I, a trained model and set-points")
     demo.add_argument("--out", type=Path, default=Path("runs/demo"))

@@ -27,9 +27,10 @@ class SceneConfig:
     camera_cx: float = 336.0
     camera_cy: float = 188.0
     camera_baseline_m: float = 0.063
-    # Straight down from 0.22 m over the stands; the arm grasps from the side, below the camera.
-    camera_position_m: tuple[float, float, float] = (0.55, 0.0, 1.01)  # middle of the pair
-    camera_target_m: tuple[float, float, float] = (0.55, 0.0, 0.79)
+    # Straight down from 0.22 m over the pick stand (the place stand is in view too); the arm grasps from the
+    # side, below the camera. On the optical axis the silhouette's width is the fruit's caliper width.
+    camera_position_m: tuple[float, float, float] = (0.55, -0.05, 1.01)  # middle of the pair
+    camera_target_m: tuple[float, float, float] = (0.55, -0.05, 0.79)
     camera_up_m: tuple[float, float, float] = (1.0, 0.0, 0.0)  # world direction that is up in the image
     camera_jitter_m: float = 0.0  # random offset of the camera position per scene (domain randomisation)
     light_jitter: float = 0.0  # random relative change of the light intensities

@@ -47,7 +47,7 @@
       <geom name="place_stand" size="0.025 0.006 0.0125" pos="0 0 0.0125" type="box" conaffinity="3" friction="0.6" material="stand"/>
       <geom size="0.03 0.03 0.002" pos="0 0 0.002" type="box" conaffinity="3" material="stand"/>
     </body>
-    <body name="zed" pos="0.55 0 1.01" quat="0.707107 0 0 -0.707107">
+    <body name="zed" pos="0.55 -0.05 1.01" quat="0.707107 0 0 -0.707107">
       <camera name="zed_left" resolution="672 376" pos="-0.0315 0 0" sensorsize="0.000672 0.000376" focalpixel="366 366"/>
       <camera name="zed_right" resolution="672 376" pos="0.0315 0 0" sensorsize="0.000672 0.000376" focalpixel="366 366"/>
     </body>

@@ -1,0 +1,194 @@
+"""Metric size of a date from its contour, a depth map and the camera: Y0, Z0, A0, V0 and orientation.
+
+The fruit's length axis lies in the plane parallel to the table through its centre: the top of the fruit (the
+nearest depth under the mask) less half its thickness (the width times `thickness_ratio`). Back-projecting the
+contour onto that plane gives the axis (principal direction) and the centre. Each contour pixel's ray is tangent to
+the fruit, so for a body of (near) revolution its closest approach to the axis is the fruit's radius at that point
+along the axis: the outline in (position along the axis, signed radius) is the top view without the perspective
+bias of an off-axis camera. Z0 is its length, Y0 its width, A0 its area, and V0 = 2/3 A0 Y0 (the paper's volume).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from v2f.errors import InputError
+from v2f.vision.contour import fourier_smooth, polygon_area
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+    baseline_m: float | None = None
+    camera_to_world: np.ndarray | None = None  # 4x4, OpenCV camera axes; None: the camera looks straight down
+
+    @classmethod
+    def from_json(cls, data: dict, source: str = "intrinsics") -> Intrinsics:
+        try:
+            values = {k: float(data[k]) for k in ("fx", "fy", "cx", "cy")}
+            size = {k: int(data[k]) for k in ("width", "height")}
+        except KeyError as exc:
+            raise InputError(f"{source}: missing {exc.args[0]}") from None
+        except (TypeError, ValueError):
+            raise InputError(f"{source}: fx, fy, cx, cy, width and height must be numbers") from None
+        if values["fx"] <= 0 or values["fy"] <= 0 or size["width"] <= 0 or size["height"] <= 0:
+            raise InputError(f"{source}: focal lengths and image size must be positive")
+        pose = None
+        camera = data.get("depth_camera")
+        extrinsics = data.get("extrinsics", {})
+        if camera in extrinsics:
+            pose = np.asarray(extrinsics[camera]["camera_to_world"], float)
+            if pose.shape != (4, 4):
+                raise InputError(f"{source}: extrinsics of {camera} must be a 4x4 matrix")
+        baseline = data.get("baseline_m")
+        return cls(**values, **size, baseline_m=float(baseline) if baseline else None, camera_to_world=pose)
+
+    def rays(self, points_xy: np.ndarray) -> np.ndarray:
+        """Camera-frame rays (z = 1) through pixel positions (x right, y down, integers at pixel centres)."""
+        u, v = points_xy[:, 0] + 0.5, points_xy[:, 1] + 0.5
+        return np.stack([(u - self.cx) / self.fx, (v - self.cy) / self.fy, np.ones_like(u)], axis=1)
+
+
+@dataclass(frozen=True)
+class Measurement:
+    Y0_cm: float
+    Z0_cm: float
+    A0_cm2: float
+    V0_cm3: float
+    orientation_deg: float  # of the length axis: in the world's xy-plane with extrinsics, else in the image
+    centre_m: tuple[float, float, float]  # fruit centre, world frame with extrinsics, else camera frame
+    top_depth_m: float
+    area_px: int
+
+    def to_json(self) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+
+def _plane_points(contour: np.ndarray, intrinsics: Intrinsics, top_camera: np.ndarray, drop_m: float):
+    """Contour back-projected onto the plane `drop_m` below the top point, with the plane's up normal; camera frame."""
+    if intrinsics.camera_to_world is not None:
+        up = intrinsics.camera_to_world[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    else:
+        up = np.array([0.0, 0.0, -1.0])
+    rays = intrinsics.rays(contour)
+    level = float(up @ top_camera) - drop_m
+    scale = level / (rays @ up)
+    return rays * scale[:, None], up
+
+
+def _unit(vectors: np.ndarray) -> np.ndarray:
+    return vectors / np.linalg.norm(vectors, axis=1, keepdims=True)
+
+
+def _tangent_profile(rays: np.ndarray, centre: np.ndarray, axis: np.ndarray,
+                     side: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """For unit rays from the camera origin: the position along the axis line (through `centre`) of their closest
+    approach, and their distance from the axis there, signed by the side of the axis they pass."""
+    # Closest points between the lines t r and centre + s axis (r, axis unit vectors).
+    b = rays @ axis
+    d = rays @ centre
+    e = centre @ axis
+    denom = 1.0 - b**2
+    t = (d - b * e) / denom
+    s = (b * d - e) / denom
+    gap = rays * t[:, None] - (centre + s[:, None] * axis)
+    return s, np.linalg.norm(gap, axis=1) * np.sign(gap @ side)
+
+
+def _narrowest_axis(rays: np.ndarray, centre: np.ndarray, first_guess: np.ndarray, up: np.ndarray,
+                    search_deg: float = 10.0) -> np.ndarray:  # fmt: skip
+    """The length axis: near the silhouette's principal direction (biased by perspective off the optical axis), the
+    direction across which the fruit is narrowest (the minimum-width caliper of a convex outline)."""
+    from scipy.optimize import minimize_scalar
+
+    guess = first_guess / np.linalg.norm(first_guess)
+    across = np.cross(up, guess)
+
+    def direction(angle: float) -> np.ndarray:
+        return np.cos(angle) * guess + np.sin(angle) * across
+
+    def width(angle: float) -> float:
+        axis = direction(angle)
+        return float(np.ptp(_tangent_profile(rays, centre, axis, np.cross(up, axis))[1]))
+
+    bound = np.radians(search_deg)
+    best = minimize_scalar(width, bounds=(-bound, bound), method="bounded", options={"xatol": 1e-4})
+    return direction(float(best.x))
+
+
+def measure_contour(contour: np.ndarray, mask: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics,
+                    thickness_ratio: float, harmonics: int = 0) -> Measurement:  # fmt: skip
+    """Measure one date; raises InputError when the depth under its mask is missing or invalid.
+
+    With `harmonics` > 0 the extents (Y0, Z0) come from the Fourier-smoothed contour, the area from the contour
+    itself: a maximum is biased outward by noise, an integral is not.
+    """
+    values = depth[mask]
+    valid = values[np.isfinite(values) & (values > 0)]
+    if valid.size < max(10, 0.5 * values.size):
+        raise InputError("depth: missing or invalid under the date's mask (need finite, positive metres)")
+    top_depth = float(np.percentile(valid, 1.0))
+    rows, cols = np.nonzero(mask & (depth <= top_depth))
+    top_camera = intrinsics.rays(np.array([[cols.mean(), rows.mean()]]))[0] * top_depth
+    smooth = fourier_smooth(contour, harmonics) if harmonics else contour
+    rays = _unit(intrinsics.rays(contour))
+    smooth_rays = _unit(intrinsics.rays(smooth))
+    width = 0.0
+    points, up = _plane_points(contour, intrinsics, top_camera, 0.0)
+    for _ in range(4):  # axis height and direction depend on what they measure: a fixed point, a few steps
+        centre = points.mean(axis=0)
+        _, _, axes = np.linalg.svd(points - centre, full_matrices=False)
+        axis = _narrowest_axis(smooth_rays, centre, axes[0] - up * (axes[0] @ up), up)
+        side = np.cross(up, axis)
+        along, signed = _tangent_profile(smooth_rays, centre, axis, side)
+        width = float(np.ptp(signed))
+        # Next estimate: the plane below the top by half the thickness, and the rays' tangent points in it.
+        plane, _ = _plane_points(contour, intrinsics, top_camera, 0.5 * thickness_ratio * width)
+        points = plane
+    length = float(np.ptp(along))
+    area = abs(polygon_area(np.stack(_tangent_profile(rays, centre, axis, side), axis=1)))
+    if intrinsics.camera_to_world is not None:
+        rot, trans = intrinsics.camera_to_world[:3, :3], intrinsics.camera_to_world[:3, 3]
+        axis_out = rot @ axis
+        centre = rot @ centre + trans
+    else:
+        axis_out = axis
+    # Orientation of the length axis (an axis, so within +-90 deg).
+    orientation = (float(np.degrees(np.arctan2(axis_out[1], axis_out[0]))) + 90.0) % 180.0 - 90.0
+    return Measurement(
+        Y0_cm=width * 100,
+        Z0_cm=length * 100,
+        A0_cm2=area * 1e4,
+        V0_cm3=2.0 / 3.0 * area * width * 1e6,
+        orientation_deg=orientation,
+        centre_m=tuple(float(v) for v in centre),
+        top_depth_m=top_depth,
+        area_px=int(mask.sum()),
+    )
+
+
+def stereo_depth(left_rgb: np.ndarray, right_rgb: np.ndarray, intrinsics: Intrinsics,
+                 max_disparity: int = 256) -> np.ndarray:  # fmt: skip
+    """Depth (m) of a rectified pair by StereoSGBM, Z = f B / d; NaN where the match fails."""
+    import cv2
+
+    if intrinsics.baseline_m is None:
+        raise InputError("intrinsics: baseline_m is needed for stereo depth")
+    left = cv2.cvtColor(left_rgb, cv2.COLOR_RGB2GRAY)
+    right = cv2.cvtColor(right_rgb, cv2.COLOR_RGB2GRAY)
+    block = 5
+    matcher = cv2.StereoSGBM_create(minDisparity=0, numDisparities=max_disparity, blockSize=block,
+                                    P1=8 * block * block, P2=32 * block * block, uniquenessRatio=5,
+                                    speckleWindowSize=100, speckleRange=2, mode=cv2.STEREO_SGBM_MODE_HH)  # fmt: skip
+    disparity = matcher.compute(left, right).astype(np.float32) / 16.0
+    depth = np.full(disparity.shape, np.nan, np.float32)
+    good = disparity > 0.5
+    depth[good] = intrinsics.fx * intrinsics.baseline_m / disparity[good]
+    return depth

@@ -2,8 +2,9 @@
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
-# The CPU build of PyTorch; override with TORCH_SPEC='torch' for the default build of your platform.
-TORCH_SPEC ?= torch==2.13.0
+# PyTorch with torchvision (Mask R-CNN); this pair is a CUDA build that also runs on the CPU.
+# Override with TORCH_SPEC='torch torchvision' for the default builds of your platform.
+TORCH_SPEC ?= torch==2.14.1 torchvision==0.29.1
 OUT ?= runs/demo
 
 .PHONY: demo test setup lint bench
@@ -11,8 +12,8 @@ OUT ?= runs/demo
 $(VENV)/.installed: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q "$(TORCH_SPEC)"
-	$(BIN)/python -m pip install -q -e ".[dev]"
+	$(BIN)/python -m pip install -q $(TORCH_SPEC)
+	$(BIN)/python -m pip install -q -e ".[dev,vision]"
 	touch $@
 
 setup: $(VENV)/.installed

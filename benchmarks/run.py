@@ -1,6 +1,6 @@
 """Benchmarks (not timed tests): dataset generation, the whole `v2f cv`, the twin's step rate and render times.
 
-Run: python benchmarks/run.py [--n 500] [--only lab|twin] [--out benchmarks/results.json]
+Run: python benchmarks/run.py [--n 500] [--only lab|twin|vision|episode] [--out benchmarks/results.json]
 Targets from the issues: 500 samples in under 30 s; the full cv (13 models x 5 folds) in under 60 s, on 2 cores.
 The twin's figures are reported: raw mj_step of the full scene on one core, and RGB, depth and segmentation
 render times at the ZED's VGA resolution (672x376).
@@ -81,11 +81,66 @@ def bench_twin(seed: int) -> dict:
     return results
 
 
+def bench_vision(seed: int) -> dict:
+    """Latency per frame on one core: classical segmentation with and without the active contour, and measurement."""
+    import torch
+
+    from v2f.vision.config import VisionConfig
+    from v2f.vision.evaluate import evaluate_vision, summarise
+    from v2f.vision.segment import ClassicalSegmenter
+
+    torch.set_num_threads(1)
+    config = VisionConfig()
+    frame = evaluate_vision(20, seed + 1000, config, {"classical": ClassicalSegmenter(config)}, progress=False)
+    table = summarise(frame)
+    results = {}
+    for refined in (False, True):
+        row = table[(table.cultivar == "all") & (table.refined == refined)].iloc[0]
+        tag = "with" if refined else "without"
+        _row(f"vision: classical {tag} refinement (ms/frame)", row.latency_ms_median, 30.0)
+        results[f"classical_{tag}_refinement_ms"] = float(row.latency_ms_median)
+    return results
+
+
+def bench_episode(seed: int) -> dict:
+    """One twin episode: wall time, and the controller loop's step rate against raw mj_step on the same model."""
+    import mujoco
+
+    from v2f.control.episode import EpisodeConfig, run_episode
+    from v2f.lab.dataset import make_dataset
+    from v2f.model.v2f_model import V2FModel
+
+    frame = make_dataset(300, seed, progress=False)
+    model = V2FModel(alpha=0.2, seed=seed, n_members=2, epochs=400).fit(frame)
+    eps = frame[frame.hydration_state == "Normal"].groupby("date_type")["eps_y"].median()
+    metadata = {"eps_y_prior": {"by_group": {}, "by_cultivar": {k: float(v) for k, v in eps.items()}}}
+    start = time.perf_counter()
+    result = run_episode(EpisodeConfig(cultivar="Barhi", seed=seed), model, metadata, rescan_deformed=False)
+    wall = time.perf_counter() - start
+    log, world = result.log, result.world
+    # The control loop runs from the approach to the re-scan: arm moves with IK, the gripper loop, no rendering.
+    sim_span = log.phase_times_s["rescan"] - log.phase_times_s["approach"] - result.config.controller.rescan_delay_s
+    wall_span = log.wall_times_s["rescan"] - log.wall_times_s["approach"]
+    loop_rate = sim_span / world.model.opt.timestep / wall_span
+    m, d = world.model, mujoco.MjData(world.model)
+    steps = 20000
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(m, d)
+    raw_rate = steps / (time.perf_counter() - t0)
+    _row("episode: wall time, Barhi (s)", wall)
+    _row("episode: simulated time (s)", world.samples[-1].time_s)
+    _row("episode: controller loop (steps/s)", loop_rate)
+    _row("episode: loop / raw mj_step", loop_rate / raw_rate, 0.5)
+    return {"wall_seconds": wall, "sim_seconds": world.samples[-1].time_s, "loop_steps_per_second": loop_rate,
+            "raw_steps_per_second": raw_rate, "ratio": loop_rate / raw_rate}  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--n", type=int, default=500)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--only", choices=("lab", "twin"))
+    parser.add_argument("--only", choices=("lab", "twin", "vision", "episode"))
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results.json"))
     args = parser.parse_args()
 
@@ -95,6 +150,10 @@ def main() -> None:
         results["lab"] = bench_lab(args.n, args.seed)
     if args.only in (None, "twin"):
         results["twin"] = bench_twin(args.seed)
+    if args.only in (None, "vision"):
+        results["vision"] = bench_vision(args.seed)
+    if args.only in (None, "episode"):
+        results["episode"] = bench_episode(args.seed)
     atomic_write_json(args.out, results)
 
 

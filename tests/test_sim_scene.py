@@ -11,7 +11,7 @@ from v2f.lab.sampling import draw_fruit, material_of, sample_rng
 from v2f.physics.fruit import FruitBody
 from v2f.sim import gripper as robotiq
 from v2f.sim.config import SceneConfig
-from v2f.sim.contact import static_contact_force_n
+from v2f.sim.contact import LAB_RATE_M_S, static_contact_force_n
 from v2f.sim.render import StereoRenderer, camera_intrinsics
 from v2f.sim.scene import Twin, build_spec
 from v2f.sim.snapshot import export_scene, make_twin
@@ -121,7 +121,8 @@ def test_gripper_force_range_on_a_rigid_block(force_register, expected_n):
     for _ in range(1500):
         firmware.step(model.opt.timestep)
         mujoco.mj_step(model, data)
-    assert firmware.width_m() == pytest.approx(0.04, abs=1e-3)
+    # The fingers stop where both pad layers are fully compressed against the 40 mm block.
+    assert firmware.width_m() == pytest.approx(0.04 - 2 * robotiq.PAD_LAYER_TRAVEL_M, abs=5e-3)
     for side in robotiq.SIDES:
         sensor = model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, f"{side}_load_cell")]
         assert data.sensordata[sensor + 2] == pytest.approx(expected_n, rel=0.02)
@@ -159,13 +160,14 @@ def test_contact_law_matches_a_resting_body():
 
 @pytest.mark.parametrize("cultivar,hydration", [("Ajwa", "Normal"), ("Sagai", "Normal"), ("Barhi", "Dried")])
 def test_pad_penetration_is_the_fruit_indentation(cultivar, hydration):
-    """Squeeze slowly through the operating range: penetration stays within 20 % of the fruit's own indentation."""
+    """Squeeze slowly through the operating range: penetration stays within 20 % of the fruit's own indentation
+    (its loading curve at the lab's rate)."""
     twin = make_twin(CONFIG, cultivar, hydration, 2, smooth=True)
     hold_between_pads(twin)
     sample = twin.date.sample
     fruit = FruitBody(sample.width_m, sample.length_m, material_of([sample]))
     grid_r = np.geomspace(1e-6, fruit.bioyield_deformation_m[0] / 2, 2000)
-    grid_f = fruit.quasi_static_force_n(2 * grid_r)
+    grid_f = fruit.ramp_force_n(2 * grid_r, LAB_RATE_M_S)[:, 0]
     lo, hi = twin.calibration.force_range_n
     firmware = robotiq.RobotiqFirmware(twin.model, twin.data)
     firmware.activate()
@@ -189,8 +191,7 @@ def test_pad_penetration_is_the_fruit_indentation(cultivar, hydration):
 
 
 def test_rendered_mask_area_matches_the_projected_ellipse():
-    twin = make_twin(SceneConfig(camera_target_m=(0.55, -0.05, 0.79), camera_position_m=(0.55, -0.05, 1.01)),
-                     "Barhi", "Normal", 4, smooth=True)  # fmt: skip
+    twin = make_twin(CONFIG, "Barhi", "Normal", 4, smooth=True)  # the camera looks straight down at the pick stand
     with StereoRenderer(twin) as renderer:
         mask = renderer.mask()
         depth = renderer.depth()

@@ -28,16 +28,21 @@ def _rendered(cultivar: str, seed: int, **scene):
         return twin, renderer.rgb(), renderer.depth(), renderer.mask(), Intrinsics.from_json(camera_intrinsics(twin))
 
 
-@pytest.mark.parametrize("cultivar", ["Ajwa", "Barhi", "Sagai"])
-def test_classical_segmentation_and_measurement_against_the_renderer(cultivar):
-    twin, rgb, depth, truth, intrinsics = _rendered(cultivar, 11)
-    (detection,) = measure_frame(rgb, depth, intrinsics, CONFIG, ClassicalSegmenter(CONFIG))
-    assert mask_iou(contour_mask(detection.contour, truth.shape), truth) > 0.97
-    mesh, m = twin.date.mesh, detection.measurement
-    assert m.Y0_cm == pytest.approx(mesh.width_m * 100, abs=0.06)
-    assert m.Z0_cm == pytest.approx(mesh.length_m * 100, abs=0.06)
-    assert m.A0_cm2 == pytest.approx(mesh.projected_area_m2() * 1e4, rel=0.03)
-    assert np.allclose(m.centre_m[:2], twin.data.xpos[twin.ids.date_body][:2], atol=1e-3)
+def test_classical_segmentation_and_measurement_against_the_renderer():
+    """Three fruits per cultivar: IoU with the rendered mask; the issue's targets on the median errors of the nine."""
+    errors = []
+    for cultivar in ("Ajwa", "Barhi", "Sagai"):
+        for seed in (11, 12, 13):
+            twin, rgb, depth, truth, intrinsics = _rendered(cultivar, seed)
+            (detection,) = measure_frame(rgb, depth, intrinsics, CONFIG, ClassicalSegmenter(CONFIG))
+            assert mask_iou(contour_mask(detection.contour, truth.shape), truth) > 0.97
+            mesh, m = twin.date.mesh, detection.measurement
+            errors.append([abs(m.Y0_cm - mesh.width_m * 100) * 10, abs(m.Z0_cm - mesh.length_m * 100) * 10,
+                           abs(m.A0_cm2 / (mesh.projected_area_m2() * 1e4) - 1) * 100])  # fmt: skip
+            assert np.allclose(m.centre_m[:2], twin.data.xpos[twin.ids.date_body][:2], atol=1e-3)
+    y0, z0, a0 = np.median(errors, axis=0)
+    assert y0 <= 0.3 and z0 <= 0.3 and a0 <= 2.0, errors
+    assert np.max(errors, axis=0)[:2].max() < 1.0, errors
 
 
 def test_refined_contour_stays_within_the_band():

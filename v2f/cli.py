@@ -254,45 +254,55 @@ def cmd_predict(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """Until the twin exists: the lab dataset, Table I under GroupKFold, a trained model and its Normal set-points."""
+    """The paper's experiment in the twin: one episode per cultivar at Normal hydration, Table III, a recording."""
+    from v2f.control.episode import run_episode
+    from v2f.control.runs import episode_config, load_or_train, table3_csv
     from v2f.io import atomic_write_json, atomic_write_text
-    from v2f.lab.compression import CompressionTestConfig
-    from v2f.lab.dataset import dataset_metadata, make_dataset, to_csv_text
-    from v2f.model.artifacts import save_model
-    from v2f.model.evaluate import evaluate
-    from v2f.model.setpoint import GraspEnvelopeConfig, compute_setpoint
-    from v2f.model.v2f_model import V2FModel
+    from v2f.plots import plot_force_traces
+    from v2f.viz.rerun_log import write_recording
 
     out = _run_dir(args.out)
-    config = CompressionTestConfig()
-    frame = make_dataset(args.n, args.seed, config, progress=True)
-    data = out / "dataset.csv"
-    atomic_write_text(data, to_csv_text(frame))
-    atomic_write_json(out / "dataset.csv.meta.json", dataset_metadata(args.n, args.seed, config))
-    evaluation = evaluate(frame, alpha=args.alpha, seed=args.seed, progress=True)
-    write_evaluation(evaluation, out, {"data": str(data), "data_sha256": _data_hash(data), "alpha": args.alpha,
-                                       "seed": args.seed})  # fmt: skip
-    model = V2FModel(alpha=args.alpha, seed=args.seed).fit(frame)
-    prior = frame[frame.hydration_state == "Normal"].groupby("date_type")
-    eps = prior["eps_y"].median()
-    save_model(model, out / "model", {"data": {"path": str(data), "sha256": _data_hash(data), "rows": len(frame)},
-                                      "eps_y_prior": {"by_group": {}, "by_cultivar": {k: float(v) for k, v in eps.items()}}})  # fmt: skip
-    lines = ["cultivar,hydration,area_cm2,sigma_hat_kPa,F_y_N,F_set_N,F_slip_N,slip_margin,feasible"]
-    for cultivar, group in prior:
-        row = {
-            "date_type": cultivar,
-            "hydration_state": "Normal",
-            **group[["Y0_cm", "Z0_cm", "A0_cm2", "V0_cm3", "eps_y"]].median().to_dict(),
-        }
-        sp = compute_setpoint(model, row, GraspEnvelopeConfig())
-        lines.append(f"{cultivar},Normal,{sp.area_cm2:.3f},{sp.sigma_hat_kPa:.3f},{sp.F_y_N:.3f},{sp.F_set_N:.3f},"
-                     f"{sp.F_slip_N:.3f},{sp.slip_margin:.2f},{sp.feasible}")  # fmt: skip
-    atomic_write_text(out / "setpoints.csv", "\n".join(lines) + "\n")
-    print(_markdown(evaluation.table, evaluation.holdout_groups))
-    print("Set-points for the median Normal fruit of each cultivar:")
-    print("\n".join(lines))
-    print(f"wrote {out}: dataset.csv, table1.csv/md, folds.csv, results.json, fold_summary.png, model/, setpoints.csv")
+    (model, metadata), model_dir = load_or_train(args.model, out)
+    results, rows = {}, []
+    for cultivar in ("Ajwa", "Barhi", "Sagai"):
+        config = episode_config(cultivar, "Normal", args.seed, args.config, args.set)
+        result = run_episode(config, model, metadata)
+        results[cultivar] = result
+        rows.append(result.table_row())
+        atomic_write_json(out / "episodes" / f"{cultivar}.json", result.to_json())
+        print(f"{cultivar}: {result.log.outcome}" + (f" ({result.log.reason})" if result.log.reason else ""))
+    atomic_write_text(out / "table3.csv", table3_csv(rows))
+    write_recording(out / "demo.rrd", results)
+    plot_force_traces(results, out / "force_traces.png")
+    print("Table III (twin analogue):")
+    print(table3_csv(rows), end="")
+    print(f"wrote {out}: table3.csv, episodes/*.json, force_traces.png, demo.rrd (open with: rerun "
+          f"{out / 'demo.rrd'}), {model_dir}")  # fmt: skip
     return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from v2f.control.episode import run_episode
+    from v2f.control.runs import episode_config, load_or_train, save_run
+
+    if args.backend != "sim":
+        raise InputError(f"--backend {args.backend}: only the sim backend is available in this version")
+    config = episode_config(args.cultivar, args.hydration, args.seed, args.config, args.set)
+    out = _run_dir(args.out)
+    (model, metadata), model_dir = load_or_train(args.model, out)
+    result = run_episode(config, model, metadata)
+    save_run(result, model_dir, out)
+    print(json.dumps(result.table_row()))
+    print(f"wrote {out}: run.json, result.json, states.npz, episode.rrd")
+    return 0 if result.checks.get("success") else 1
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from v2f.control.runs import replay
+
+    identical, message = replay(args.run_dir)
+    print(message)
+    return 0 if identical else 1
 
 
 def _scene_config(args: argparse.Namespace):
@@ -374,6 +384,25 @@ def cmd_vision_eval(args: argparse.Namespace) -> int:
         with pd.option_context("display.width", 220, "display.max_columns", 20):
             print(table.round(3).to_string(index=False))
     return 0
+
+
+def cmd_vision_train(args: argparse.Namespace) -> int:
+    from v2f.vision.maskrcnn import TrainConfig, train
+
+    config = TrainConfig(backbone=args.backbone, n_images=args.n_images, epochs=args.epochs,
+                         batch_size=args.batch_size, learning_rate=args.lr, patience=args.patience,
+                         image_scale=args.scale, seed=args.seed, init_weights=str(args.init_weights or ""))  # fmt: skip
+    history = train(config, args.out)
+    best = min(history, key=lambda r: r["val_total"])
+    print(f"wrote {args.out}: best.pt (epoch {best['epoch']}, validation loss {best['val_total']:.4f}), last.pt, "
+          "history.csv")  # fmt: skip
+    return 0
+
+
+def _add_episode_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", type=Path, help="TOML file with [scene], [vision], [envelope], [controller] tables")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override one setting, e.g. envelope.safety_factor=0.8")  # fmt: skip
 
 
 def _add_scene_options(p: argparse.ArgumentParser) -> None:
@@ -484,6 +513,18 @@ def build_parser() -> argparse.ArgumentParser:
     measure.add_argument("--config", type=Path, help="TOML file; its [vision] table sets the pipeline")
     measure.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one setting")
     measure.set_defaults(func=cmd_vision_measure)
+    vtrain = vsub.add_parser("train", help="train Mask R-CNN on twin renders and their ground-truth masks")
+    vtrain.add_argument("--n-images", type=int, default=200)
+    vtrain.add_argument("--epochs", type=int, default=100)
+    vtrain.add_argument("--out", type=Path, required=True, help="checkpoint directory")
+    vtrain.add_argument("--backbone", default="resnet50", help="resnet50 (the paper's) or resnet18 (lighter)")
+    vtrain.add_argument("--batch-size", type=int, default=2)
+    vtrain.add_argument("--lr", type=float, default=0.001)
+    vtrain.add_argument("--patience", type=int, default=5, help="early stopping: epochs without improvement")
+    vtrain.add_argument("--scale", type=float, default=1.0, help="resize the renders by this factor")
+    vtrain.add_argument("--seed", type=int, default=0)
+    vtrain.add_argument("--init-weights", type=Path, help="a local state dict to start from (e.g. COCO)")
+    vtrain.set_defaults(func=cmd_vision_train)
     veval = vsub.add_parser("eval", help="score the segmenters on fresh twin renders against ground truth")
     veval.add_argument("--n", type=int, default=100, help="number of scenes")
     veval.add_argument("--seed", type=int, default=0)
@@ -493,12 +534,26 @@ def build_parser() -> argparse.ArgumentParser:
     veval.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one setting")
     veval.set_defaults(func=cmd_vision_eval)
 
-    demo = sub.add_parser("demo", help="the main job: lab data, Table I, a trained model and set-points")
+    demo = sub.add_parser("demo", help="the main job: one twin episode per cultivar, Table III, a rerun recording")
     demo.add_argument("--out", type=Path, default=Path("runs/demo"))
-    demo.add_argument("--n", type=int, default=500)
+    demo.add_argument("--model", type=Path, help="a trained model directory (default: train one into OUT/model)")
     demo.add_argument("--seed", type=int, default=0)
-    demo.add_argument("--alpha", type=float, default=0.2)
+    _add_episode_options(demo)
     demo.set_defaults(func=cmd_demo)
+
+    run = sub.add_parser("run", help="one episode; writes the result, the MuJoCo states and a recording")
+    run.add_argument("--backend", default="sim", help="sim (the twin)")
+    run.add_argument("--cultivar", default="Ajwa")
+    run.add_argument("--hydration", default="Normal")
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--out", type=Path, required=True)
+    run.add_argument("--model", type=Path, help="a trained model directory (default: train one into OUT/model)")
+    _add_episode_options(run)
+    run.set_defaults(func=cmd_run)
+
+    rep = sub.add_parser("replay", help="re-run a recorded episode and check it is bit for bit the same")
+    rep.add_argument("run_dir", type=Path)
+    rep.set_defaults(func=cmd_replay)
     return parser
 
 

@@ -76,3 +76,26 @@ def plot_alpha_ablation(summary: pd.DataFrame, path: Path) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     save_figure(fig, path)
+
+
+def plot_force_traces(episodes: dict, path) -> None:
+    """Load cell and gripper width against time for each episode, with its set-point and phases."""
+    fig, axes = plt.subplots(len(episodes), 1, figsize=(8, 2.6 * len(episodes)), sharex=True, squeeze=False)
+    for ax, (name, result) in zip(axes[:, 0], episodes.items(), strict=True):
+        t = [s.time_s for s in result.world.samples]
+        ax.plot(t, [s.load_cell_n for s in result.world.samples], color="tab:red", label="load cell (N)")
+        if result.log.setpoint is not None:
+            ax.axhline(result.log.setpoint.F_set_N, color="tab:red", ls="--", lw=0.8, label="F_set")
+            ax.axhline(result.log.setpoint.F_slip_N, color="tab:gray", ls=":", lw=0.8, label="Coulomb minimum")
+        width = ax.twinx()
+        width.plot(t, [s.gripper_width_m * 1e3 for s in result.world.samples], color="tab:blue", lw=0.8)
+        width.set_ylabel("gripper width (mm)", color="tab:blue")
+        for phase, when in result.log.phase_times_s.items():
+            if phase in ("close", "lift", "transport", "release", "rescan"):
+                ax.axvline(when, color="k", lw=0.4)
+                ax.text(when, ax.get_ylim()[1] * 0.92, phase, fontsize=7, rotation=90, va="top")
+        ax.set_ylabel("force (N)")
+        ax.set_title(f"{name}: {result.log.outcome}", fontsize=9)
+        ax.legend(loc="upper left", fontsize=7)
+    axes[-1, 0].set_xlabel("simulated time (s)")
+    save_figure(fig, path)

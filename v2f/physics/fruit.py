@@ -153,6 +153,19 @@ class FruitBody:
         skin = self._arr(self.material.skin_stiffness_n_per_m) * d
         return (1.0 - self.damage(d)) * (flesh + skin)
 
+    def ramp_force_n(self, deformation_m: ArrayLike, rate_m_s: float) -> FloatArray:
+        """Plate force along a first loading at a constant rate, at each of the increasing deformations given
+        (the viscoelastic curve a compression test records); leaves the fruit unloaded again."""
+        grid = np.asarray(deformation_m, float)
+        forces = np.empty((grid.size, self.n))
+        self.reset()
+        previous = 0.0
+        for i, d in enumerate(grid):
+            forces[i] = self.step(d, max((d - previous) / rate_m_s, 1e-9))
+            previous = d
+        self.reset()
+        return forces
+
     # --- history ---------------------------------------------------------------------------------------------------
 
     def step(self, deformation_m: ArrayLike, dt_s: float) -> FloatArray:

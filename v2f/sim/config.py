@@ -10,9 +10,9 @@ class SceneConfig:
     timestep_s: float = 0.0005  # the stiffest calibrated fruit contact needs it (see contact.py)
     table_height_m: float = 0.75
     robot_base_m: tuple[float, float, float] = (0.0, 0.0, 0.75)
-    pick_stand_m: tuple[float, float] = (0.55, -0.05)  # stand centre on the table (x, y)
-    place_stand_m: tuple[float, float] = (0.55, 0.05)
-    stand_height_m: float = 0.025
+    pick_stand_m: tuple[float, float] = (0.8, -0.05)  # stand centre on the table (x, y)
+    place_stand_m: tuple[float, float] = (0.8, 0.05)
+    stand_height_m: float = 0.06  # lifts the date so the gripper's housing (60 mm across) clears the table
     stand_width_m: float = 0.012  # narrower than any date, so the pads reach below its equator
     stand_length_m: float = 0.05
     pad_friction: float = 0.3  # pad-date Coulomb friction (the paper's mu)
@@ -29,8 +29,8 @@ class SceneConfig:
     camera_baseline_m: float = 0.063
     # Straight down from 0.22 m over the pick stand (the place stand is in view too); the arm grasps from the
     # side, below the camera. On the optical axis the silhouette's width is the fruit's caliper width.
-    camera_position_m: tuple[float, float, float] = (0.55, -0.05, 1.01)  # middle of the pair
-    camera_target_m: tuple[float, float, float] = (0.55, -0.05, 0.79)
+    camera_position_m: tuple[float, float, float] = (0.8, -0.05, 1.045)  # middle of the pair
+    camera_target_m: tuple[float, float, float] = (0.8, -0.05, 0.82)
     camera_up_m: tuple[float, float, float] = (1.0, 0.0, 0.0)  # world direction that is up in the image
     camera_jitter_m: float = 0.0  # random offset of the camera position per scene (domain randomisation)
     light_jitter: float = 0.0  # random relative change of the light intensities

@@ -61,9 +61,14 @@ def contact_frequency_rad_s(penetration_m: float, stiffness: float, dmin: float,
     return float(np.sqrt(stiffness) * impedance(penetration_m, dmin, dmax, width_m) / dmax)
 
 
+LAB_RATE_M_S = 20e-3 / 60.0  # the compression tests' 20 mm/min: the curve the V2F model learned from
+
+
 def calibrate_contact(body: FruitBody, invweight: float, force_range_n: tuple[float, float], timestep_s: float,
-                      damping_ratio: float = 1.0, max_frequency_steps: float = 0.5) -> ContactCalibration:  # fmt: skip
-    """Fit (k, dmin, dmax, width) so MuJoCo's static force-penetration law follows the fruit's over `force_range_n`.
+                      rate_m_s: float = LAB_RATE_M_S, damping_ratio: float = 1.0,
+                      max_frequency_steps: float = 0.5) -> ContactCalibration:  # fmt: skip
+    """Fit (k, dmin, dmax, width) so MuJoCo's static force-penetration law follows the fruit's loading curve at
+    `rate_m_s` (the lab's rate by default, so the twin's fruit is as stiff as the data said) over `force_range_n`.
 
     The fit keeps the contact's natural frequency below `max_frequency_steps / timestep_s` at the top of the range,
     so the stiffest fruit stays stable at the scene's time step.
@@ -73,7 +78,7 @@ def calibrate_contact(body: FruitBody, invweight: float, force_range_n: tuple[fl
     lo, hi = force_range_n
     # Indentation per pad over the range, from the fruit's loading curve (monotonic below bioyield).
     r_grid = np.geomspace(1e-6, body.bioyield_deformation_m[0] / 2.0, 400)
-    f_grid = body.quasi_static_force_n(2.0 * r_grid)  # each pad indents by r
+    f_grid = body.ramp_force_n(2.0 * r_grid, rate_m_s)[:, 0]  # each pad indents by r
     keep = (f_grid >= lo) & (f_grid <= hi)
     if keep.sum() < 5:
         raise ValueError(f"force range {force_range_n} N is outside this fruit's loading curve below bioyield")
@@ -92,8 +97,8 @@ def calibrate_contact(body: FruitBody, invweight: float, force_range_n: tuple[fl
 
     # The log-force error is ~3/2 of the indentation error for a Hertz-like law.
     k0 = f_fit[-1] * 0.25 * 0.5 * invweight / (0.25 * r_top)
-    fit = least_squares(residual, x0=[np.log(k0), 0.1, 0.5, 1.25],
-                        bounds=([-20.0, 1e-4, 0.02, 0.3], [30.0, 0.9, 0.95, 10.0]))  # fmt: skip
+    fit = least_squares(residual, x0=[np.log(k0), 0.6, 0.9, 1.25],
+                        bounds=([-20.0, 0.3, 0.6, 0.3], [30.0, 0.95, 0.99, 10.0]))  # fmt: skip
     log_k, dmin, dmax, width_scale = fit.x
     dmax = max(dmax, dmin + 1e-3)
     k, width = float(np.exp(log_k)), float(width_scale * r_top)

@@ -24,6 +24,8 @@ PAD_HALF_SIZE_M = (0.011, 0.004, 0.01875)  # 22 mm wide, 8 mm thick, 37.5 mm lon
 TCP_OFFSET_M = 0.156  # flange to the pinch point between the pads (the real 2F-85 on its coupling)
 FINGER_MASS_KG = 0.05
 PAD_MASS_KG = 0.01  # pad with its load cell
+PAD_LAYER_STIFFNESS_N_M = 500.0  # foam between pad and load cell (an assumption of this rig)
+PAD_LAYER_TRAVEL_M = 0.004
 FINGER_STIFFNESS_N_M = 60_000.0  # the worm drive is not back-drivable: a stiff servo
 FINGER_DAMPING_N_S_M = 120.0
 SIDES: tuple[str, ...] = ("left", "right")
@@ -56,6 +58,7 @@ def add_2f85(spec, parent, prefix: str = "", pad_friction: float = 0.3) -> None:
     import mujoco
 
     base = parent.add_body(name=prefix + "gripper_base")
+    base.gravcomp = 1.0  # part of the arm's payload, which the controller compensates
     base.explicitinertial = True
     base.mass = 0.825
     base.ipos = [0.0, 0.0, 0.05]
@@ -83,6 +86,12 @@ def add_2f85(spec, parent, prefix: str = "", pad_friction: float = 0.3) -> None:
         pad.mass = PAD_MASS_KG
         pad.ipos = [0.0, 0.0, 0.0]
         pad.inertia = [1.5e-6, 1.5e-6, 5e-7]
+        # A soft layer behind the pad: one POS count (0.19 mm per finger) then adds at most ~0.1 N on a fruit,
+        # which the closing loop needs near a 0.3 N set-point. Positive travel compresses it.
+        pad.add_joint(name=prefix + f"{side}_pad_layer", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, sign, 0],
+                      range=[0.0, PAD_LAYER_TRAVEL_M], stiffness=PAD_LAYER_STIFFNESS_N_M,
+                      damping=2 * np.sqrt(PAD_LAYER_STIFFNESS_N_M * PAD_MASS_KG), armature=1e-4,
+                      solref_limit=[-1e6, -2e3])  # a hard stop: the default limit is soft for a 10 g pad  # fmt: skip
         pad.add_geom(name=prefix + f"{side}_pad", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(PAD_HALF_SIZE_M),
                      material="robotiq_pad", friction=[pad_friction, 0.005, 0.0001], group=2,
                      contype=ROBOT_CONTYPE, conaffinity=ROBOT_CONAFFINITY, priority=1, solref=[0.002, 1.0],

@@ -16,7 +16,7 @@ from v2f.physics.fruit import FruitBody
 from v2f.sim import gripper as robotiq
 from v2f.sim import ur10e
 from v2f.sim.config import SceneConfig
-from v2f.sim.contact import ContactCalibration, calibrate_contact
+from v2f.sim.contact import LAB_RATE_M_S, ContactCalibration, calibrate_contact
 from v2f.sim.date_mesh import APPEARANCES, DateMesh, flatten_contacts, make_date_mesh
 
 DATE_BODY = "date"
@@ -25,7 +25,9 @@ DATE_COLLISION = "date_collision"
 CAMERAS: tuple[str, ...] = ("zed_left", "zed_right")
 WORLD_CONAFFINITY = 3  # world and date geoms collide with each other and with the robot
 OPERATING_FRACTION_OF_BIOYIELD = 0.9
-HOME_Q = np.array([0.0, -1.9, 1.9, -1.5708, -1.5708, 0.0])  # gripper up and out of the camera's view
+# Home: the TCP at (0.5, -0.05, 0.2) m in the base frame, pointing +x, elbow up (solved with `solve_ik`): out of
+# the camera's view, and on the same IK branch as the grasps at the stands.
+HOME_Q = np.array([2.0805, -1.9343, 2.7953, -0.861, 0.5097, -1.5708])
 
 
 @dataclass
@@ -203,7 +205,7 @@ def build_spec(config: SceneConfig, date: DateInstance | None, rng: np.random.Ge
 
 
 def _home_qpos(date: DateInstance | None) -> list[float]:
-    qpos = [*HOME_Q.tolist(), 0.0, 0.0]
+    qpos = [*HOME_Q.tolist(), 0.0, 0.0, 0.0, 0.0]  # arm, then per side the finger slide and the pad layer
     if date is not None:
         half_yaw = date.yaw_rad / 2
         qpos += [*date.position_m.tolist(), np.cos(half_yaw), 0.0, 0.0, np.sin(half_yaw)]
@@ -250,7 +252,7 @@ class Twin:
         body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, DATE_BODY)
         invweight = float(self.model.body_invweight0[pad, 0] + self.model.body_invweight0[body, 0])
         # The operating range: from a light touch to the envelope's ceiling, 90 % of the bioyield force.
-        bioyield_force = float(fruit.quasi_static_force_n(fruit.bioyield_deformation_m)[0])
+        bioyield_force = float(fruit.ramp_force_n(fruit.bioyield_deformation_m, LAB_RATE_M_S)[0, 0])
         force_range = (min(0.05, 0.2 * bioyield_force), OPERATING_FRACTION_OF_BIOYIELD * bioyield_force)
         calibration = calibrate_contact(fruit, invweight, force_range, self.config.timestep_s)
         # Into the spec for export, and into the compiled model so it needs no second compile.

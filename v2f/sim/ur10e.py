@@ -95,6 +95,7 @@ def add_ur10e(parent, prefix: str = "") -> object:
         else:
             pos, rot = dh_link_transform(i - 1)
         body = body.add_body(name=prefix + link_name, pos=pos.tolist(), quat=_mat_to_quat(rot))
+        body.gravcomp = 1.0  # the UR controller compensates gravity; without it the servos sag by centimetres
         body.add_joint(
             name=prefix + joint_name,
             type=mujoco.mjtJoint.mjJNT_HINGE,

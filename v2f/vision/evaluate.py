@@ -36,12 +36,15 @@ def boundary_f_score(predicted: np.ndarray, truth: np.ndarray, tolerance_px: flo
     return 0.0 if precision + recall == 0 else 2 * precision * recall / (precision + recall)
 
 
-def _scene(index: int, seed: int):
+EVAL_STREAM, TRAINING_STREAM = 0, 1  # separate seed streams: training renders never appear in an evaluation
+
+
+def randomised_scene(index: int, seed: int, stream: int = EVAL_STREAM):
     """A randomised scene: cultivar, hydration, yaw, camera position and light intensities."""
     from v2f.sim.config import SceneConfig
     from v2f.sim.snapshot import make_twin
 
-    rng = np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(index,)))
+    rng = np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(stream, index)))
     cultivar, hydration = str(rng.choice(CULTIVARS)), str(rng.choice(HYDRATION_STATES))
     config = SceneConfig(camera_jitter_m=0.01, light_jitter=0.3)
     fruit_seed = int(rng.integers(0, 2**31))
@@ -57,7 +60,7 @@ def evaluate_vision(n: int, seed: int, config: VisionConfig, segmenters: dict[st
 
     rows = []
     for index in tqdm(range(n), desc="vision eval", disable=not progress):
-        twin = _scene(index, seed)
+        twin = randomised_scene(index, seed)
         with StereoRenderer(twin) as renderer:
             rgb, depth, truth = renderer.rgb(), renderer.depth(), renderer.mask()
         intrinsics = Intrinsics.from_json(camera_intrinsics(twin))

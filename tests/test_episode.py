@@ -1,0 +1,96 @@
+"""The controller on the sim backend: the backend contract, an episode per cultivar, slip and damage checks that
+fire, determinism and replay."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from backend_contract import ALL_CHECKS
+
+from v2f.control.episode import EpisodeConfig, run_episode
+from v2f.control.runs import replay, save_run
+from v2f.lab.dataset import make_dataset
+from v2f.model.v2f_model import V2FModel
+from v2f.physics.slip import coulomb_min_grip_force_n
+from v2f.robot.sim import SimWorld, sim_robot
+from v2f.sim.snapshot import make_twin
+
+
+@pytest.fixture(scope="module")
+def model():
+    frame = make_dataset(300, 0, progress=False)
+    fitted = V2FModel(alpha=0.2, seed=0, n_members=2, epochs=400).fit(frame)
+    eps = frame[frame.hydration_state == "Normal"].groupby("date_type")["eps_y"].median()
+    return fitted, {"eps_y_prior": {"by_group": {}, "by_cultivar": {k: float(v) for k, v in eps.items()}}}
+
+
+@pytest.mark.parametrize("check", ALL_CHECKS, ids=[c.__name__ for c in ALL_CHECKS])
+def test_sim_backend_honours_the_contract(check):
+    world = SimWorld(make_twin(EpisodeConfig().scene, "Barhi", "Normal", 0))
+    robot = sim_robot(world)
+    robot.connect()
+    check(robot)
+    robot.disconnect()
+
+
+@pytest.mark.parametrize("cultivar", ["Ajwa", "Barhi", "Sagai"])
+def test_an_episode_per_cultivar_succeeds(model, cultivar):
+    result = run_episode(EpisodeConfig(cultivar=cultivar, seed=3), *model, rescan_deformed=False)
+    c = result.checks
+    assert result.log.outcome == "placed", result.log.events
+    assert c["success"] and not c["slip"] and not c["damage"] and c["slip_margin"] > 1.0
+    # The closing loop stops near the set-point: within one POS count's force (bounded overshoot).
+    assert abs(result.log.hold_force_n - result.log.setpoint.F_set_N) < 0.1
+    assert 0 < c["residual_mm"] < c["bioyield_deformation_mm"]
+
+
+def test_half_the_coulomb_minimum_slips(model):
+    base = EpisodeConfig(cultivar="Ajwa", seed=3)
+    twin = make_twin(base.scene, "Ajwa", "Normal", 3)
+    minimum = float(coulomb_min_grip_force_n(twin.date.sample.mass_kg, base.scene.pad_friction,
+                                             base.envelope.max_acceleration_m_s2))  # fmt: skip
+    config = replace(base, controller=replace(base.controller, force_override_n=0.5 * minimum))
+    result = run_episode(config, *model, rescan_deformed=False)
+    assert result.checks["slip_margin"] < 1.0 and not result.checks["coulomb_ok"]
+    assert result.checks["slip"] and not result.checks["success"]
+
+
+def test_far_above_bioyield_fires_the_damage_check(model):
+    base = EpisodeConfig(cultivar="Barhi", seed=3)
+    config = replace(base, controller=replace(base.controller, force_override_n=3.0, hard_force_limit_n=20.0))
+    result = run_episode(config, *model, rescan_deformed=False)
+    assert result.checks["damage"] and result.checks["bioyield_margin"] < 1.0 and not result.checks["success"]
+
+
+def test_over_force_opens_the_gripper_and_reports(model):
+    base = EpisodeConfig(cultivar="Barhi", seed=3)
+    config = replace(base, controller=replace(base.controller, force_override_n=3.0, hard_force_limit_n=0.5))
+    result = run_episode(config, *model, rescan_deformed=False)
+    assert result.log.outcome == "aborted" and "over-force" in result.log.reason
+    assert result.world.samples[-1].contact_force_n == (0.0, 0.0)  # opened: nothing is squeezed
+
+
+def test_refused_envelope_does_not_grasp(model):
+    base = EpisodeConfig(cultivar="Sagai", seed=3)
+    config = replace(base, envelope=replace(base.envelope, slip_margin_required=50.0))
+    result = run_episode(config, *model, rescan_deformed=False)
+    assert result.log.outcome == "refused" and "infeasible envelope" in result.log.reason
+    assert max(max(s.contact_force_n) for s in result.world.samples) == 0.0
+
+
+def test_same_seed_same_episode_and_replay(model, tmp_path):
+    from v2f.model.artifacts import save_model
+
+    config = EpisodeConfig(cultivar="Barhi", seed=5)
+    first = run_episode(config, *model, rescan_deformed=False)
+    second = run_episode(config, *model, rescan_deformed=False)
+    assert len(first.world.samples) == len(second.world.samples)
+    assert all(np.array_equal(a.state, b.state) for a, b in zip(first.world.samples, second.world.samples, strict=True))
+    assert first.checks == second.checks
+    save_model(model[0], tmp_path / "model", model[1])
+    full = run_episode(config, *model)
+    save_run(full, tmp_path / "model", tmp_path / "run", recording=False)
+    identical, message = replay(tmp_path / "run")
+    assert identical, message

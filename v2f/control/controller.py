@@ -1,0 +1,280 @@
+"""The V2F grasp controller. It sees only the `Robot` protocols, so the same code drives the twin and the hardware.
+
+perceive (stereo frame -> vision -> features) -> predict (V2F model -> F_set, or refuse) -> approach (IK to a
+pre-grasp pose along the fruit's length, pinch across its width) -> close one POS count at a time until the load cell
+reads F_set (bounded overshoot, timeout, hard force limit) -> lift and transport at a_max -> place, release,
+retreat -> re-scan.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from v2f.errors import InputError
+from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint
+from v2f.robot.interfaces import Robot
+from v2f.sim.gripper import POS_CLOSED, TCP_OFFSET_M, pos_of_width
+from v2f.sim.ur10e import solve_ik
+from v2f.vision.config import VisionConfig
+from v2f.vision.measure import Measurement
+from v2f.vision.pipeline import measure_frame
+from v2f.vision.segment import Segmenter
+
+TOOL = (0.0, 0.0, TCP_OFFSET_M)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    home_q: tuple[float, ...] = (2.0805, -1.9343, 2.7953, -0.861, 0.5097, -1.5708)
+    place_offset_m: tuple[float, float, float] = (0.0, 0.10, 0.0)  # place = pick + this (the place stand)
+    approach_offset_m: float = 0.08  # pre-grasp distance back along the approach axis
+    lift_m: float = 0.03
+    open_clearance_m: float = 0.012  # open to Y0 + this before the approach
+    joint_speed_rad_s: float = 1.0
+    joint_accel_rad_s2: float = 2.0
+    linear_speed_m_s: float = 0.08
+    close_settle_s: float = 0.08  # wait after each POS count before reading the load cell
+    close_timeout_s: float = 20.0
+    hard_force_limit_n: float = 0.0  # abort and open above this; 0: the predicted yield force F_y
+    contact_force_n: float = 0.02  # first touch
+    near_gap_m: float = 0.002  # single counts once the pads are this close to the measured width
+    rescan_delay_s: float = 1.0
+    force_override_n: float = 0.0  # experiments only: grip at this force, bypassing the envelope (0: off)
+
+    def validate(self) -> None:
+        if self.linear_speed_m_s <= 0 or self.joint_speed_rad_s <= 0 or self.close_settle_s <= 0:
+            raise InputError("controller: speeds and the settle time must be positive")
+
+
+@dataclass
+class EpisodeLog:
+    """What the controller did and saw, with the reason of any abort."""
+
+    phase_times_s: dict[str, float] = field(default_factory=dict)
+    events: list[str] = field(default_factory=list)
+    force_trace: list[tuple[float, int, float]] = field(default_factory=list)  # (t, POS, force) while closing
+    measurement: Measurement | None = None
+    rescan: Measurement | None = None
+    setpoint: SetPoint | None = None
+    hold_force_n: float = 0.0
+    peak_force_n: float = 0.0
+    outcome: str = "not run"  # "placed", "refused", "aborted"
+    reason: str = ""
+    grasp_pose: list[list[float]] | None = None
+    contour: list[list[float]] | None = None
+    rescan_contour: list[list[float]] | None = None
+    wall_times_s: dict[str, float] = field(default_factory=dict)  # perf_counter at each phase (benchmarks)
+    images: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # camera frames, not serialised
+
+    def to_json(self) -> dict:
+        data = asdict(self)
+        del data["images"]
+        data["measurement"] = self.measurement.to_json() if self.measurement else None
+        data["rescan"] = self.rescan.to_json() if self.rescan else None
+        data["setpoint"] = self.setpoint.to_json() if self.setpoint else None
+        return data
+
+
+class Abort(Exception):
+    """A safe stop: the gripper is opened and the arm stopped before this propagates."""
+
+
+def grasp_pose(measurement: Measurement) -> np.ndarray:
+    """TCP pose at the fruit's centre: approach along its length axis (pointing away from the base), pads across
+    its width, in the workcell frame."""
+    yaw = np.radians(measurement.orientation_deg)
+    approach = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    if approach[0] < 0:
+        approach = -approach
+    pinch = np.cross([0.0, 0.0, 1.0], approach)
+    pose = np.eye(4)
+    pose[:3, :3] = np.stack([np.cross(pinch, approach), pinch, approach], axis=1)
+    pose[:3, 3] = measurement.centre_m
+    return pose
+
+
+def _shifted(pose: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    moved = pose.copy()
+    moved[:3, 3] = pose[:3, 3] + offset
+    return moved
+
+
+class GraspController:
+    def __init__(self, robot: Robot, model, segmenter: Segmenter, vision: VisionConfig,
+                 envelope: GraspEnvelopeConfig, config: ControllerConfig, eps_y_prior: dict) -> None:  # fmt: skip
+        config.validate()
+        self.robot, self.model, self.segmenter = robot, model, segmenter
+        self.vision, self.envelope, self.config = vision, envelope, config
+        self.eps_y_prior = eps_y_prior
+        self.log = EpisodeLog()
+
+    # --- helpers ------------------------------------------------------------------------------------------------
+
+    def _mark(self, phase: str) -> None:
+        self.log.phase_times_s[phase] = self.robot.clock.now()
+        self.log.wall_times_s[phase] = time.perf_counter()
+
+    def _event(self, text: str) -> None:
+        self.log.events.append(f"{self.robot.clock.now():8.3f} s  {text}")
+
+    def _open(self, width_m: float) -> None:
+        gripper = self.robot.gripper
+        gripper.move(int(np.floor(pos_of_width(width_m))), 255, 0)
+        deadline = self.robot.clock.now() + 2.0
+        while self.robot.clock.now() < deadline:
+            self.robot.clock.sleep(0.02)
+            if gripper.observe().object_status == 3:
+                return
+
+    def _safe_stop(self, reason: str) -> None:
+        self.robot.arm.stop()
+        self._open(self.open_width)
+        self.log.outcome, self.log.reason = "aborted", reason
+        self._event(f"abort: {reason}")
+
+    def _move_linear(self, pose: np.ndarray, accel: float, what: str) -> None:
+        if not self.robot.arm.move_linear(pose, self.config.linear_speed_m_s, accel):
+            raise Abort(f"{what}: the arm could not follow the line (no IK or not settled)")
+
+    # --- phases -------------------------------------------------------------------------------------------------
+
+    def perceive(self) -> Measurement:
+        self._mark("perceive")
+        frame = self.robot.camera.observe()
+        self.log.images["perceive"] = frame.left
+        try:
+            (detection, *_) = measure_frame(frame.left, frame.depth, frame.intrinsics, self.vision, self.segmenter,
+                                            source="camera")  # fmt: skip
+        except InputError as exc:
+            raise Abort(f"perception: {exc}") from None
+        self.log.contour = detection.contour.tolist()
+        self.log.images["perceive_mask"] = detection.mask
+        self._event(f"measured Y0 {detection.measurement.Y0_cm:.3f} cm, Z0 {detection.measurement.Z0_cm:.3f} cm, "
+                    f"A0 {detection.measurement.A0_cm2:.3f} cm2")  # fmt: skip
+        return detection.measurement
+
+    def predict(self, m: Measurement, cultivar: str, hydration: str) -> SetPoint:
+        self._mark("predict")
+        eps = self.eps_y_prior["by_group"].get(f"{cultivar}/{hydration}", self.eps_y_prior["by_cultivar"][cultivar])
+        row = {"date_type": cultivar, "hydration_state": hydration, "Y0_cm": m.Y0_cm, "Z0_cm": m.Z0_cm,
+               "A0_cm2": m.A0_cm2, "V0_cm3": m.V0_cm3, "eps_y": eps}  # fmt: skip
+        setpoint = compute_setpoint(self.model, row, self.envelope)
+        if self.config.force_override_n > 0:
+            setpoint = replace(setpoint, F_set_N=self.config.force_override_n, feasible=True,
+                               reason=f"override: F_set {self.config.force_override_n} N, envelope bypassed")  # fmt: skip
+        self._event(f"F_set {setpoint.F_set_N:.3f} N, F_slip {setpoint.F_slip_N:.3f} N, F_y {setpoint.F_y_N:.3f} N")
+        return setpoint
+
+    def approach(self, target: np.ndarray) -> None:
+        self._mark("approach")
+        c = self.config
+        pre = _shifted(target, -c.approach_offset_m * target[:3, 2])
+        above = _shifted(pre, np.array([0.0, 0.0, 0.05]))
+        self._open(self.open_width)
+        home = np.asarray(c.home_q, float)
+        try:
+            q_above = solve_ik(above, home, tool_offset_m=TOOL)
+        except ValueError:
+            raise Abort("approach: the pre-grasp pose is out of reach") from None
+        if not self.robot.arm.move_joints(q_above, c.joint_speed_rad_s, c.joint_accel_rad_s2):
+            raise Abort("approach: joint move to the pre-grasp pose failed")
+        self._move_linear(pre, 0.5, "approach")
+        self._move_linear(target, 0.5, "approach")
+
+    def close(self, setpoint: SetPoint) -> None:
+        """One count at a time until the load cell reads F_set; stop half an increment early (bounded overshoot)."""
+        self._mark("close")
+        c = self.config
+        gripper, cell, clock = self.robot.gripper, self.robot.load_cell, self.robot.clock
+        limit = c.hard_force_limit_n or setpoint.F_y_N
+        pos = int(np.floor(pos_of_width(self.open_width)))
+        near = pos_of_width(self.log.measurement.Y0_cm / 100 + c.near_gap_m)  # fine steps from here on
+        deadline = clock.now() + c.close_timeout_s
+        last, increment = 0.0, 0.0
+        while True:
+            touching = last > c.contact_force_n
+            fine = touching or pos >= near
+            pos += 1 if fine else 2
+            if pos > POS_CLOSED or clock.now() > deadline:
+                raise Abort(f"close: force {last:.3f} N not reached {setpoint.F_set_N:.3f} N at full close or timeout")
+            gripper.move(pos, 0, 0)
+            clock.sleep(c.close_settle_s if fine else 0.03)
+            force = cell.observe().force_n
+            self.log.force_trace.append((clock.now(), pos, force))
+            if force > limit:
+                raise Abort(f"over-force: load cell {force:.3f} N above the limit {limit:.3f} N")
+            if touching:
+                increment = max(force - last, 0.0)
+            last = force
+            if force + 0.5 * increment >= setpoint.F_set_N:
+                break
+        self.log.hold_force_n = last
+        self._event(f"holding at POS {pos}: {last:.3f} N (set-point {setpoint.F_set_N:.3f} N)")
+
+    def transport_and_place(self, target: np.ndarray) -> None:
+        c = self.config
+        a_max = self.envelope.max_acceleration_m_s2
+        self._mark("lift")
+        lifted = _shifted(target, np.array([0.0, 0.0, c.lift_m]))
+        self._move_linear(lifted, a_max, "lift")
+        self._mark("transport")
+        place = _shifted(target, np.asarray(c.place_offset_m, float))
+        self._move_linear(_shifted(place, np.array([0.0, 0.0, c.lift_m])), a_max, "transport")
+        self._mark("place")
+        self._move_linear(_shifted(place, np.array([0.0, 0.0, 0.001])), a_max, "place")
+        self._mark("release")
+        self._open(self.open_width)
+        self._mark("retreat")
+        self._move_linear(_shifted(place, -c.approach_offset_m * place[:3, 2]), 0.5, "retreat")
+        self.robot.arm.move_joints(np.asarray(c.home_q, float), c.joint_speed_rad_s, c.joint_accel_rad_s2)
+
+    def rescan(self) -> None:
+        self.robot.clock.sleep(self.config.rescan_delay_s)
+        self._mark("rescan")
+        frame = self.robot.camera.observe()
+        self.log.images["rescan"] = frame.left
+        try:
+            detections = measure_frame(frame.left, frame.depth, frame.intrinsics,
+                                       VisionConfig(**{**asdict(self.vision), "multiple": "measure"}),
+                                       self.segmenter, source="re-scan")  # fmt: skip
+        except InputError as exc:
+            self._event(f"re-scan: {exc}")
+            return
+        # The placed fruit is the detection nearest the place position.
+        place = np.asarray(self.log.grasp_pose)[:3, 3] + np.asarray(self.config.place_offset_m)
+        nearest = min(detections, key=lambda d: np.linalg.norm(np.asarray(d.measurement.centre_m) - place))
+        self.log.rescan = nearest.measurement
+        self.log.rescan_contour = nearest.contour.tolist()
+
+    # --- the episode ---------------------------------------------------------------------------------------------
+
+    def run(self, cultivar: str, hydration: str) -> EpisodeLog:
+        robot = self.robot
+        robot.connect()
+        robot.load_cell.tare()
+        self.open_width = 0.085
+        try:
+            m = self.perceive()
+            self.log.measurement = m
+            self.open_width = m.Y0_cm / 100 + self.config.open_clearance_m
+            setpoint = self.predict(m, cultivar, hydration)
+            self.log.setpoint = setpoint
+            if not setpoint.feasible:
+                self.log.outcome, self.log.reason = "refused", setpoint.reason
+                self._event(f"refused: {setpoint.reason}")
+                return self.log
+            target = grasp_pose(m)
+            self.log.grasp_pose = target.tolist()
+            self.approach(target)
+            self.close(setpoint)
+            self.transport_and_place(target)
+            self.log.outcome = "placed"
+            self.rescan()
+        except Abort as exc:
+            self._safe_stop(str(exc))
+        self._mark("end")
+        self.log.peak_force_n = max((f for _, _, f in self.log.force_trace), default=0.0)
+        return self.log

@@ -1,0 +1,184 @@
+"""One V2F episode in the twin, with the checks the paper's Table III reports.
+
+The controller runs on the sim backend; afterwards the twin's ground truth judges it: the analytic Coulomb margin
+from the measured hold force, simulated slip (the fruit's displacement relative to the pads), the peak Hertz
+contact pressure against the fruit's bioyield pressure, the residual deformation from the constitutive model driven
+by the recorded penetration history, and the re-scan of the deformed mesh.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+import v2f.sim  # noqa: F401  (GL backend first)
+from v2f.control.controller import ControllerConfig, EpisodeLog, GraspController
+from v2f.lab.sampling import material_of
+from v2f.model.setpoint import GraspEnvelopeConfig
+from v2f.physics.fruit import FruitBody
+from v2f.physics.slip import slip_margin
+from v2f.robot.sim import SimWorld, sim_robot
+from v2f.sim.config import SceneConfig
+from v2f.sim.scene import DateInstance, Twin
+from v2f.sim.snapshot import make_twin
+from v2f.vision.config import VisionConfig
+from v2f.vision.pipeline import measure_frame
+from v2f.vision.segment import make_segmenter
+
+SLIP_THRESHOLD_M = 0.002  # fruit displacement relative to the pads that counts as slip
+DROP_THRESHOLD_M = 0.015
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    cultivar: str = "Ajwa"
+    hydration: str = "Normal"
+    seed: int = 0
+    # Silicone pads on a date's skin: mu = 0.5 in the twin and in the envelope alike (an assumption; the paper's
+    # conservative 0.3 leaves Sagai's envelope empty, see docs/model.md).
+    scene: SceneConfig = field(default_factory=lambda: SceneConfig(pad_friction=0.5))
+    vision: VisionConfig = field(default_factory=VisionConfig)
+    envelope: GraspEnvelopeConfig = field(default_factory=lambda: GraspEnvelopeConfig(friction_coefficient=0.5))
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+
+
+@dataclass
+class EpisodeResult:
+    config: EpisodeConfig
+    log: EpisodeLog
+    world: SimWorld
+    checks: dict
+
+    def table_row(self) -> dict:
+        c, s = self.checks, self.log.setpoint
+        return {
+            "cultivar": self.config.cultivar,
+            "hydration": self.config.hydration,
+            "area_cm2": round(self.log.measurement.A0_cm2, 3) if self.log.measurement else float("nan"),
+            "predicted_force_N": round(s.F_set_N, 3) if s else float("nan"),
+            "residual_mm": round(c.get("residual_mm", float("nan")), 4),
+            "slip_margin": round(c.get("slip_margin", float("nan")), 3),
+            "bioyield_margin": round(c.get("bioyield_margin", float("nan")), 3),
+            "success": bool(c.get("success", False)),
+        }
+
+    def to_json(self) -> dict:
+        return {"config": asdict(self.config), "log": self.log.to_json(), "checks": self.checks,
+                "table_row": self.table_row()}  # fmt: skip
+
+
+def _phase_window(log: EpisodeLog, world: SimWorld, start: str, end: str):
+    t0, t1 = log.phase_times_s.get(start), log.phase_times_s.get(end)
+    if t0 is None or t1 is None:
+        return []
+    return [s for s in world.samples if t0 <= s.time_s <= t1]
+
+
+def simulated_slip_m(log: EpisodeLog, world: SimWorld) -> tuple[float, float]:
+    """Largest displacement of the fruit relative to the TCP during lift and transport, and at the end of it."""
+    window = _phase_window(log, world, "lift", "release")
+    if not window:
+        return 0.0, 0.0
+
+    def relative(sample) -> np.ndarray:
+        return sample.tcp_pose[:3, :3].T @ (sample.fruit_pose[:3] - sample.tcp_pose[:3, 3])
+
+    start = relative(window[0])
+    offsets = [float(np.linalg.norm(relative(s) - start)) for s in window]
+    return max(offsets), offsets[-1]
+
+
+def peak_contact_pressure_pa(world: SimWorld, fruit: FruitBody, bioyield_pressure_pa: float) -> float:
+    """Peak Hertz pressure of the episode from the twin's indentation: p0 grows as sqrt(delta), and the constitutive
+    model puts p0 = p_y at its bioyield deformation D_y, so p_peak = p_y sqrt(D_peak / D_y)."""
+    peak = max((s.penetration_m[0] + s.penetration_m[1] for s in world.samples), default=0.0)
+    return float(bioyield_pressure_pa * np.sqrt(peak / fruit.bioyield_deformation_m[0]))
+
+
+def residual_deformation_m(world: SimWorld, fruit: FruitBody, release_s: float, rescan_s: float) -> float:
+    """Drive the constitutive model with the twin's plate-to-plate penetration history; residual at the re-scan."""
+    fruit.reset()
+    previous = world.samples[0].time_s
+    for s in world.samples[1:]:
+        fruit.step(s.penetration_m[0] + s.penetration_m[1], s.time_s - previous)
+        previous = s.time_s
+    return float(fruit.residual_deformation_m(max(rescan_s - release_s, 0.0))[0])
+
+
+def rescan_residual_mm(world: SimWorld, date: DateInstance, set_per_side_m: float, vision: VisionConfig,
+                       segmenter) -> float | None:  # fmt: skip
+    """L0 - L_after across the pinch axis: the intact and the flattened mesh rendered at the fruit's final pose."""
+    from v2f.sim.render import StereoRenderer, camera_intrinsics
+    from v2f.vision.measure import Intrinsics
+
+    final = world.samples[-1].qpos
+    widths = []
+    for flat in (0.0, set_per_side_m):
+        deformed = DateInstance(date.sample, date.mesh, date.position_m, date.yaw_rad, flat)
+        twin = Twin(world.twin.config, deformed, seed=world.twin.seed)
+        twin.data.qpos[:] = final
+        import mujoco
+
+        mujoco.mj_forward(twin.model, twin.data)
+        with StereoRenderer(twin) as renderer:
+            rgb, depth = renderer.rgb(), renderer.depth()
+        vision_all = type(vision)(**{**asdict(vision), "multiple": "measure"})
+        detections = measure_frame(rgb, depth, Intrinsics.from_json(camera_intrinsics(twin)), vision_all,
+                                   segmenter)  # fmt: skip
+        place = twin.data.xpos[twin.ids.date_body]
+        nearest = min(detections, key=lambda d: np.linalg.norm(np.asarray(d.measurement.centre_m)[:2] - place[:2]))
+        widths.append(nearest.measurement.Y0_cm * 10)
+    return widths[0] - widths[1]
+
+
+def run_episode(config: EpisodeConfig, model, metadata: dict, segmenter=None, rescan_deformed: bool = True):
+    """Build the twin for the episode's fruit, run the controller on the sim backend, judge the result."""
+    segmenter = segmenter or make_segmenter(config.vision)
+    twin = make_twin(config.scene, config.cultivar, config.hydration, config.seed)
+    world = SimWorld(twin, seed=config.seed)
+    robot = sim_robot(world)
+    controller_config = config.controller
+    controller = GraspController(robot, model, segmenter, config.vision, config.envelope, controller_config,
+                                 metadata["eps_y_prior"])  # fmt: skip
+    log = controller.run(config.cultivar, config.hydration)
+    robot.disconnect()
+    checks = judge(log, world, twin, config, segmenter, rescan_deformed)
+    return EpisodeResult(config, log, world, checks)
+
+
+def judge(log: EpisodeLog, world: SimWorld, twin: Twin, config: EpisodeConfig, segmenter, rescan_deformed: bool):
+    sample = twin.date.sample
+    fruit = FruitBody(sample.width_m, sample.length_m, material_of([sample]))
+    checks: dict = {"outcome": log.outcome, "reason": log.reason}
+    if log.setpoint is None or log.outcome == "refused":
+        checks["success"] = False
+        return checks
+    mass = log.setpoint.mass_g / 1000
+    checks["hold_force_N"] = log.hold_force_n
+    checks["slip_margin"] = float(slip_margin(log.hold_force_n, mass, config.envelope.friction_coefficient,
+                                              config.envelope.max_acceleration_m_s2))  # fmt: skip
+    checks["coulomb_ok"] = checks["slip_margin"] >= 1.0
+    slip_max, slip_end = simulated_slip_m(log, world)
+    checks["simulated_slip_mm"] = slip_max * 1e3
+    checks["slip"] = slip_max > SLIP_THRESHOLD_M
+    checks["drop"] = slip_end > DROP_THRESHOLD_M
+    peak_pressure = peak_contact_pressure_pa(world, fruit, sample.bioyield_pressure_pa)
+    checks["peak_deformation_mm"] = max(s.penetration_m[0] + s.penetration_m[1] for s in world.samples) * 1e3
+    checks["bioyield_deformation_mm"] = float(fruit.bioyield_deformation_m[0]) * 1e3
+    checks["peak_contact_force_N"] = max((max(s.contact_force_n) for s in world.samples), default=0.0)
+    checks["peak_pressure_kPa"] = peak_pressure / 1e3
+    checks["bioyield_pressure_kPa"] = sample.bioyield_pressure_pa / 1e3
+    checks["bioyield_margin"] = sample.bioyield_pressure_pa / peak_pressure if peak_pressure > 0 else float("inf")
+    checks["damage"] = peak_pressure >= sample.bioyield_pressure_pa
+    release, rescan = log.phase_times_s.get("release"), log.phase_times_s.get("rescan")
+    if release is not None:
+        residual = residual_deformation_m(world, fruit, release, rescan or world.samples[-1].time_s)
+        checks["residual_mm"] = residual * 1e3
+        checks["residual_over_bioyield_deformation"] = residual / float(fruit.bioyield_deformation_m[0])
+        if rescan_deformed and log.outcome == "placed":
+            checks["rescan_residual_mm"] = rescan_residual_mm(world, twin.date, residual / 2, config.vision,
+                                                              segmenter)  # fmt: skip
+    checks["success"] = bool(log.outcome == "placed" and not checks["slip"] and not checks["drop"]
+                             and not checks["damage"])  # fmt: skip
+    return checks

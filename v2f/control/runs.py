@@ -1,0 +1,143 @@
+"""Run directories for episodes: `v2f run`, `v2f replay`, `v2f demo`.
+
+A run directory holds run.json (the episode's whole configuration, its seed and the model it used), result.json
+(the controller's log and the checks), states.npz (the full MuJoCo state at the recording rate) and episode.rrd.
+Replaying re-runs the same configuration and compares the states bit for bit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from v2f.config import build_config, read_toml_table
+from v2f.control.controller import ControllerConfig
+from v2f.control.episode import EpisodeConfig, EpisodeResult, run_episode
+from v2f.errors import InputError
+from v2f.io import atomic_write, atomic_write_json
+from v2f.model.setpoint import GraspEnvelopeConfig
+from v2f.sim.config import SceneConfig
+from v2f.vision.config import VisionConfig
+
+SECTIONS = {"scene": SceneConfig, "vision": VisionConfig, "envelope": GraspEnvelopeConfig,
+            "controller": ControllerConfig}  # fmt: skip
+
+
+def episode_config(cultivar: str, hydration: str, seed: int, toml: Path | None = None,
+                   overrides: list[str] | None = None) -> EpisodeConfig:  # fmt: skip
+    """The episode's configuration: defaults, then the TOML file's sections, then `section.key=value` overrides."""
+    from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
+
+    if cultivar not in CULTIVARS:
+        raise InputError(f"--cultivar: unknown cultivar {cultivar!r} (known: {', '.join(CULTIVARS)})")
+    if hydration not in HYDRATION_STATES:
+        raise InputError(f"--hydration: unknown state {hydration!r} (known: {', '.join(HYDRATION_STATES)})")
+    defaults = EpisodeConfig()
+    per_section: dict[str, list[str]] = {name: [] for name in SECTIONS}
+    for item in overrides or []:
+        section, dot, rest = item.partition(".")
+        if not dot or section not in SECTIONS:
+            raise InputError(f"--set {item!r}: expected SECTION.KEY=VALUE with SECTION one of {', '.join(SECTIONS)}")
+        per_section[section].append(rest)
+    parts = {}
+    source = str(toml) if toml else "config"
+    for name, cls in SECTIONS.items():
+        table = dataclasses.asdict(getattr(defaults, name)) | read_toml_table(toml, name)
+        parts[name] = build_config(cls, table, per_section[name], source)
+    parts["scene"].validate(source)
+    parts["vision"].validate(source)
+    parts["controller"].validate()
+    return EpisodeConfig(cultivar=cultivar, hydration=hydration, seed=seed, **parts)
+
+
+def config_from_json(data: dict) -> EpisodeConfig:
+    def section(cls, values):
+        hints = {f.name: f.type for f in dataclasses.fields(cls)}
+        return cls(**{k: tuple(v) if isinstance(v, list) and "tuple" in str(hints[k]) else v
+                      for k, v in values.items()})  # fmt: skip
+
+    return EpisodeConfig(cultivar=data["cultivar"], hydration=data["hydration"], seed=data["seed"],
+                         **{name: section(cls, data[name]) for name, cls in SECTIONS.items()})  # fmt: skip
+
+
+def train_default_model(directory: Path, n: int = 500, seed: int = 0, alpha: float = 0.2):
+    """The demo's model: the lab's dataset of `n` fruits, V2F fitted on it, saved with its eps_y prior."""
+    from v2f.io import atomic_write_text
+    from v2f.lab.compression import CompressionTestConfig
+    from v2f.lab.dataset import dataset_metadata, make_dataset, to_csv_text
+    from v2f.model.artifacts import load_model, save_model, sha256_file
+    from v2f.model.v2f_model import V2FModel
+
+    frame = make_dataset(n, seed, CompressionTestConfig(), progress=True)
+    data = directory.parent / "dataset.csv"
+    atomic_write_text(data, to_csv_text(frame))
+    atomic_write_json(data.with_suffix(".csv.meta.json"), dataset_metadata(n, seed, CompressionTestConfig()))
+    model = V2FModel(alpha=alpha, seed=seed).fit(frame)
+    eps = frame[frame.hydration_state == "Normal"].groupby("date_type")["eps_y"].median()
+    by_group = frame.groupby(["date_type", "hydration_state"])["eps_y"].median()
+    save_model(model, directory, {
+        "data": {"path": str(data), "sha256": sha256_file(data), "rows": len(frame)},
+        "eps_y_prior": {"by_group": {f"{c}/{h}": float(v) for (c, h), v in by_group.items()},
+                        "by_cultivar": {k: float(v) for k, v in eps.items()}},
+    })  # fmt: skip
+    return load_model(directory)
+
+
+def load_or_train(model_dir: Path | None, out: Path):
+    from v2f.model.artifacts import load_model
+
+    if model_dir is not None:
+        return load_model(model_dir), model_dir
+    directory = out / "model"
+    if (directory / "metadata.json").is_file():
+        return load_model(directory), directory
+    return train_default_model(directory), directory
+
+
+def save_run(result: EpisodeResult, model_dir: Path, out: Path, recording: bool = True) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out / "run.json", {"episode": dataclasses.asdict(result.config), "model": str(model_dir)})
+    atomic_write_json(out / "result.json", result.to_json())
+    times = np.array([s.time_s for s in result.world.samples])
+    states = np.stack([s.state for s in result.world.samples])
+    atomic_write(out / "states.npz", lambda tmp: np.savez_compressed(tmp.open("wb"), time_s=times, state=states))
+    if recording:
+        from v2f.viz.rerun_log import write_recording
+
+        write_recording(out / "episode.rrd", {result.config.cultivar: result})
+
+
+def replay(run_dir: Path) -> tuple[bool, str]:
+    """Re-run a recorded episode; (identical, message)."""
+    from v2f.model.artifacts import load_model
+
+    try:
+        run = json.loads((run_dir / "run.json").read_text())
+        recorded = np.load(run_dir / "states.npz")
+        result_json = json.loads((run_dir / "result.json").read_text())
+    except FileNotFoundError as exc:
+        raise InputError(f"{run_dir}: not a run directory ({Path(exc.filename).name} missing)") from None
+    model, metadata = load_model(Path(run["model"]))
+    result = run_episode(config_from_json(run["episode"]), model, metadata)
+    states = np.stack([s.state for s in result.world.samples])
+    if states.shape != recorded["state"].shape:
+        return False, f"different length: {states.shape[0]} states against {recorded['state'].shape[0]} recorded"
+    if not np.array_equal(states, recorded["state"]):
+        first = int(np.argmax(np.any(states != recorded["state"], axis=1)))
+        return False, f"states differ from t = {recorded['time_s'][first]:.3f} s on"
+    fresh = json.loads(json.dumps(result.to_json()))
+    for data in (fresh, result_json):  # wall-clock times are the one thing a replay cannot repeat
+        data["log"].pop("wall_times_s", None)
+    if fresh != result_json:
+        differing = sorted(k for k in fresh["checks"] if fresh["checks"][k] != result_json["checks"].get(k))
+        return False, f"states agree but the result differs (checks: {', '.join(differing) or 'none'})"
+    return True, f"identical: {states.shape[0]} states and the result, bit for bit"
+
+
+def table3_csv(rows: list[dict]) -> str:
+    keys = ["cultivar", "hydration", "area_cm2", "predicted_force_N", "residual_mm", "slip_margin",
+            "bioyield_margin", "success"]  # fmt: skip
+    return "\n".join([",".join(keys)] + [",".join(str(r[k]) for k in keys) for r in rows]) + "\n"

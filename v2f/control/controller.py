@@ -237,8 +237,7 @@ class GraspController:
         frame = self.robot.camera.observe()
         self.log.images["rescan"] = frame.left
         try:
-            detections = measure_frame(frame.left, frame.depth, frame.intrinsics,
-                                       VisionConfig(**{**asdict(self.vision), "multiple": "measure"}),
+            detections = measure_frame(frame.left, frame.depth, frame.intrinsics, replace(self.vision, multiple="measure"),
                                        self.segmenter, source="re-scan")  # fmt: skip
         except InputError as exc:
             self._event(f"re-scan: {exc}")

@@ -8,7 +8,7 @@ by the recorded penetration history, and the re-scan of the deformed mesh.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -109,6 +109,8 @@ def residual_deformation_m(world: SimWorld, fruit: FruitBody, release_s: float, 
 def rescan_residual_mm(world: SimWorld, date: DateInstance, set_per_side_m: float, vision: VisionConfig,
                        segmenter) -> float | None:  # fmt: skip
     """L0 - L_after across the pinch axis: the intact and the flattened mesh rendered at the fruit's final pose."""
+    import mujoco
+
     from v2f.sim.render import StereoRenderer, camera_intrinsics
     from v2f.vision.measure import Intrinsics
 
@@ -118,12 +120,10 @@ def rescan_residual_mm(world: SimWorld, date: DateInstance, set_per_side_m: floa
         deformed = DateInstance(date.sample, date.mesh, date.position_m, date.yaw_rad, flat)
         twin = Twin(world.twin.config, deformed, seed=world.twin.seed)
         twin.data.qpos[:] = final
-        import mujoco
-
         mujoco.mj_forward(twin.model, twin.data)
         with StereoRenderer(twin) as renderer:
             rgb, depth = renderer.rgb(), renderer.depth()
-        vision_all = type(vision)(**{**asdict(vision), "multiple": "measure"})
+        vision_all = replace(vision, multiple="measure")
         detections = measure_frame(rgb, depth, Intrinsics.from_json(camera_intrinsics(twin)), vision_all,
                                    segmenter)  # fmt: skip
         place = twin.data.xpos[twin.ids.date_body]

@@ -94,3 +94,19 @@ def test_same_seed_same_episode_and_replay(model, tmp_path):
     save_run(full, tmp_path / "model", tmp_path / "run", recording=False)
     identical, message = replay(tmp_path / "run")
     assert identical, message
+
+
+def test_no_date_detected_aborts_before_moving(model):
+    base = EpisodeConfig(cultivar="Ajwa", seed=3)
+    blind = replace(base, vision=replace(base.vision, saturation_min=1.1, darkness_max=0.0))
+    result = run_episode(blind, *model, rescan_deformed=False)
+    assert result.log.outcome == "aborted" and "no date found" in result.log.reason
+    assert "approach" not in result.log.phase_times_s
+
+
+def test_force_not_reached_opens_and_aborts(model):
+    base = EpisodeConfig(cultivar="Ajwa", seed=3)
+    hurried = replace(base, controller=replace(base.controller, close_timeout_s=0.3))
+    result = run_episode(hurried, *model, rescan_deformed=False)
+    assert result.log.outcome == "aborted" and "not reached" in result.log.reason
+    assert result.world.samples[-1].gripper_width_m > result.log.measurement.Y0_cm / 100

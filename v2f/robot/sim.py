@@ -21,7 +21,7 @@ from v2f.vision.measure import Intrinsics
 
 CONTROL_PERIOD_S = 0.002  # 500 Hz, like the UR controller
 TOOL_OFFSET = (0.0, 0.0, TCP_OFFSET_M)
-IK_EVERY = 5  # control ticks between IK solutions of a linear move
+IK_EVERY = 10  # control ticks between IK solutions of a linear move (a 20 ms planning grid)
 
 
 @dataclass
@@ -231,7 +231,7 @@ class SimArm:
         rot_delta = _rotation_log(pose[:3, :3] @ start[:3, :3].T)
         distance = float(np.linalg.norm(pose[:3, 3] - start[:3, 3]))
         fractions = _trapezoid(max(distance, 1e-9), speed_m_s, accel_m_s2, CONTROL_PERIOD_S)
-        # IK at every IK_EVERY-th tick (and the last), joint-space interpolation between: a 10 ms planning grid.
+        # IK at every IK_EVERY-th tick (and the last), joint-space interpolation between.
         knots = np.unique(np.append(np.arange(0, len(fractions), IK_EVERY), len(fractions) - 1))
         q_prev, previous_knot = self._target.copy(), -1
         for knot in knots:

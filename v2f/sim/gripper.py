@@ -153,6 +153,7 @@ class RobotiqFirmware:
                                                         prefix + f"{s}_finger_slide")] for s in SIDES]  # fmt: skip
         self.registers = RobotiqRegisters()
         self._target = float(data.ctrl[self.actuator])
+        self._rate = 0.0
 
     def activate(self) -> None:
         self.registers.act, self.registers.sta = 1, 3
@@ -168,29 +169,32 @@ class RobotiqFirmware:
         self.registers.force = int(np.clip(force, 0, 255))
         self.registers.gto = 1
         self.registers.obj = 0
+        self._rate = speed_of_spe(self.registers.speed) / STROKE_PER_COUNT_M  # counts per second
         limit = 2 * force_of_for(self.registers.force)
         self.model.actuator_forcerange[self.actuator] = [-limit, limit]
 
     def width_m(self) -> float:
-        return STROKE_M - float(sum(self.data.qpos[j] for j in self.joints))
+        qpos = self.data.qpos
+        return STROKE_M - float(qpos[self.joints[0]] + qpos[self.joints[1]])
 
     def actual_pos(self) -> float:
-        return pos_of_width(self.width_m())
+        return POS_OPEN + (STROKE_M - min(max(self.width_m(), 0.0), STROKE_M)) / STROKE_PER_COUNT_M
 
     def step(self, dt_s: float) -> None:
         """Advance the POS ramp by one control period and update the status registers."""
         r = self.registers
         if r.sta != 3 or not r.gto:
             return
-        rate = speed_of_spe(r.speed) / STROKE_PER_COUNT_M  # counts per second
+        rate = self._rate
         # Requests beyond the stroke (POS 0-3, 230-255) mean fully open or closed.
-        error = float(np.clip(r.pos_request, POS_OPEN, POS_CLOSED)) - self._target
-        self._target += float(np.clip(error, -rate * dt_s, rate * dt_s))
+        goal = min(max(float(r.pos_request), POS_OPEN), POS_CLOSED)
+        step = rate * dt_s
+        self._target += min(max(goal - self._target, -step), step)
         self.data.ctrl[self.actuator] = self._target
         actual = self.actual_pos()
         r.position = round(actual)
         moving = abs(float(self.data.qvel[self.dofs[0]])) > 1e-3
-        if abs(float(np.clip(r.pos_request, POS_OPEN, POS_CLOSED)) - self._target) > 1e-9 or moving:
+        if abs(goal - self._target) > 1e-9 or moving:
             r.obj = 0
         elif abs(actual - r.pos_request) > 2.0:
             r.obj = 2 if r.pos_request > actual else 1

@@ -162,13 +162,13 @@ def add_ur10e_servos(spec, prefix: str = "") -> None:
 
 def dh_jacobian(q: ArrayLike) -> np.ndarray:
     """Geometric Jacobian (6x6: linear rows, then angular) of the flange in the base frame."""
-    frames = dh_frames(q)
-    tip = frames[-1][:3, 3]
-    jac = np.zeros((6, 6))
-    for i, frame in enumerate(frames[:6]):
-        jac[:3, i] = np.cross(frame[:3, 2], tip - frame[:3, 3])
-        jac[3:, i] = frame[:3, 2]
-    return jac
+    frames = np.asarray(dh_frames(q))
+    axes, origins = frames[:6, :3, 2], frames[:6, :3, 3]
+    lever = frames[-1, :3, 3] - origins
+    linear = np.stack([axes[:, 1] * lever[:, 2] - axes[:, 2] * lever[:, 1],
+                       axes[:, 2] * lever[:, 0] - axes[:, 0] * lever[:, 2],
+                       axes[:, 0] * lever[:, 1] - axes[:, 1] * lever[:, 0]])  # fmt: skip
+    return np.vstack([linear, axes.T])
 
 
 def _rotation_error(current: np.ndarray, target: np.ndarray) -> np.ndarray:

@@ -1,6 +1,6 @@
 """Benchmarks (not timed tests): dataset generation, the whole `v2f cv`, the twin's step rate and render times.
 
-Run: python benchmarks/run.py [--n 500] [--only lab|twin|vision|episode] [--out benchmarks/results.json]
+Run: python benchmarks/run.py [--n 500] [--only lab|twin|vision|episode|campaign] [--out benchmarks/results.json]
 Targets from the issues: 500 samples in under 30 s; the full cv (13 models x 5 folds) in under 60 s, on 2 cores.
 The twin's figures are reported: raw mj_step of the full scene on one core, and RGB, depth and segmentation
 render times at the ZED's VGA resolution (672x376).
@@ -136,11 +136,37 @@ def bench_episode(seed: int) -> dict:
             "raw_steps_per_second": raw_rate, "ratio": loop_rate / raw_rate}  # fmt: skip
 
 
+def bench_campaign(seed: int) -> dict:
+    """Campaign throughput (rollouts/s, including worker start-up) with 1 and 2 workers on the CI campaign."""
+    import shutil
+    import tempfile
+
+    from v2f.campaign.plan import CampaignConfig
+    from v2f.campaign.runner import run_campaign
+    from v2f.control.runs import train_default_model
+
+    campaign = CampaignConfig.from_toml(Path("experiments/campaign_smoke.toml"))
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        model = Path(tmp) / "trained" / "model"
+        train_default_model(model, n=300, seed=seed)
+        for workers in (1, 2):
+            out = Path(tmp) / f"w{workers}"
+            shutil.copytree(model, out / "model")
+            start = time.perf_counter()
+            rows = run_campaign(campaign, out, workers=workers, progress=False)
+            seconds = time.perf_counter() - start
+            results[workers] = len(rows) / seconds
+            _row(f"campaign: {workers} worker(s) (rollouts/s)", results[workers])
+    _row("campaign: 2 workers / 1 worker", results[2] / results[1], 2.0)
+    return {"rollouts_per_second": results, "speedup": results[2] / results[1]}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--n", type=int, default=500)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--only", choices=("lab", "twin", "vision", "episode"))
+    parser.add_argument("--only", choices=("lab", "twin", "vision", "episode", "campaign"))
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results.json"))
     args = parser.parse_args()
 
@@ -154,6 +180,8 @@ def main() -> None:
         results["vision"] = bench_vision(args.seed)
     if args.only in (None, "episode"):
         results["episode"] = bench_episode(args.seed)
+    if args.only in (None, "campaign"):
+        results["campaign"] = bench_campaign(args.seed)
     atomic_write_json(args.out, results)
 
 

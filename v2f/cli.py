@@ -167,12 +167,22 @@ def _float_list(text: str, option: str) -> list[float]:
 
 
 def cmd_ablate_alpha(args: argparse.Namespace) -> int:
+    from v2f.config import read_toml_table
     from v2f.io import atomic_write_json, atomic_write_text
     from v2f.lab.dataset import load_dataset
     from v2f.model.ablation import ablate_alpha, summarise
     from v2f.plots import plot_alpha_ablation
 
-    alphas = _float_list(args.alphas, "--alphas")
+    table = read_toml_table(args.config, "ablation")  # experiment configs; explicit flags win
+    unknown = set(table) - {"alphas", "seeds", "members", "seed"}
+    if unknown:
+        raise InputError(f"{args.config}: unknown [ablation] keys {', '.join(sorted(unknown))}")
+    defaults = {"alphas": "0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1", "seeds": 3, "members": 1, "seed": 0}
+    for key, default in defaults.items():
+        if getattr(args, key) is None:
+            value = table.get(key, default)
+            setattr(args, key, ",".join(map(str, value)) if isinstance(value, list) else value)
+    alphas = _float_list(str(args.alphas), "--alphas")
     if any(not 0.0 <= a <= 1.0 for a in alphas):
         raise InputError(f"--alphas: every alpha must lie in [0, 1], got {args.alphas}")
     if args.seeds < 1:
@@ -399,6 +409,28 @@ def cmd_vision_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_campaign(args: argparse.Namespace) -> int:
+    from v2f.campaign.plan import CampaignConfig, plan
+    from v2f.campaign.runner import run_campaign
+
+    campaign = CampaignConfig.from_toml(args.config)
+    out = args.out or Path("runs") / campaign.name
+    rows = run_campaign(campaign, out, args.workers, args.ray, args.limit)
+    total = len(plan(campaign))
+    done = {r["rollout_id"] for r in rows}
+    rate = sum(r["success"] for r in rows) / max(len(rows), 1)
+    print(f"{campaign.name}: {len(done)}/{total} rollouts in {out / 'results.jsonl'}, success {rate:.3f}")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from v2f.campaign.report import build_report
+
+    html_path, md_path = build_report(args.run_dir)
+    print(f"wrote {html_path} and {md_path}")
+    return 0
+
+
 def _add_episode_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", type=Path, help="TOML file with [scene], [vision], [envelope], [controller] tables")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
@@ -471,10 +503,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     ablate = sub.add_parser("ablate-alpha", help="CV R2 against the physics-loss weight alpha")
     ablate.add_argument("--data", type=Path, required=True)
-    ablate.add_argument("--alphas", default="0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1")
-    ablate.add_argument("--seeds", type=int, default=3, help="number of seeds")
-    ablate.add_argument("--seed", type=int, default=0, help="first seed")
-    ablate.add_argument("--members", type=int, default=1, help="ensemble members per fit")
+    ablate.add_argument("--alphas", help="comma-separated (default 0,0.1,...,1)")
+    ablate.add_argument("--seeds", type=int, help="number of seeds (default 3)")
+    ablate.add_argument("--seed", type=int, help="first seed (default 0)")
+    ablate.add_argument("--members", type=int, help="ensemble members per fit (default 1)")
+    ablate.add_argument("--config", type=Path, help="TOML with an [ablation] table (experiments/alpha_ablation.toml)")
     ablate.add_argument("--out", type=Path, required=True)
     ablate.add_argument("--quiet", action="store_true")
     ablate.set_defaults(func=cmd_ablate_alpha)
@@ -550,6 +583,19 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--model", type=Path, help="a trained model directory (default: train one into OUT/model)")
     _add_episode_options(run)
     run.set_defaults(func=cmd_run)
+
+    camp = sub.add_parser("campaign", help="a grid of rollouts with domain randomisation; resumable")
+    camp.add_argument("--config", type=Path, required=True, help="TOML with a [campaign] table")
+    camp.add_argument("--workers", type=int, default=1)
+    camp.add_argument("--ray", metavar="local|auto|ADDRESS",
+                      help="run on Ray: local starts an instance here, auto joins the running cluster")  # fmt: skip
+    camp.add_argument("--out", type=Path, help="run directory (default runs/NAME)")
+    camp.add_argument("--limit", type=int, help="stop after this many new rollouts (resume later)")
+    camp.set_defaults(func=cmd_campaign)
+
+    report = sub.add_parser("report", help="HTML and markdown report of a run directory")
+    report.add_argument("run_dir", type=Path)
+    report.set_defaults(func=cmd_report)
 
     rep = sub.add_parser("replay", help="re-run a recorded episode and check it is bit for bit the same")
     rep.add_argument("run_dir", type=Path)

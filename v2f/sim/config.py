@@ -18,7 +18,8 @@ class SceneConfig:
     pad_friction: float = 0.3  # pad-date Coulomb friction (the paper's mu)
     stand_friction: float = 0.6
     impratio: float = 50.0  # stiff friction relative to the soft, calibrated normal direction
-    density_scale: float = 1.0
+    density_scale: float = 1.0  # domain randomisation: the fruit's mass
+    stiffness_scale: float = 1.0  # domain randomisation: the fruit's moduli (its bioyield pressure is kept)
     # ZED-like stereo pair (ZED Mini at VGA): intrinsics in pixels, baseline along the image x axis.
     camera_width: int = 672
     camera_height: int = 376

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +30,8 @@ def make_twin(config: SceneConfig, cultivar: str, hydration: str, seed: int, yaw
     if hydration not in HYDRATION_STATES:
         raise InputError(f"--hydration: unknown state {hydration!r} (known: {', '.join(HYDRATION_STATES)})")
     sample = draw_fruit(sample_rng(seed, 0), cultivar, hydration)
+    if config.stiffness_scale != 1.0:
+        sample = replace(sample, relaxed_modulus_pa=sample.relaxed_modulus_pa * config.stiffness_scale)
     rng = np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(1,)))
     date = place_date_on_stand(sample, config, rng, yaw_jitter_rad=yaw_jitter_rad, smooth=smooth)
     twin = Twin(config, date, seed=seed)

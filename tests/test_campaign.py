@@ -1,0 +1,115 @@
+"""Campaigns: resuming gives exactly the uninterrupted result set, Ray equals the process pool, the report builds."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+
+from v2f.campaign.plan import CampaignConfig, plan
+from v2f.campaign.report import build_report
+from v2f.campaign.runner import RESULTS, read_results, run_campaign
+from v2f.lab.dataset import make_dataset
+from v2f.model.artifacts import save_model
+from v2f.model.v2f_model import V2FModel
+
+CAMPAIGN = CampaignConfig(name="test", seed=4, cultivars=("Barhi",), hydrations=("Normal",), fruits_per_cell=2,
+                          safety_factors=(0.6, 0.9))  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def model_dir(tmp_path_factory):
+    frame = make_dataset(300, 0, progress=False)
+    model = V2FModel(alpha=0.2, seed=0, n_members=2, epochs=400).fit(frame)
+    eps = frame[frame.hydration_state == "Normal"].groupby("date_type")["eps_y"].median()
+    directory = tmp_path_factory.mktemp("model") / "model"
+    save_model(model, directory, {"eps_y_prior": {"by_group": {}, "by_cultivar": {k: float(v) for k, v in eps.items()}}})
+    return directory
+
+
+def _run_dir(tmp_path, name, model_dir):
+    out = tmp_path / name
+    shutil.copytree(model_dir, out / "model")
+    return out
+
+
+def _comparable(rows):
+    return {r["rollout_id"]: {k: v for k, v in r.items() if k != "wall_s"} for r in rows}
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(model_dir, tmp_path_factory):
+    out = _run_dir(tmp_path_factory.mktemp("full"), "run", model_dir)
+    return out, run_campaign(CAMPAIGN, out, workers=2, progress=False)
+
+
+def test_plan_is_deterministic_with_a_seed_per_rollout():
+    first, second = plan(CAMPAIGN), plan(CAMPAIGN)
+    assert first == second and len(first) == 4
+    assert len({r.rollout_id for r in first}) == 4 and len({r.seed for r in first}) == 4
+
+
+def test_resumed_campaign_equals_the_uninterrupted_one(uninterrupted, model_dir, tmp_path):
+    _, full = uninterrupted
+    out = _run_dir(tmp_path, "run", model_dir)
+    partial = run_campaign(CAMPAIGN, out, workers=1, limit=2, progress=False)
+    assert len(partial) == 2
+    with (out / RESULTS).open("a") as f:  # a crash mid-write leaves a torn line
+        f.write('{"rollout_id": "Barhi-Normal-sf0.9-0')
+    resumed = run_campaign(CAMPAIGN, out, workers=2, progress=False)
+    assert len(resumed) == 4 and len(read_results(out / RESULTS)) == 4
+    assert _comparable(resumed) == _comparable(full)
+    again = run_campaign(CAMPAIGN, out, workers=1, progress=False)  # nothing left: nothing duplicated
+    assert len(again) == 4 and len((out / RESULTS).read_text().splitlines()) == 4
+
+
+def test_local_ray_equals_the_process_pool(uninterrupted, model_dir, tmp_path):
+    ray = pytest.importorskip("ray")
+    _, full = uninterrupted
+    out = _run_dir(tmp_path, "run", model_dir)
+    try:
+        rows = run_campaign(CAMPAIGN, out, workers=2, ray_address="local", progress=False)
+    finally:
+        ray.shutdown()
+    assert _comparable(rows) == _comparable(full)
+
+
+def test_report_builds_from_a_small_run(uninterrupted):
+    out, _ = uninterrupted
+    html_path, md_path = build_report(out)
+    page, md = html_path.read_text(), md_path.read_text()
+    assert "Campaign" in page and page.count("data:image/png;base64,") >= 2
+    assert "envelope.png" in md and "| Barhi | Normal |" in md
+
+
+def test_a_different_campaign_in_the_same_directory_is_refused(uninterrupted):
+    from v2f.errors import InputError
+
+    out, _ = uninterrupted
+    with pytest.raises(InputError, match="another campaign"):
+        run_campaign(CampaignConfig(name="other", seed=9), out, progress=False)
+
+
+def test_campaign_toml_is_read_and_checked(tmp_path):
+    from v2f.errors import InputError
+
+    path = tmp_path / "c.toml"
+    path.write_text('[campaign]\nname = "x"\ncultivars = ["Ajwa"]\nhydrations = ["Normal"]\nfruits_per_cell = 3\n')
+    assert CampaignConfig.from_toml(path).fruits_per_cell == 3
+    path.write_text('[campaign]\ncultivars = ["Medjool"]\n')
+    with pytest.raises(InputError, match="unknown cultivar"):
+        CampaignConfig.from_toml(path)
+    assert json.loads(json.dumps(CAMPAIGN.__dict__, default=list))["name"] == "test"
+
+
+def test_shipped_experiment_configs_parse():
+    from pathlib import Path
+
+    from v2f.config import read_toml_table
+
+    root = Path(__file__).resolve().parents[1] / "experiments"
+    sizes = {name: len(plan(CampaignConfig.from_toml(root / name)))
+             for name in ("campaign_smoke.toml", "campaign_cells.toml", "campaign.toml")}  # fmt: skip
+    assert sizes == {"campaign_smoke.toml": 8, "campaign_cells.toml": 90, "campaign.toml": 270}
+    assert read_toml_table(root / "alpha_ablation.toml", "ablation")["seeds"] == 3

@@ -1,0 +1,151 @@
+"""Run a campaign's rollouts on a local process pool or a Ray cluster, by one code path, appending each result to
+results.jsonl as it finishes; a re-run skips what is there, so a crash or Ctrl-C loses nothing."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+from v2f.campaign.plan import CampaignConfig, Rollout, plan
+from v2f.errors import InputError
+from v2f.io import atomic_write_json, atomic_write_text
+
+RESULTS = "results.jsonl"
+_MODELS: dict[str, tuple] = {}  # per worker process: model directory -> (model, metadata)
+
+
+def run_rollout(rollout: Rollout, campaign: CampaignConfig, model_dir: str, out_dir: str) -> dict:
+    """One episode of the campaign (runs in a worker); returns its results row."""
+    import torch
+
+    import v2f.sim  # noqa: F401  (GL backend before mujoco)
+    from v2f.control.episode import run_episode
+    from v2f.control.runs import episode_config, save_run
+    from v2f.model.artifacts import load_model
+
+    # One thread everywhere: a pool worker and a Ray worker then compute the same floats, bit for bit.
+    torch.set_num_threads(1)
+    if model_dir not in _MODELS:
+        _MODELS[model_dir] = load_model(Path(model_dir))
+    model, metadata = _MODELS[model_dir]
+    start = time.perf_counter()
+    config = episode_config(rollout.cultivar, rollout.hydration, rollout.seed, None, rollout.overrides(campaign))
+    result = run_episode(config, model, metadata, rescan_deformed=False)
+    if campaign.recordings:
+        save_run(result, Path(model_dir), Path(out_dir) / "rollouts" / rollout.rollout_id)
+    c, s = result.checks, result.log.setpoint
+    return {
+        **dataclasses.asdict(rollout),
+        "outcome": result.log.outcome,
+        "success": bool(c.get("success", False)),
+        "slip": bool(c.get("slip", False)),
+        "drop": bool(c.get("drop", False)),
+        "damage": bool(c.get("damage", False)),
+        "residual_mm": c.get("residual_mm"),
+        "F_set_N": s.F_set_N if s else None,
+        "F_y_N": s.F_y_N if s else None,
+        "F_slip_N": s.F_slip_N if s else None,
+        "hold_force_N": result.log.hold_force_n or None,
+        "force_error_N": (result.log.hold_force_n - s.F_set_N) if s and result.log.hold_force_n else None,
+        "slip_margin": c.get("slip_margin"),
+        "bioyield_margin": c.get("bioyield_margin"),
+        "simulated_slip_mm": c.get("simulated_slip_mm"),
+        "wall_s": time.perf_counter() - start,
+    }
+
+
+def read_results(path: Path) -> list[dict]:
+    """Complete lines of results.jsonl; a torn last line (a crash mid-write) is cut off so appends stay whole."""
+    if not path.is_file():
+        return []
+    text = path.read_text()
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+        atomic_write_text(path, text)
+    rows = []
+    for number, line in enumerate(text.splitlines(), 1):
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            raise InputError(f"{path}: line {number} is not JSON; the results file is damaged") from None
+    return rows
+
+
+def append_result(path: Path, row: dict) -> None:
+    """One whole line per write (O_APPEND), flushed to disk before the next rollout is counted as done."""
+    data = (json.dumps(row, sort_keys=True) + "\n").encode()
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        os.write(fd, data)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _local(todo: list[Rollout], campaign: CampaignConfig, model_dir: str, out: str, workers: int) -> Iterator[dict]:
+    import multiprocessing
+
+    # spawn, not fork: a forked child would inherit the parent's OpenGL and torch state.
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    try:
+        futures = [pool.submit(run_rollout, r, campaign, model_dir, out) for r in todo]
+        for future in as_completed(futures):
+            yield future.result()
+    finally:
+        # On Ctrl-C (or any error) drop what has not started: finished rollouts are already on disk.
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _ray(todo: list[Rollout], campaign: CampaignConfig, model_dir: str, out: str, workers: int,
+         address: str) -> Iterator[dict]:  # fmt: skip
+    try:
+        import ray
+    except ImportError:
+        raise InputError("--ray: Ray is not installed (pip install 'v2f[ray]')") from None
+    if not ray.is_initialized():
+        if address == "local":
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    remote = ray.remote(num_cpus=1)(run_rollout)
+    pending = [remote.remote(r, campaign, model_dir, out) for r in todo]
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        yield ray.get(done[0])
+
+
+def run_campaign(campaign: CampaignConfig, out: Path, workers: int = 1, ray_address: str | None = None,
+                 limit: int | None = None, progress: bool = True) -> list[dict]:  # fmt: skip
+    """Run what is left of the campaign; returns all its rows. `limit` stops after that many new rollouts."""
+    from tqdm import tqdm
+
+    from v2f.control.runs import load_or_train
+
+    if workers < 1:
+        raise InputError(f"--workers: must be at least 1, got {workers}")
+    out.mkdir(parents=True, exist_ok=True)
+    recorded = out / "campaign.json"
+    config_json = dataclasses.asdict(campaign)
+    if recorded.is_file() and json.loads(recorded.read_text()) != json.loads(json.dumps(config_json)):
+        raise InputError(f"{out}: holds another campaign's results (campaign.json differs); use a new --out")
+    atomic_write_json(recorded, config_json)
+    _, model_dir = load_or_train(None, out)
+    results_path = out / RESULTS
+    rows = read_results(results_path)
+    done = {row["rollout_id"] for row in rows}
+    todo = [r for r in plan(campaign) if r.rollout_id not in done]
+    if limit is not None:
+        todo = todo[:limit]
+    if ray_address:
+        stream = _ray(todo, campaign, str(model_dir), str(out), workers, ray_address)
+    else:
+        stream = _local(todo, campaign, str(model_dir), str(out), workers)
+    for row in tqdm(stream, total=len(todo), desc=campaign.name, disable=not progress):
+        append_result(results_path, row)
+        rows.append(row)
+    return rows

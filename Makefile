@@ -13,7 +13,7 @@ $(VENV)/.installed: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q $(TORCH_SPEC)
-	$(BIN)/python -m pip install -q -e ".[dev,vision,ray]"
+	$(BIN)/python -m pip install -q -e ".[dev,vision,ray,hw]"
 	touch $@
 
 setup: $(VENV)/.installed

@@ -1,0 +1,91 @@
+"""Drivers against the project's own protocol emulators: the Robotiq URCap socket and the serial load cell."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from v2f.hw.emulators.loadcell import LoadCellEmulator
+from v2f.hw.emulators.robotiq_socket import EmulatedGripper, RobotiqSocketEmulator
+from v2f.hw.loadcell import LoadCellFault, SerialLoadCell, checksum, parse_line
+from v2f.hw.robotiq_socket import GripperFault, SocketGripper
+from v2f.sim.gripper import pos_of_width
+
+
+def _wait(predicate, timeout=2.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.01)
+    return False
+
+
+def test_socket_gripper_activates_moves_and_reports_contact():
+    with RobotiqSocketEmulator(EmulatedGripper(object_width_m=0.03)) as emulator:
+        gripper = SocketGripper("127.0.0.1", emulator.port)
+        gripper.connect()
+        gripper.activate()
+        gripper.move(100, 255, 0)
+        assert _wait(lambda: gripper.observe().object_status == 3)
+        assert abs(gripper.observe().position - 100) <= 1
+        gripper.move(255, 255, 0)  # closes onto the 30 mm object
+        assert _wait(lambda: gripper.observe().object_status == 2)
+        assert abs(gripper.observe().position - pos_of_width(0.03)) <= 1
+        gripper.disconnect()
+
+
+def test_socket_gripper_reports_faults_and_bad_answers():
+    emulated = EmulatedGripper()
+    with RobotiqSocketEmulator(emulated) as emulator:
+        gripper = SocketGripper("127.0.0.1", emulator.port)
+        gripper.connect()
+        emulated.registers["FLT"] = 7  # e.g. a communication fault on the gripper side
+        with pytest.raises(GripperFault, match="fault code 7"):
+            gripper.activate()
+        with pytest.raises(GripperFault, match="answered"):
+            gripper.set(bogus=1)
+        gripper.disconnect()
+    with pytest.raises(GripperFault, match="cannot connect"):
+        SocketGripper("127.0.0.1", emulator.port, timeout_s=0.2).connect()
+
+
+def test_line_protocol_checksums():
+    body = "LC,41,523,0"
+    line = f"${body}*{checksum(body)}"
+    assert parse_line(line).force_n == pytest.approx(0.523) and parse_line(line).seq == 41
+    assert parse_line(f"${body}*00" if checksum(body) != "00" else f"${body}*01") is None
+    assert parse_line("garbage") is None and parse_line(f"$LC,RESET*{checksum('LC,RESET')}").kind == "reset"
+
+
+def test_serial_load_cell_reads_tares_and_drops_bad_lines():
+    with LoadCellEmulator(rate_hz=200) as emulator:
+        emulator.force_n = 0.42
+        emulator.corrupt_every = 5
+        cell = SerialLoadCell(emulator.url)
+        cell.connect()
+        assert _wait(lambda: cell._latest is not None)
+        time.sleep(0.3)
+        assert cell.observe().force_n == pytest.approx(0.42, abs=1e-3)
+        assert cell.bad_lines >= 5  # every fifth line was corrupt, and none of them was believed
+        cell.tare()
+        time.sleep(0.05)
+        assert cell.observe().force_n == pytest.approx(0.0, abs=1e-3)
+        cell.disconnect()
+
+
+def test_serial_load_cell_detects_resets_and_stale_data():
+    with LoadCellEmulator(rate_hz=200) as emulator:
+        cell = SerialLoadCell(emulator.url, stale_s=0.1)
+        cell.connect()
+        assert _wait(lambda: cell._latest is not None)
+        emulator.reset()
+        assert _wait(lambda: cell.resets >= 1)
+        emulator.silent = True
+        time.sleep(0.3)
+        with pytest.raises(LoadCellFault, match=r"stale|no data"):
+            cell.observe()
+        cell.disconnect()
+    with pytest.raises(LoadCellFault, match="cannot open"):
+        SerialLoadCell("/dev/does-not-exist").connect()

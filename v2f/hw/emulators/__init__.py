@@ -1,0 +1,1 @@
+"""Device emulators speaking the real protocols, for tests and dry runs without hardware."""

@@ -42,7 +42,7 @@ def test_socket_gripper_reports_faults_and_bad_answers():
         gripper = SocketGripper("127.0.0.1", emulator.port)
         gripper.connect()
         emulated.registers["FLT"] = 7  # e.g. a communication fault on the gripper side
-        with pytest.raises(GripperFault, match="fault code 7"):
+        with pytest.raises(GripperFault, match="fault 0x07"):
             gripper.activate()
         with pytest.raises(GripperFault, match="answered"):
             gripper.set(bogus=1)

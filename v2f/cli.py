@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -294,10 +295,16 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from v2f.control.episode import run_episode
     from v2f.control.runs import episode_config, load_or_train, save_run
+    from v2f.hw.config import split_overrides
 
-    if args.backend != "sim":
-        raise InputError(f"--backend {args.backend}: only the sim backend is available in this version")
-    config = episode_config(args.cultivar, args.hydration, args.seed, args.config, args.set)
+    if args.backend not in ("sim", "hw"):
+        raise InputError(f"--backend {args.backend}: expected sim (the twin) or hw (the workcell, or its emulators)")
+    hw_overrides, episode_overrides = split_overrides(args.set)
+    config = episode_config(args.cultivar, args.hydration, args.seed, args.config, episode_overrides)
+    if args.backend == "hw":
+        return _run_hw(args, config, hw_overrides)
+    if hw_overrides or args.emulate:
+        raise InputError("--backend sim: hardware settings and --emulate belong to --backend hw")
     out = _run_dir(args.out)
     (model, metadata), model_dir = load_or_train(args.model, out)
     result = run_episode(config, model, metadata)
@@ -305,6 +312,107 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(json.dumps(result.table_row()))
     print(f"wrote {out}: run.json, result.json, states.npz, episode.rrd")
     return 0 if result.checks.get("success") else 1
+
+
+def _run_hw(args: argparse.Namespace, config, hw_overrides: list[str]) -> int:
+    from dataclasses import replace
+
+    from v2f.control.runs import load_or_train
+    from v2f.hw.config import load_hw_config
+    from v2f.hw.run import emulated_workcell, emulator_summary, run_hw_episode
+    from v2f.io import atomic_write_json
+
+    if args.config is None and not args.emulate:
+        raise InputError("--backend hw: give the cell's --config (see hw/example.toml), or --emulate for a dry run")
+    out = _run_dir(args.out)
+    (model, metadata), model_dir = load_or_train(args.model, out)
+    if args.emulate:
+        with emulated_workcell(config, out / "emulator", args.emulator_host, args.config) as ready:
+            hw = load_hw_config(Path(ready["config"]), [o for o in hw_overrides if not o.startswith("safety.")])
+            if args.config is not None:  # the cell's own safety limits apply to the dry run too
+                safety = load_hw_config(args.config, [o for o in hw_overrides if o.startswith("safety.")]).safety
+                hw = replace(hw, safety=safety)
+            result = run_hw_episode(hw, config, model, metadata)
+            result["emulator"] = emulator_summary(args.emulator_host)
+    else:
+        result = run_hw_episode(load_hw_config(args.config, hw_overrides), config, model, metadata)
+    result["model"] = str(model_dir)
+    atomic_write_json(out / "result.json", result)
+    log = result["log"]
+    print(json.dumps({"backend": "hw", "outcome": log["outcome"], "reason": log["reason"],
+                      "hold_force_N": round(log["hold_force_n"], 4), "safety_trips": len(result["safety"])}))  # fmt: skip
+    print(f"wrote {out / 'result.json'}")
+    return 0 if log["outcome"] == "placed" else 1
+
+
+def cmd_hw_probe(args: argparse.Namespace) -> int:
+    from v2f.hw.backend import probe
+
+    if not (args.robot_host or args.gripper or args.loadcell):
+        raise InputError("hw probe: name at least one device (--robot-host, --gripper, --loadcell)")
+    report, failures = probe(args.robot_host, args.gripper, args.loadcell)
+    print(json.dumps(report, indent=2))
+    for reason in failures:
+        print(f"v2f: error: {reason}", file=sys.stderr)
+    return 1 if failures else 0
+
+
+def cmd_hw_emulate(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
+    from v2f.control.runs import episode_config
+    from v2f.hw.emulators.workcell import Workcell
+
+    scene = episode_config(args.cultivar, args.hydration, args.seed, args.config, []).scene
+    try:
+        workcell = Workcell(scene, args.cultivar, args.hydration, args.seed, args.dir, host=args.host)
+    except OSError as exc:
+        raise InputError(f"--host {args.host}: cannot serve the emulators there ({exc.strerror})") from None
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    print(json.dumps({"ready": True, "host": args.host, "config": str(workcell.config.source),
+                      "loadcell": workcell.loadcell.url, "gripper_rtu": workcell.modbus.url}), flush=True)  # fmt: skip
+    with contextlib.suppress(KeyboardInterrupt):
+        workcell.run(stop)
+    return 0
+
+
+def cmd_handoff(args: argparse.Namespace) -> int:
+    from v2f.control.episode import run_episode
+    from v2f.control.runs import episode_config, load_or_train, save_run
+    from v2f.hw.config import load_hw_config, split_overrides
+    from v2f.hw.run import handoff_checks
+    from v2f.io import atomic_write_json
+
+    hw_overrides, episode_overrides = split_overrides(args.set)
+    hw = load_hw_config(args.config, hw_overrides)
+    config = episode_config(args.cultivar, args.hydration, args.seed, args.config, episode_overrides)
+    out = _run_dir(args.out)
+    rows = handoff_checks(hw, config)
+    for row in rows:
+        print(f"{'ok  ' if row['ok'] else 'FAIL'}  {row['check']}: twin {row['twin']}, cell {row['cell']}"
+              + (f"  ({row['note']})" if not row["ok"] and row["note"] else ""))  # fmt: skip
+    report = {"checks": rows, "twin": None, "hw": None}
+    if not all(r["ok"] for r in rows):
+        atomic_write_json(out / "handoff.json", report)
+        raise InputError(f"--config {args.config}: the twin and the cell disagree; see the FAIL lines above")
+    (model, metadata), model_dir = load_or_train(args.model, out)
+    twin = run_episode(config, model, metadata)
+    save_run(twin, model_dir, out / "twin")
+    report["twin"] = twin.table_row() | {"outcome": twin.log.outcome, "reason": twin.log.reason}
+    print(f"twin: {json.dumps(report['twin'])}")
+    ok = bool(twin.checks.get("success"))
+    if ok and args.run_hw:
+        hw_args = argparse.Namespace(**vars(args), out=out / "hw", backend="hw", emulate=args.emulate)
+        status = _run_hw(hw_args, config, hw_overrides)
+        hw_log = json.loads((out / "hw" / "result.json").read_text())["log"]
+        report["hw"] = {"outcome": hw_log["outcome"], "reason": hw_log["reason"], "hold_force_N": hw_log["hold_force_n"],
+                        "F_set_N": (hw_log["setpoint"] or {}).get("F_set_N")}  # fmt: skip
+        ok = status == 0
+    atomic_write_json(out / "handoff.json", report)
+    print(f"wrote {out / 'handoff.json'}")
+    return 0 if ok else 1
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -435,6 +543,12 @@ def _add_episode_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", type=Path, help="TOML file with [scene], [vision], [envelope], [controller] tables")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override one setting, e.g. envelope.safety_factor=0.8")  # fmt: skip
+
+
+def _add_emulate_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--emulate", action="store_true",
+                   help="hw backend dry run: start the twin-backed emulators of every device first")  # fmt: skip
+    p.add_argument("--emulator-host", default="127.0.0.1", help="address the emulators serve on")
 
 
 def _add_scene_options(p: argparse.ArgumentParser) -> None:
@@ -575,7 +689,8 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=cmd_demo)
 
     run = sub.add_parser("run", help="one episode; writes the result, the MuJoCo states and a recording")
-    run.add_argument("--backend", default="sim", help="sim (the twin)")
+    run.add_argument("--backend", default="sim", help="sim (the twin) or hw (the workcell in --config)")
+    _add_emulate_options(run)
     run.add_argument("--cultivar", default="Ajwa")
     run.add_argument("--hydration", default="Normal")
     run.add_argument("--seed", type=int, default=0)
@@ -583,6 +698,34 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--model", type=Path, help="a trained model directory (default: train one into OUT/model)")
     _add_episode_options(run)
     run.set_defaults(func=cmd_run)
+
+    hw = sub.add_parser("hw", help="the real workcell: probe its devices, or emulate it on the twin")
+    hsub = hw.add_subparsers(dest="hw_command", required=True)
+    hprobe = hsub.add_parser("probe", help="connect to each named device and print its state as JSON")
+    hprobe.add_argument("--robot-host", help="UR controller address (RTDE 30004, dashboard 29999)")
+    hprobe.add_argument("--gripper", help="socket://HOST:63352 (URCap) or rtu:///dev/ttyX (Modbus RTU)")
+    hprobe.add_argument("--loadcell", help="the load cell's pyserial URL, e.g. /dev/ttyACM0")
+    hprobe.set_defaults(func=cmd_hw_probe)
+    hemu = hsub.add_parser("emulate", help="serve every device's protocol on the twin until interrupted")
+    hemu.add_argument("--dir", type=Path, default=Path("runs/emulator"), help="where hw.toml and the links go")
+    hemu.add_argument("--host", default="127.0.0.1", help="address to serve on (any 127.x.y.z works locally)")
+    hemu.add_argument("--cultivar", default="Ajwa")
+    hemu.add_argument("--hydration", default="Normal")
+    hemu.add_argument("--seed", type=int, default=0)
+    hemu.add_argument("--config", type=Path, help="TOML file; its [scene] table sets the twin")
+    hemu.set_defaults(func=cmd_hw_emulate)
+
+    hand = sub.add_parser("handoff", help="check the twin and the cell agree, then run the episode in the twin")
+    hand.add_argument("--config", type=Path, required=True, help="the cell's TOML (hardware and episode sections)")
+    hand.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override one setting")
+    hand.add_argument("--cultivar", default="Ajwa")
+    hand.add_argument("--hydration", default="Normal")
+    hand.add_argument("--seed", type=int, default=0)
+    hand.add_argument("--out", type=Path, required=True)
+    hand.add_argument("--model", type=Path, help="a trained model directory (default: train one into OUT/model)")
+    hand.add_argument("--run-hw", action="store_true", help="after the twin passes, run the episode on the cell")
+    _add_emulate_options(hand)
+    hand.set_defaults(func=cmd_handoff)
 
     camp = sub.add_parser("campaign", help="a grid of rollouts with domain randomisation; resumable")
     camp.add_argument("--config", type=Path, required=True, help="TOML with a [campaign] table")

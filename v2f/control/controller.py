@@ -130,10 +130,14 @@ class GraspController:
                 return
 
     def _safe_stop(self, reason: str) -> None:
-        self.robot.arm.stop()
-        self._open(self.open_width)
         self.log.outcome, self.log.reason = "aborted", reason
         self._event(f"abort: {reason}")
+        # Best effort: a device that failed may fail again here; that must not hide the first reason.
+        for action, step in (("stop the arm", self.robot.arm.stop), ("open", lambda: self._open(self.open_width))):
+            try:
+                step()
+            except Exception as exc:  # any device error: the abort is already recorded
+                self._event(f"safe stop: could not {action}: {exc}")
 
     def _move_linear(self, pose: np.ndarray, accel: float, what: str) -> None:
         if not self.robot.arm.move_linear(pose, self.config.linear_speed_m_s, accel):
@@ -252,10 +256,10 @@ class GraspController:
 
     def run(self, cultivar: str, hydration: str) -> EpisodeLog:
         robot = self.robot
-        robot.connect()
-        robot.load_cell.tare()
         self.open_width = 0.085
         try:
+            robot.connect()
+            robot.load_cell.tare()
             m = self.perceive()
             self.log.measurement = m
             self.open_width = m.Y0_cm / 100 + self.config.open_clearance_m

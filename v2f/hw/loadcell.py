@@ -15,10 +15,11 @@ import threading
 import time
 from dataclasses import dataclass
 
+from v2f.hw.faults import DeviceFault
 from v2f.robot.interfaces import ForceReading
 
 
-class LoadCellFault(RuntimeError):
+class LoadCellFault(DeviceFault):
     """Stale or missing data, a reset, or a saturated amplifier: the caller must stop."""
 
 
@@ -68,8 +69,9 @@ def parse_line(line: str) -> Parsed | None:
 class SerialLoadCell:
     """The `LoadCell` protocol on a serial URL, read by a background thread."""
 
-    def __init__(self, url: str, stale_s: float = 0.1, baudrate: int = 115200) -> None:
+    def __init__(self, url: str, stale_s: float = 0.1, baudrate: int = 115200, scale: float = 1.0) -> None:
         self.url, self.stale_s, self.baudrate = url, stale_s, baudrate
+        self.scale = scale  # calibration against a reference weight, on top of the firmware's own
         self.port = None
         self.bad_lines = 0
         self.resets = 0
@@ -131,7 +133,7 @@ class SerialLoadCell:
                 if parsed.flags & 1:
                     self._latest = (time.monotonic(), float("nan"))
                 else:
-                    self._latest = (time.monotonic(), parsed.force_n)
+                    self._latest = (time.monotonic(), parsed.force_n * self.scale)
 
     def tare(self) -> None:
         reading = self.observe()

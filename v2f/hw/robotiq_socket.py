@@ -10,12 +10,22 @@ from __future__ import annotations
 import socket
 import time
 
+from v2f.hw.faults import DeviceFault
 from v2f.robot.interfaces import GripperState
 from v2f.sim.gripper import width_of_pos
 
 
-class GripperFault(RuntimeError):
+class GripperFault(DeviceFault):
     """The gripper reported a fault, did not answer, or answered nonsense."""
+
+
+FAULTS = {0x05: "action delayed (activate first)", 0x07: "activation bit not set", 0x08: "over temperature",
+          0x09: "no communication for 1 s", 0x0A: "under voltage", 0x0B: "automatic release in progress",
+          0x0C: "internal fault", 0x0D: "activation fault", 0x0E: "over current", 0x0F: "automatic release done"}  # fmt: skip
+
+
+def fault_name(code: int) -> str:
+    return f"0x{code:02X} ({FAULTS.get(code, 'unknown')})"
 
 
 class SocketGripper:
@@ -77,7 +87,7 @@ class SocketGripper:
     def _check_fault(self) -> None:
         fault = self.get("FLT")
         if fault != 0:
-            raise GripperFault(f"gripper: fault code {fault}")
+            raise GripperFault(f"gripper: fault {fault_name(fault)}")
 
     def move(self, position: int, speed: int, force: int, timeout_s: float = 1.0) -> None:
         self.set(pos=position, spe=speed, **{"for": force}, gto=1)

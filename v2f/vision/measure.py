@@ -176,18 +176,25 @@ def measure_contour(contour: np.ndarray, mask: np.ndarray, depth: np.ndarray, in
 
 def stereo_depth(left_rgb: np.ndarray, right_rgb: np.ndarray, intrinsics: Intrinsics,
                  max_disparity: int = 256) -> np.ndarray:  # fmt: skip
-    """Depth (m) of a rectified pair by StereoSGBM, Z = f B / d; NaN where the match fails."""
+    """Depth (m) of a rectified pair by StereoSGBM, Z = f B / d; NaN where the match fails.
+
+    Light smoothness penalties (P1 = 2 b^2, P2 = 8 b^2): OpenCV's usual 8 / 32 pull a dark, low-texture fruit
+    (Ajwa) towards the table's disparity, 11 mm too far at 0.21 m in the twin; these keep the nearest-point depth
+    within 1.5 mm on all three cultivars. Both images are padded on the left by the disparity range, so SGBM's
+    unmatched band lies in the padding and the whole frame gets depth.
+    """
     import cv2
 
     if intrinsics.baseline_m is None:
         raise InputError("intrinsics: baseline_m is needed for stereo depth")
-    left = cv2.cvtColor(left_rgb, cv2.COLOR_RGB2GRAY)
-    right = cv2.cvtColor(right_rgb, cv2.COLOR_RGB2GRAY)
+    pad = max_disparity
+    left, right = (cv2.copyMakeBorder(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), 0, 0, pad, 0, cv2.BORDER_REPLICATE)
+                   for image in (left_rgb, right_rgb))  # fmt: skip
     block = 5
     matcher = cv2.StereoSGBM_create(minDisparity=0, numDisparities=max_disparity, blockSize=block,
-                                    P1=8 * block * block, P2=32 * block * block, uniquenessRatio=5,
+                                    P1=2 * block * block, P2=8 * block * block, uniquenessRatio=5,
                                     speckleWindowSize=100, speckleRange=2, mode=cv2.STEREO_SGBM_MODE_HH)  # fmt: skip
-    disparity = matcher.compute(left, right).astype(np.float32) / 16.0
+    disparity = matcher.compute(left, right)[:, pad:].astype(np.float32) / 16.0
     depth = np.full(disparity.shape, np.nan, np.float32)
     good = disparity > 0.5
     depth[good] = intrinsics.fx * intrinsics.baseline_m / disparity[good]

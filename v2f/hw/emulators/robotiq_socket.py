@@ -13,8 +13,34 @@ from v2f.sim.gripper import POS_CLOSED, POS_OPEN, STROKE_PER_COUNT_M, pos_of_wid
 WRITABLE = ("ACT", "GTO", "ATR", "ARD", "POS", "SPE", "FOR")
 
 
+class RegisterGripper:
+    """The URCap socket's text protocol over any gripper model with `set(key, value)` and `status()`."""
+
+    def set(self, key: str, value: int) -> None:
+        raise NotImplementedError
+
+    def status(self) -> dict[str, int]:
+        raise NotImplementedError
+
+    def handle(self, line: str) -> str:
+        words = line.split()
+        if not words:
+            return "?"
+        if words[0] == "GET" and len(words) == 2:
+            value = self.status().get(words[1])
+            return "?" if value is None else f"{words[1]} {value}\n"
+        if words[0] == "SET" and len(words) >= 3 and len(words) % 2 == 1:
+            pairs = list(zip(words[1::2], words[2::2], strict=True))
+            if not all(k in WRITABLE and v.isdigit() for k, v in pairs):
+                return "?"
+            for key, value in pairs:
+                self.set(key, int(value))
+            return "ack"
+        return "?"
+
+
 @dataclass
-class EmulatedGripper:
+class EmulatedGripper(RegisterGripper):
     object_width_m: float | None = None  # an object between the pads stops the fingers here
     activation_s: float = 0.05
     registers: dict[str, int] = field(default_factory=lambda: {"ACT": 0, "GTO": 0, "ATR": 0, "ARD": 0, "POS": 0,
@@ -40,36 +66,27 @@ class EmulatedGripper:
         self.position += max(min(reachable - self.position, step), -step)
         r["OBJ"] = 0 if abs(self.position - reachable) > 1e-6 else (2 if blocked else 3)
 
-    def handle(self, line: str) -> str:
-        self.update()
-        words = line.split()
-        if not words:
-            return "?"
+    def set(self, key: str, value: int) -> None:
+        """Write one request register, as the gripper's firmware takes it."""
         r = self.registers
-        if words[0] == "GET" and len(words) == 2 and words[1] in r:
-            value = round(self.position) if words[1] == "POS" else r[words[1]]
-            return f"{words[1]} {value}\n"
-        if words[0] == "SET" and len(words) >= 3 and len(words) % 2 == 1:
-            pairs = list(zip(words[1::2], words[2::2], strict=True))
-            if not all(k in WRITABLE and v.isdigit() for k, v in pairs):
-                return "?"
-            for key, value in pairs:
-                value = min(int(value), 255)
-                r[key] = value
-                if key == "POS":
-                    r["PRE"] = value
-                if key == "ACT":
-                    r["STA"], self._activated_at = (1, time.monotonic()) if value else (0, None)
-            return "ack"
-        return "?"
+        value = min(value, 255)
+        if key == "ACT" and value != r["ACT"]:
+            r["STA"], self._activated_at = (1, time.monotonic()) if value else (0, None)
+        r[key] = value
+        if key == "POS":
+            r["PRE"] = value
+
+    def status(self) -> dict[str, int]:
+        self.update()
+        return self.registers | {"POS": round(self.position)}
 
 
 class RobotiqSocketEmulator:
     """Serve an `EmulatedGripper` on localhost; use as a context manager, `port` is chosen free."""
 
-    def __init__(self, gripper: EmulatedGripper | None = None, port: int = 0) -> None:
+    def __init__(self, gripper: RegisterGripper | None = None, port: int = 0, host: str = "127.0.0.1") -> None:
         self.gripper = gripper or EmulatedGripper()
-        self.server = socket.create_server(("127.0.0.1", port))
+        self.server = socket.create_server((host, port))
         self.port = self.server.getsockname()[1]
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._serve, daemon=True)

@@ -1,0 +1,144 @@
+"""The hardware backend: the drivers of one workcell, assembled from a `HardwareConfig`, behind the safety layer."""
+
+from __future__ import annotations
+
+import socket
+import time
+from urllib.parse import urlparse
+
+import numpy as np
+
+from v2f.errors import InputError
+from v2f.hw.config import HardwareConfig
+from v2f.hw.faults import DeviceFault
+from v2f.hw.safety import SafetyMonitor, safe_robot
+from v2f.robot.interfaces import Robot
+
+
+class WallClock:
+    def now(self) -> float:
+        return time.monotonic()
+
+    def sleep(self, seconds: float) -> None:
+        time.sleep(seconds)
+
+
+def make_gripper(url: str, slave: int = 9):
+    """`socket://HOST:PORT` (the URCap socket) or `rtu:///dev/PORT` (Modbus RTU)."""
+    from v2f.hw.robotiq_modbus import ModbusGripper
+    from v2f.hw.robotiq_socket import SocketGripper
+
+    parsed = urlparse(url)
+    if parsed.scheme == "socket" and parsed.hostname:
+        return SocketGripper(parsed.hostname, parsed.port or 63352)
+    if parsed.scheme == "rtu" and parsed.path:
+        return ModbusGripper(parsed.path, slave)
+    raise InputError(f"--gripper {url!r}: expected socket://HOST:PORT or rtu:///dev/PORT")
+
+
+def make_camera(config: HardwareConfig):
+    from v2f.hw.zed import ZedCamera
+
+    c = config.camera
+    pose = np.asarray(c.camera_to_base, float).reshape(4, 4) if c.camera_to_base else None
+    return ZedCamera(config.camera_source(), config.calibration_path(), c.resolution, pose, c.flush_frames)
+
+
+def hw_robot(config: HardwareConfig) -> tuple[Robot, SafetyMonitor]:
+    from v2f.hw.loadcell import SerialLoadCell
+    from v2f.hw.ur_arm import URArm
+
+    r, lc = config.robot, config.loadcell
+    arm = URArm(r.host, tuple(r.tcp_offset_m), r.rtde_frequency_hz, r.stale_s, r.watchdog_hz)
+    robot = Robot(arm, make_gripper(config.gripper.url, config.gripper.modbus_slave),
+                  SerialLoadCell(lc.url, lc.stale_s, lc.baudrate, lc.scale), make_camera(config), WallClock())  # fmt: skip
+    return safe_robot(robot, config.safety)
+
+
+# --- probing -------------------------------------------------------------------------------------------------------
+
+
+def dashboard_query(host: str, commands: list[str], timeout_s: float = 2.0) -> dict[str, str]:
+    with socket.create_connection((host, 29999), timeout=timeout_s) as conn:
+        reader = conn.makefile("r")
+        reader.readline()  # the welcome line
+        answers = {}
+        for command in commands:
+            conn.sendall(command.encode() + b"\n")
+            answers[command] = reader.readline().strip()
+        return answers
+
+
+def probe_arm(host: str, frequency_hz: float = 125.0) -> dict:
+    """Read-only: the RTDE receive interface and the dashboard; no program is uploaded."""
+    import rtde_receive
+
+    try:
+        receive = rtde_receive.RTDEReceiveInterface(host, frequency_hz)
+    except RuntimeError as exc:
+        raise DeviceFault(f"arm at {host}: cannot connect to RTDE ({exc})") from None
+    try:
+        first = receive.getTimestamp()
+        time.sleep(0.1)
+        state = {
+            "q_rad": [round(v, 5) for v in receive.getActualQ()],
+            "tcp_pose": [round(v, 5) for v in receive.getActualTCPPose()],
+            "timestamp_s": receive.getTimestamp(),
+            "protective_stop": receive.isProtectiveStopped(),
+            "emergency_stop": receive.isEmergencyStopped(),
+        }
+        if state["timestamp_s"] == first:
+            raise DeviceFault(f"arm at {host}: stale data (the controller timestamp does not advance)")
+    finally:
+        receive.disconnect()
+    try:
+        state["dashboard"] = dashboard_query(host, ["robotmode", "safetystatus", "PolyscopeVersion"])
+    except OSError as exc:
+        raise DeviceFault(f"arm at {host}: no dashboard server on port 29999 ({exc})") from None
+    if state["protective_stop"] or state["emergency_stop"]:
+        raise DeviceFault(f"arm at {host}: {'emergency' if state['emergency_stop'] else 'protective'} stop")
+    return state
+
+
+def probe_gripper(url: str) -> dict:
+    gripper = make_gripper(url)
+    gripper.connect()
+    try:
+        gripper.activate()
+        s = gripper.observe()
+    finally:
+        gripper.disconnect()
+    if s.fault:
+        from v2f.hw.robotiq_socket import fault_name
+
+        raise DeviceFault(f"gripper {url}: fault {fault_name(s.fault)}")
+    return {"position": s.position, "width_mm": round(s.width_m * 1e3, 2), "object_status": s.object_status}
+
+
+def probe_load_cell(url: str, seconds: float = 0.5) -> dict:
+    from v2f.hw.loadcell import SerialLoadCell
+
+    cell = SerialLoadCell(url)
+    cell.connect()
+    try:
+        time.sleep(seconds)
+        reading = cell.observe()
+        return {"force_n": round(reading.force_n, 4), "bad_lines": cell.bad_lines, "resets": cell.resets,
+                "gaps": cell.gaps}  # fmt: skip
+    finally:
+        cell.disconnect()
+
+
+def probe(robot_host: str | None, gripper_url: str | None, load_cell_url: str | None) -> tuple[dict, list[str]]:
+    """Each named device's state, and the reasons of those that are missing or faulty."""
+    report, failures = {}, []
+    for name, target, check in (("arm", robot_host, probe_arm), ("gripper", gripper_url, probe_gripper),
+                                ("load_cell", load_cell_url, probe_load_cell)):  # fmt: skip
+        if target is None:
+            continue
+        try:
+            report[name] = {"ok": True, "target": target, **check(target)}
+        except DeviceFault as exc:
+            report[name] = {"ok": False, "target": target, "error": str(exc)}
+            failures.append(str(exc))
+    return report, failures

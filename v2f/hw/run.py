@@ -1,0 +1,123 @@
+"""Episodes on the hardware backend (`v2f run --backend hw`), the twin-backed emulator as a subprocess for dry runs
+(`--emulate`), and the sim-to-real handoff checks (`v2f handoff`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from contextlib import contextmanager
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from v2f.control.episode import EpisodeConfig
+from v2f.errors import InputError
+from v2f.hw.config import HardwareConfig
+
+
+def run_hw_episode(hw: HardwareConfig, episode: EpisodeConfig, model, metadata: dict) -> dict:
+    """The controller on the hardware backend behind the safety layer; the result as JSON."""
+    from v2f.control.controller import GraspController
+    from v2f.hw.backend import hw_robot
+    from v2f.vision.segment import make_segmenter
+
+    robot, monitor = hw_robot(hw)
+    controller = GraspController(robot, model, make_segmenter(episode.vision), episode.vision, episode.envelope,
+                                 episode.controller, metadata["eps_y_prior"])  # fmt: skip
+    try:
+        log = controller.run(episode.cultivar, episode.hydration)
+    finally:
+        for device in (robot.camera, robot.load_cell, robot.gripper, robot.arm):
+            try:
+                device.disconnect()
+            except Exception as exc:  # a dead device cannot be closed cleanly; nothing else to do
+                controller.log.events.append(f"disconnect: {exc}")
+    return {"backend": "hw", "hardware": dataclasses.asdict(replace(hw, source=None)) | {"source": str(hw.source)},
+            "episode": dataclasses.asdict(episode), "log": log.to_json(), "safety": monitor.to_json()}  # fmt: skip
+
+
+@contextmanager
+def emulated_workcell(episode: EpisodeConfig, directory: Path, host: str, scene_toml: Path | None):
+    """Start `v2f hw emulate` for the episode's fruit in a subprocess; yield its generated hardware config."""
+    command = [sys.executable, "-m", "v2f.cli", "hw", "emulate", "--dir", str(directory), "--host", host,
+               "--cultivar", episode.cultivar, "--hydration", episode.hydration, "--seed", str(episode.seed)]  # fmt: skip
+    if scene_toml is not None:
+        command += ["--config", str(scene_toml)]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+    try:
+        line = process.stdout.readline()
+        if not line:
+            raise InputError(f"--emulate: the emulator did not start (exit status {process.wait()})")
+        yield json.loads(line)
+        process.terminate()
+        process.wait(timeout=10)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+
+
+def emulator_summary(host: str) -> dict:
+    from v2f.hw.backend import dashboard_query
+
+    return json.loads(dashboard_query(host, ["emulate summary"])["emulate summary"])
+
+
+# --- handoff -------------------------------------------------------------------------------------------------------
+
+
+def handoff_checks(hw: HardwareConfig, episode: EpisodeConfig) -> list[dict]:
+    """Do the twin and the cell agree on what the controller relies on? One row per check."""
+    from v2f.hw.zed import StereoCalibration
+    from v2f.sim.gripper import TCP_OFFSET_M
+    from v2f.sim.render import camera_intrinsics
+    from v2f.sim.snapshot import make_twin
+
+    rows = []
+
+    def check(name: str, ok: bool, twin, cell, note: str = "") -> None:
+        rows.append({"check": name, "ok": bool(ok), "twin": twin, "cell": cell, "note": note})
+
+    tcp = np.asarray(hw.robot.tcp_offset_m, float)
+    check("TCP offset (m)", np.allclose(tcp, [0.0, 0.0, TCP_OFFSET_M], atol=1e-3), [0.0, 0.0, TCP_OFFSET_M],
+          tcp.tolist(), "the controller's IK and the twin use the fingertip centre 0.156 m along the flange z")  # fmt: skip
+    s = episode.scene
+    twin_k = {"width": s.camera_width, "height": s.camera_height, "fx": s.camera_fx, "fy": s.camera_fy,
+              "cx": s.camera_cx, "cy": s.camera_cy, "baseline_m": s.camera_baseline_m}  # fmt: skip
+    try:
+        calibration = StereoCalibration.from_zed_conf(hw.calibration_path(), hw.camera.resolution)
+        k = calibration.left_matrix
+        cell_k = {"width": calibration.size[0], "height": calibration.size[1], "fx": k[0, 0], "fy": k[1, 1],
+                  "cx": k[0, 2], "cy": k[1, 2], "baseline_m": calibration.baseline_m()}  # fmt: skip
+        agree = all(abs(twin_k[key] - cell_k[key]) <= (0.02 * abs(twin_k[key]) + 1e-3) for key in twin_k)
+        check("camera intrinsics", agree, twin_k, {k_: float(v) for k_, v in cell_k.items()},
+              "within 2 %: set [scene] camera_* to the cell's calibration")  # fmt: skip
+    except InputError as exc:
+        check("camera intrinsics", False, twin_k, None, str(exc))
+    if hw.camera.camera_to_base:
+        twin = make_twin(s, episode.cultivar, episode.hydration, episode.seed)
+        pose = np.asarray(camera_intrinsics(twin)["extrinsics"]["left"]["camera_to_world"])
+        pose[:3, 3] -= np.asarray(s.robot_base_m)
+        cell = np.asarray(hw.camera.camera_to_base).reshape(4, 4)
+        moved = float(np.linalg.norm(pose[:3, 3] - cell[:3, 3]))
+        check("camera pose (m)", moved < 0.01 and np.allclose(pose[:3, :3], cell[:3, :3], atol=0.02),
+              pose[:3, 3].round(4).tolist(), cell[:3, 3].round(4).tolist(), f"{moved * 1e3:.1f} mm apart")  # fmt: skip
+    else:
+        check("camera pose (m)", False, None, None, "[camera] camera_to_base is empty: no hand-eye calibration")
+    mu_twin, mu_model = s.pad_friction, episode.envelope.friction_coefficient
+    check("pad friction", abs(mu_twin - mu_model) < 1e-9, mu_twin, mu_model,
+          "the envelope's Coulomb minimum uses the friction the twin simulates")  # fmt: skip
+    limit = episode.controller.hard_force_limit_n
+    check("force limits", hw.safety.max_force_n > 0 and (limit == 0 or limit <= hw.safety.max_force_n),
+          {"controller_hard_limit_n": limit or "F_y"}, {"safety_max_force_n": hw.safety.max_force_n},
+          "the safety layer's absolute limit must not be below the controller's")  # fmt: skip
+    c = episode.controller
+    check("speed limits", c.linear_speed_m_s <= hw.safety.max_tcp_speed_m_s
+          and c.joint_speed_rad_s <= hw.safety.max_joint_speed_rad_s,
+          {"linear_m_s": c.linear_speed_m_s, "joint_rad_s": c.joint_speed_rad_s},
+          {"linear_m_s": hw.safety.max_tcp_speed_m_s, "joint_rad_s": hw.safety.max_joint_speed_rad_s},
+          "the cell's clamps would otherwise change the twin's motion")  # fmt: skip
+    return rows

@@ -1,0 +1,270 @@
+"""The safety layer between the controller and the hardware drivers. It fails closed.
+
+- Software clamps before every command: TCP and joint speed and acceleration, a workspace box for targets, the
+  gripper's speed and force registers. The controller's safety configuration on the UR cannot be overridden
+  from the PC, so these sit below it, not instead of it.
+- Over-force from the load cell (checked at every read and every arm cycle): open the gripper, stop the arm.
+- Stale or missing data, a fault or a lost connection from any device: stop the arm, open the gripper.
+- After a trip the layer is latched: only stopping and opening are passed on until a new `connect()`.
+- Every trip leaves a record (time, device, reason, what was done) in `SafetyMonitor.records`.
+
+A trip raises `SafetyStop`, an `Abort`, so the controller ends the episode the way it ends any abort.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from v2f.control.controller import Abort
+from v2f.hw.faults import DeviceFault
+from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
+from v2f.sim.gripper import POS_OPEN
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    max_tcp_speed_m_s: float = 0.25
+    max_tcp_accel_m_s2: float = 1.0
+    max_joint_speed_rad_s: float = 1.0
+    max_joint_accel_rad_s2: float = 2.0
+    max_force_n: float = 5.0  # the load cell's absolute limit, whatever the model predicts
+    max_gripper_speed: int = 255  # SPE register ceiling
+    max_gripper_force: int = 0  # FOR register ceiling: 0 is the 2F-85's lowest motor current, about 20 N
+    workspace_min_m: tuple[float, float, float] = (0.2, -0.8, 0.0)  # TCP targets, in the robot base frame
+    workspace_max_m: tuple[float, float, float] = (1.1, 0.8, 0.9)
+
+    def validate(self, source: str = "safety") -> None:
+        from v2f.errors import InputError
+
+        positive = ("max_tcp_speed_m_s", "max_tcp_accel_m_s2", "max_joint_speed_rad_s", "max_joint_accel_rad_s2",
+                    "max_force_n")  # fmt: skip
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise InputError(f"{source}: {name} must be positive")
+        if not 0 <= self.max_gripper_speed <= 255 or not 0 <= self.max_gripper_force <= 255:
+            raise InputError(f"{source}: max_gripper_speed and max_gripper_force are registers, 0..255")
+        if any(lo >= hi for lo, hi in zip(self.workspace_min_m, self.workspace_max_m, strict=True)):
+            raise InputError(f"{source}: workspace_min_m must be below workspace_max_m on every axis")
+
+
+class SafetyStop(Abort):
+    """The safety layer stopped the cell; the message says which device and why."""
+
+
+@dataclass
+class SafetyRecord:
+    time_s: float
+    device: str
+    reason: str
+    actions: list[str]
+
+
+class SafetyMonitor:
+    def __init__(self, robot: Robot, limits: SafetyLimits) -> None:
+        self.inner, self.limits = robot, limits
+        self.records: list[SafetyRecord] = []
+        self.latched = False
+
+    def trip(self, device: str, reason: str) -> SafetyStop:
+        """Stop the arm and open the gripper (each best effort), record it, and return the exception to raise."""
+        if self.latched:  # already stopped: just record what else went wrong
+            self.records.append(SafetyRecord(time.time(), device, reason, ["already stopped"]))
+            return SafetyStop(f"{device}: {reason}")
+        actions = []
+        try:
+            self.inner.arm.stop()
+            actions.append("arm stopped")
+        except DeviceFault as exc:
+            actions.append(f"arm stop failed: {exc}")
+        try:
+            self.inner.gripper.move(POS_OPEN, self.limits.max_gripper_speed, self.limits.max_gripper_force)
+            actions.append("gripper opened")
+        except DeviceFault as exc:
+            actions.append(f"gripper open failed: {exc}")
+        self.latched = True
+        self.records.append(SafetyRecord(time.time(), device, reason, actions))
+        return SafetyStop(f"{device}: {reason}")
+
+    def check_force(self, reading: ForceReading) -> None:
+        if reading.force_n > self.limits.max_force_n:
+            raise self.trip("load cell", f"over-force {reading.force_n:.3f} N > {self.limits.max_force_n:.3f} N")
+
+    def cycle(self) -> None:
+        """Run during every arm cycle: the load cell must be fresh and below the limit."""
+        try:
+            reading = self.inner.load_cell.observe()
+        except DeviceFault as exc:
+            raise self.trip("load cell", str(exc)) from None
+        self.check_force(reading)
+
+    def refuse_if_latched(self, what: str) -> None:
+        if self.latched:
+            raise SafetyStop(f"{what} refused: the safety layer tripped ({self.records[-1].reason})")
+
+    def to_json(self) -> list[dict]:
+        return [asdict(r) for r in self.records]
+
+
+class SafeArm:
+    def __init__(self, monitor: SafetyMonitor) -> None:
+        self.monitor, self.inner = monitor, monitor.inner.arm
+        self.inner.monitor = monitor.cycle
+
+    def connect(self) -> None:
+        try:
+            self.inner.connect()
+        except DeviceFault as exc:
+            raise SafetyStop(f"arm: {exc}") from None
+        self.monitor.latched = False
+
+    def disconnect(self) -> None:
+        self.inner.disconnect()
+
+    def observe(self) -> ArmState:
+        try:
+            state = self.inner.observe()
+        except DeviceFault as exc:
+            raise self.monitor.trip("arm", str(exc)) from None
+        if state.protective_stop:
+            raise self.monitor.trip("arm", "protective stop")
+        return state
+
+    def _inside(self, position: np.ndarray) -> bool:
+        lo, hi = np.asarray(self.monitor.limits.workspace_min_m), np.asarray(self.monitor.limits.workspace_max_m)
+        return bool(np.all(position >= lo) and np.all(position <= hi))
+
+    def move_joints(self, q: np.ndarray, speed_rad_s: float, accel_rad_s2: float) -> bool:
+        from v2f.sim.ur10e import dh_forward_kinematics
+
+        self.monitor.refuse_if_latched("moveJ")
+        flange = dh_forward_kinematics(np.asarray(q, float))
+        tcp = flange[:3, 3] + flange[:3, :3] @ np.asarray(self.inner.tcp_offset_m)
+        if not self._inside(tcp):
+            raise self.monitor.trip("arm", f"moveJ target TCP {np.round(tcp, 3).tolist()} outside the workspace")
+        lim = self.monitor.limits
+        try:
+            return self.inner.move_joints(q, min(speed_rad_s, lim.max_joint_speed_rad_s),
+                                          min(accel_rad_s2, lim.max_joint_accel_rad_s2))  # fmt: skip
+        except DeviceFault as exc:
+            raise self.monitor.trip("arm", str(exc)) from None
+
+    def move_linear(self, pose: np.ndarray, speed_m_s: float, accel_m_s2: float) -> bool:
+        self.monitor.refuse_if_latched("moveL")
+        if not self._inside(np.asarray(pose)[:3, 3]):
+            raise self.monitor.trip("arm", f"moveL target {np.round(pose[:3, 3], 3).tolist()} outside the workspace")
+        lim = self.monitor.limits
+        try:
+            return self.inner.move_linear(pose, min(speed_m_s, lim.max_tcp_speed_m_s),
+                                          min(accel_m_s2, lim.max_tcp_accel_m_s2))  # fmt: skip
+        except DeviceFault as exc:
+            raise self.monitor.trip("arm", str(exc)) from None
+
+    def stop(self) -> None:
+        # A dead link cannot be commanded; the controller's RTDE watchdog stops the arm then.
+        with contextlib.suppress(DeviceFault):
+            self.inner.stop()
+
+
+class SafeGripper:
+    def __init__(self, monitor: SafetyMonitor) -> None:
+        self.monitor, self.inner = monitor, monitor.inner.gripper
+
+    def connect(self) -> None:
+        try:
+            self.inner.connect()
+        except DeviceFault as exc:
+            raise SafetyStop(f"gripper: {exc}") from None
+
+    def disconnect(self) -> None:
+        self.inner.disconnect()
+
+    def activate(self) -> None:
+        try:
+            self.inner.activate()
+        except DeviceFault as exc:
+            raise SafetyStop(f"gripper: {exc}") from None
+
+    def observe(self) -> GripperState:
+        try:
+            state = self.inner.observe()
+        except DeviceFault as exc:
+            raise self.monitor.trip("gripper", str(exc)) from None
+        if state.fault:
+            from v2f.hw.robotiq_socket import fault_name
+
+            raise self.monitor.trip("gripper", f"fault {fault_name(state.fault)}")
+        return state
+
+    def move(self, position: int, speed: int, force: int) -> None:
+        lim = self.monitor.limits
+        opening = position <= POS_OPEN
+        if not opening:
+            self.monitor.refuse_if_latched("gripper close")
+        try:
+            self.inner.move(position, min(speed, lim.max_gripper_speed), min(force, lim.max_gripper_force))
+        except DeviceFault as exc:
+            if opening and self.monitor.latched:
+                return  # already tripped: the record says the gripper could not be opened
+            raise self.monitor.trip("gripper", str(exc)) from None
+
+
+class SafeLoadCell:
+    def __init__(self, monitor: SafetyMonitor) -> None:
+        self.monitor, self.inner = monitor, monitor.inner.load_cell
+        self._resets = 0
+
+    def connect(self) -> None:
+        try:
+            self.inner.connect()
+        except DeviceFault as exc:
+            raise SafetyStop(f"load cell: {exc}") from None
+
+    def disconnect(self) -> None:
+        self.inner.disconnect()
+
+    def tare(self) -> None:
+        try:
+            self.inner.tare()
+        except DeviceFault as exc:
+            raise self.monitor.trip("load cell", str(exc)) from None
+        self._resets = getattr(self.inner, "resets", 0)
+
+    def observe(self) -> ForceReading:
+        try:
+            reading = self.inner.observe()
+        except DeviceFault as exc:
+            raise self.monitor.trip("load cell", str(exc)) from None
+        if getattr(self.inner, "resets", 0) != self._resets:
+            raise self.monitor.trip("load cell", "the amplifier reset since the tare: its zero is lost")
+        self.monitor.check_force(reading)
+        return reading
+
+
+class SafeCamera:
+    def __init__(self, monitor: SafetyMonitor) -> None:
+        self.monitor, self.inner = monitor, monitor.inner.camera
+
+    def connect(self) -> None:
+        try:
+            self.inner.connect()
+        except DeviceFault as exc:
+            raise SafetyStop(f"camera: {exc}") from None
+
+    def disconnect(self) -> None:
+        self.inner.disconnect()
+
+    def observe(self) -> StereoImage:
+        try:
+            return self.inner.observe()
+        except DeviceFault as exc:
+            raise self.monitor.trip("camera", str(exc)) from None
+
+
+def safe_robot(robot: Robot, limits: SafetyLimits) -> tuple[Robot, SafetyMonitor]:
+    monitor = SafetyMonitor(robot, limits)
+    return Robot(SafeArm(monitor), SafeGripper(monitor), SafeLoadCell(monitor), SafeCamera(monitor),
+                 robot.clock), monitor  # fmt: skip

@@ -1,0 +1,210 @@
+"""The UR10e through ur_rtde: the `Arm` protocol.
+
+Every move is sent asynchronously and then watched, one cycle at a time, so that nothing runs unattended: each cycle
+kicks the controller's RTDE watchdog (the program stops the arm by itself if the PC goes quiet), checks that the
+receive timestamp still advances, checks protective and emergency stop, and calls the safety monitor (over-force,
+stale devices). Between moves a background thread keeps the watchdog fed; it never kicks during a move, so a
+controller that hangs mid-move stops the arm. ur_rtde reports failure as False, never as an exception, so every
+result is checked.
+
+A measured property of ur_rtde 1.6's control script: after `kickWatchdog` the script stays in its "done" state, and
+the next non-realtime command waits for "ready" until the watchdog stops the program. A realtime command
+(`getJointTorques`) returns the script to "ready", so the driver sends one before every command that follows kicks.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from v2f.hw.emulators.ur_motion import matrix_to_pose, pose_to_matrix
+from v2f.hw.faults import DeviceFault
+from v2f.robot.interfaces import ArmState
+
+MAX_TOOL_SPEED_M_S = 3.0  # ur_rtde's own argument limits
+MAX_JOINT_SPEED_RAD_S = 3.14
+
+
+class ArmFault(DeviceFault):
+    """The arm cannot be trusted to move: connection lost, stale data, protective or emergency stop, timeout."""
+
+
+class URArm:
+    def __init__(self, host: str, tcp_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.156),
+                 frequency_hz: float = 500.0, stale_s: float = 0.1, watchdog_hz: float = 10.0,
+                 cycle_s: float = 0.008, reconnect_attempts: int = 2, move_timeout_s: float = 30.0) -> None:  # fmt: skip
+        self.host, self.tcp_offset_m, self.frequency_hz = host, tcp_offset_m, frequency_hz
+        self.stale_s, self.watchdog_hz, self.cycle_s = stale_s, watchdog_hz, cycle_s
+        self.reconnect_attempts, self.move_timeout_s = reconnect_attempts, move_timeout_s
+        self.monitor: Callable[[], None] | None = None  # the safety layer's per-cycle check; raises to abort
+        self.control = self.receive = None
+        self._kicked = False
+        self._stamp = (-1.0, time.monotonic())  # (controller timestamp, when it last changed locally)
+        self._lock = threading.RLock()  # one ur_rtde call at a time
+        self._moving = False
+        self._keepalive: threading.Thread | None = None
+        self._closing = threading.Event()
+
+    # --- connection --------------------------------------------------------------------------------------------
+
+    def connect(self) -> None:
+        import rtde_control
+        import rtde_receive
+
+        try:
+            self.receive = rtde_receive.RTDEReceiveInterface(self.host, self.frequency_hz)
+            self.control = rtde_control.RTDEControlInterface(self.host, self.frequency_hz)
+        except RuntimeError as exc:
+            self.control = self.receive = None
+            raise ArmFault(f"arm at {self.host}: cannot connect ({exc})") from None
+        self._check(self.control.setTcp([*self.tcp_offset_m, 0.0, 0.0, 0.0]), "setTcp")
+        self._check(self.control.setWatchdog(self.watchdog_hz), "setWatchdog")
+        self._stamp = (-1.0, time.monotonic())
+        self._closing.clear()
+        self._keepalive = threading.Thread(target=self._feed_watchdog, daemon=True)
+        self._keepalive.start()
+
+    def _feed_watchdog(self) -> None:
+        while not self._closing.wait(0.25 / self.watchdog_hz):
+            with self._lock:
+                if self.control is not None and not self._moving:
+                    self.control.kickWatchdog()
+                    self._kicked = True
+
+    def disconnect(self) -> None:
+        self._closing.set()
+        if self._keepalive is not None:
+            self._keepalive.join(timeout=2)
+            self._keepalive = None
+        for interface in (self.control, self.receive):
+            if interface is not None:
+                try:
+                    if interface is self.control:
+                        interface.stopScript()
+                    interface.disconnect()
+                except RuntimeError:
+                    pass
+        self.control = self.receive = None
+
+    def _check(self, ok: bool, what: str) -> None:
+        if not ok:
+            raise ArmFault(f"arm: {what} failed ({self._diagnosis()})")
+
+    def _diagnosis(self) -> str:
+        r = self.receive
+        if r is None or not r.isConnected():
+            return "not connected"
+        if r.isEmergencyStopped():
+            return "emergency stop"
+        if r.isProtectiveStopped():
+            return "protective stop"
+        if self.control is None or not self.control.isProgramRunning():
+            return "control program not running"
+        return "the controller refused the command"
+
+    def _ensure_connected(self) -> None:
+        """Reconnect between moves, never during one."""
+        if self.control is None or self.receive is None:
+            raise ArmFault("arm: not connected")
+        for _ in range(self.reconnect_attempts):
+            if self.control.isConnected() and self.receive.isConnected() and self.control.isProgramRunning():
+                return
+            try:
+                self.receive.reconnect()
+                self.control.reconnect()
+            except RuntimeError:
+                time.sleep(0.2)
+        if not (self.control.isConnected() and self.receive.isConnected()):
+            raise ArmFault(f"arm at {self.host}: connection lost and {self.reconnect_attempts} reconnects failed")
+
+    # --- state -------------------------------------------------------------------------------------------------
+
+    def _fresh_timestamp(self) -> float:
+        """When (local monotonic time) the controller's timestamp last advanced; ArmFault when that is too long ago."""
+        stamp = float(self.receive.getTimestamp())
+        now = time.monotonic()
+        last, changed_at = self._stamp
+        if stamp != last:
+            self._stamp = (stamp, now)
+            return now
+        if now - changed_at > self.stale_s:
+            raise ArmFault(f"arm: stale data (controller timestamp {stamp:.3f} s unchanged for "
+                           f"{(now - changed_at) * 1e3:.0f} ms)")  # fmt: skip
+        return changed_at
+
+    def observe(self) -> ArmState:
+        if self.receive is None:
+            raise ArmFault("arm: not connected")
+        stamp = self._fresh_timestamp()
+        if self.receive.isEmergencyStopped():
+            raise ArmFault("arm: emergency stop")
+        q = np.array(self.receive.getActualQ())
+        pose = pose_to_matrix(np.array(self.receive.getActualTCPPose()))
+        return ArmState(q, pose, stamp, protective_stop=bool(self.receive.isProtectiveStopped()))
+
+    # --- moves -------------------------------------------------------------------------------------------------
+
+    def _ready(self) -> None:
+        if self._kicked:
+            self.control.getJointTorques()
+            self._kicked = False
+
+    def _watch(self, start: Callable[[], bool], what: str) -> bool:
+        with self._lock:
+            self._moving = True
+            try:
+                return self._run_move(start, what)
+            finally:
+                self._moving = False
+
+    def _run_move(self, start: Callable[[], bool], what: str) -> bool:
+        self._ensure_connected()
+        self._ready()
+        before = self.control.getAsyncOperationProgressEx().operationId()
+        if not start():
+            raise ArmFault(f"arm: {what} refused ({self._diagnosis()})")
+        deadline = time.monotonic() + self.move_timeout_s
+        while True:
+            time.sleep(self.cycle_s)
+            self._kicked = True
+            if not self.control.kickWatchdog():
+                self.stop()
+                raise ArmFault(f"arm: {what}: watchdog kick failed ({self._diagnosis()})")
+            state = self.observe()  # raises on stale data and e-stop
+            if state.protective_stop:
+                raise ArmFault(f"arm: {what}: protective stop")
+            if self.monitor is not None:
+                self.monitor()
+            status = self.control.getAsyncOperationProgressEx()
+            if status.operationId() != before and not status.isAsyncOperationRunning():
+                break
+            if not self.control.isProgramRunning():
+                raise ArmFault(f"arm: {what}: control program stopped ({self._diagnosis()})")
+            if time.monotonic() > deadline:
+                self.stop()
+                raise ArmFault(f"arm: {what} did not finish within {self.move_timeout_s:.0f} s")
+        self._ready()
+        return True
+
+    def move_joints(self, q: np.ndarray, speed_rad_s: float, accel_rad_s2: float) -> bool:
+        speed = min(speed_rad_s, MAX_JOINT_SPEED_RAD_S)
+        return self._watch(lambda: self.control.moveJ([float(v) for v in q], speed, accel_rad_s2, True), "moveJ")
+
+    def move_linear(self, pose: np.ndarray, speed_m_s: float, accel_m_s2: float) -> bool:
+        target = [float(v) for v in matrix_to_pose(np.asarray(pose, float))]
+        speed = min(speed_m_s, MAX_TOOL_SPEED_M_S)
+        return self._watch(lambda: self.control.moveL(target, speed, accel_m_s2, True), "moveL")
+
+    def stop(self) -> None:
+        """Decelerate now; best effort (a dead link cannot be commanded: the watchdog stops the arm then)."""
+        if self.control is None:
+            return
+        with self._lock:
+            try:
+                self._ready()
+                self.control.stopL(2.0)
+            except RuntimeError:
+                pass

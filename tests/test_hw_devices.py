@@ -89,3 +89,55 @@ def test_serial_load_cell_detects_resets_and_stale_data():
         cell.disconnect()
     with pytest.raises(LoadCellFault, match="cannot open"):
         SerialLoadCell("/dev/does-not-exist").connect()
+
+
+# --- Modbus RTU, driven by pymodbus ----------------------------------------------------------------------------
+
+
+def test_modbus_gripper_activates_moves_and_reports_contact():
+    from v2f.hw.emulators.robotiq_modbus import RobotiqModbusEmulator
+    from v2f.hw.robotiq_modbus import ModbusGripper
+
+    with RobotiqModbusEmulator(EmulatedGripper(object_width_m=0.03)) as emulator:
+        gripper = ModbusGripper(emulator.url)
+        gripper.connect()
+        gripper.activate()
+        gripper.move(100, 255, 0)
+        assert _wait(lambda: gripper.observe().object_status == 3)
+        assert abs(gripper.observe().position - 100) <= 1
+        gripper.move(255, 255, 0)
+        assert _wait(lambda: gripper.observe().object_status == 2)
+        assert abs(gripper.observe().position - pos_of_width(0.03)) <= 1
+        # The request reached the gripper's registers bit for bit: speed, force, GTO.
+        assert emulator.gripper.registers["SPE"] == 255 and emulator.gripper.registers["GTO"] == 1
+        gripper.disconnect()
+
+
+def test_modbus_gripper_fault_codes_bad_crc_and_a_silent_bus():
+    from v2f.hw.emulators.robotiq_modbus import RobotiqModbusEmulator, crc16, with_crc
+    from v2f.hw.robotiq_modbus import ModbusGripper, decode_status
+
+    # CRC-16/MODBUS check value of the standard test string.
+    assert crc16(b"123456789") == 0x4B37
+    emulated = EmulatedGripper()
+    with RobotiqModbusEmulator(emulated) as emulator:
+        gripper = ModbusGripper(emulator.url, timeout_s=0.1)
+        gripper.connect()
+        gripper.activate()
+        emulated.registers["FLT"] = 0x0E
+        assert gripper.observe().fault == 0x0E
+        emulated.registers["FLT"] = 0
+        # A frame with a wrong CRC is dropped, never answered; a good one after it is.
+        import os
+
+        request = with_crc(bytes([9, 4, 0x07, 0xD0, 0, 3]))
+        os.write(gripper.client.socket.fd, request[:-1] + bytes([request[-1] ^ 0xFF]))
+        assert _wait(lambda: emulator.bad_frames == 1)
+        assert decode_status(list(gripper.client.read_input_registers(0x07D0, count=3, device_id=9).registers))["STA"] == 3
+        emulator.silent = True
+        with pytest.raises(GripperFault, match=r"no answer|refused"):
+            gripper.observe()
+        gripper.disconnect()
+    wrong_slave = ModbusGripper("/dev/null-not-a-port")
+    with pytest.raises(GripperFault, match="cannot open"):
+        wrong_slave.connect()

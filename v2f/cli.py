@@ -328,10 +328,11 @@ def _run_hw(args: argparse.Namespace, config, hw_overrides: list[str]) -> int:
     (model, metadata), model_dir = load_or_train(args.model, out)
     if args.emulate:
         with emulated_workcell(config, out / "emulator", args.emulator_host, args.config) as ready:
-            hw = load_hw_config(Path(ready["config"]), [o for o in hw_overrides if not o.startswith("safety.")])
-            if args.config is not None:  # the cell's own safety limits apply to the dry run too
-                safety = load_hw_config(args.config, [o for o in hw_overrides if o.startswith("safety.")]).safety
-                hw = replace(hw, safety=safety)
+            generated = Path(ready["config"])
+            hw = load_hw_config(generated, [o for o in hw_overrides if not o.startswith("safety.")])
+            # The cell's own safety limits (from --config, else the defaults) apply to the dry run too.
+            safety_overrides = [o for o in hw_overrides if o.startswith("safety.")]
+            hw = replace(hw, safety=load_hw_config(args.config or generated, safety_overrides).safety)
             result = run_hw_episode(hw, config, model, metadata)
             result["emulator"] = emulator_summary(args.emulator_host)
     else:

@@ -86,6 +86,8 @@ class SerialLoadCell:
     def connect(self) -> None:
         import serial
 
+        if self.port is not None:
+            return
         try:
             self.port = serial.serial_for_url(self.url, baudrate=self.baudrate, timeout=0.02)
         except (serial.SerialException, ValueError) as exc:

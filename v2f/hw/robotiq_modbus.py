@@ -38,6 +38,7 @@ class ModbusGripper:
     def connect(self) -> None:
         from pymodbus.client import ModbusSerialClient
 
+        self.disconnect()
         self.client = ModbusSerialClient(self.port, baudrate=self.baudrate, bytesize=8, parity="N", stopbits=1,
                                          timeout=self.timeout_s, retries=1)  # fmt: skip
         if not self.client.connect():

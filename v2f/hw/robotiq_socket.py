@@ -36,6 +36,7 @@ class SocketGripper:
     # --- transport ---------------------------------------------------------------------------------------------
 
     def connect(self) -> None:
+        self.disconnect()
         try:
             self.sock = socket.create_connection(self.address, timeout=self.timeout_s)
         except OSError as exc:

@@ -24,6 +24,8 @@ from v2f.hw.faults import DeviceFault
 from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
 from v2f.sim.gripper import POS_OPEN
 
+OPEN = int(POS_OPEN)  # the POS request that opens fully
+
 
 @dataclass(frozen=True)
 class SafetyLimits:
@@ -71,18 +73,20 @@ class SafetyMonitor:
 
     def trip(self, device: str, reason: str) -> SafetyStop:
         """Stop the arm and open the gripper (each best effort), record it, and return the exception to raise."""
+        reason = reason.removeprefix(f"{device}: ")  # the drivers name their device already
         if self.latched:  # already stopped: just record what else went wrong
             self.records.append(SafetyRecord(time.time(), device, reason, ["already stopped"]))
             return SafetyStop(f"{device}: {reason}")
         actions = []
         try:
-            self.inner.arm.stop()
-            actions.append("arm stopped")
+            sent = self.inner.arm.stop()
+            actions.append("arm stop sent" if sent is not False else
+                           "arm stop not sent: no live link (the controller's watchdog stops the arm)")  # fmt: skip
         except DeviceFault as exc:
             actions.append(f"arm stop failed: {exc}")
         try:
-            self.inner.gripper.move(POS_OPEN, self.limits.max_gripper_speed, self.limits.max_gripper_force)
-            actions.append("gripper opened")
+            self.inner.gripper.move(OPEN, self.limits.max_gripper_speed, self.limits.max_gripper_force)
+            actions.append("gripper open sent")
         except DeviceFault as exc:
             actions.append(f"gripper open failed: {exc}")
         self.latched = True
@@ -201,7 +205,7 @@ class SafeGripper:
 
     def move(self, position: int, speed: int, force: int) -> None:
         lim = self.monitor.limits
-        opening = position <= POS_OPEN
+        opening = position <= OPEN
         if not opening:
             self.monitor.refuse_if_latched("gripper close")
         try:

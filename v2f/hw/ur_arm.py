@@ -14,6 +14,7 @@ the next non-realtime command waits for "ready" until the watchdog stops the pro
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections.abc import Callable
@@ -47,6 +48,7 @@ class URArm:
         self._moving = False
         self._keepalive: threading.Thread | None = None
         self._closing = threading.Event()
+        self._dead = False  # a call hung on the link: nothing more is sent until a new connect()
 
     # --- connection --------------------------------------------------------------------------------------------
 
@@ -54,21 +56,30 @@ class URArm:
         import rtde_control
         import rtde_receive
 
+        if self.control is not None:
+            if self._link_alive():
+                return
+            self.disconnect()  # written off or stale: start again
         try:
             self.receive = rtde_receive.RTDEReceiveInterface(self.host, self.frequency_hz)
             self.control = rtde_control.RTDEControlInterface(self.host, self.frequency_hz)
         except RuntimeError as exc:
             self.control = self.receive = None
             raise ArmFault(f"arm at {self.host}: cannot connect ({exc})") from None
+        self._dead = False
         self._check(self.control.setTcp([*self.tcp_offset_m, 0.0, 0.0, 0.0]), "setTcp")
         self._check(self.control.setWatchdog(self.watchdog_hz), "setWatchdog")
-        self._stamp = (-1.0, time.monotonic())
+        self._stamp = (float(self.receive.getTimestamp()), time.monotonic())
         self._closing.clear()
         self._keepalive = threading.Thread(target=self._feed_watchdog, daemon=True)
         self._keepalive.start()
 
     def _feed_watchdog(self) -> None:
+        """Between moves: kick the watchdog; always: note when the controller's timestamp last advanced."""
         while not self._closing.wait(0.25 / self.watchdog_hz):
+            stamp = float(self.receive.getTimestamp())
+            if stamp != self._stamp[0]:
+                self._stamp = (stamp, time.monotonic())
             with self._lock:
                 if self.control is not None and not self._moving:
                     self.control.kickWatchdog()
@@ -79,15 +90,30 @@ class URArm:
         if self._keepalive is not None:
             self._keepalive.join(timeout=2)
             self._keepalive = None
-        for interface in (self.control, self.receive):
-            if interface is not None:
-                try:
-                    if interface is self.control:
-                        interface.stopScript()
-                    interface.disconnect()
-                except RuntimeError:
-                    pass
+        control, receive = self.control, self.receive
         self.control = self.receive = None
+        if control is not None and self._link_alive(control, receive):
+            self._bounded(control.stopScript, "stopScript")
+        for interface in (control, receive):
+            if interface is not None:
+                self._bounded(interface.disconnect, "disconnect")
+
+    def _link_alive(self, control=None, receive=None) -> bool:
+        control, receive = control or self.control, receive or self.receive
+        if self._dead or control is None or receive is None:
+            return False
+        fresh = time.monotonic() - self._stamp[1] <= self.stale_s
+        return bool(fresh and control.isConnected() and receive.isConnected())
+
+    def _bounded(self, call: Callable[[], object], what: str, timeout_s: float = 1.0) -> bool:
+        """Run a ur_rtde call that may block on a dead link; after a timeout the link is written off."""
+        worker = threading.Thread(target=call, daemon=True, name=f"ur_rtde {what}")
+        worker.start()
+        worker.join(timeout_s)
+        if worker.is_alive():
+            self._dead = True
+            return False
+        return True
 
     def _check(self, ok: bool, what: str) -> None:
         if not ok:
@@ -109,6 +135,8 @@ class URArm:
         """Reconnect between moves, never during one."""
         if self.control is None or self.receive is None:
             raise ArmFault("arm: not connected")
+        if self._dead:
+            raise ArmFault(f"arm at {self.host}: the link stopped answering; reconnect before moving")
         for _ in range(self.reconnect_attempts):
             if self.control.isConnected() and self.receive.isConnected() and self.control.isProgramRunning():
                 return
@@ -149,7 +177,9 @@ class URArm:
 
     def _ready(self) -> None:
         if self._kicked:
-            self.control.getJointTorques()
+            # Raises when the control program is not running; the command that follows then reports it.
+            with contextlib.suppress(RuntimeError):
+                self.control.getJointTorques()
             self._kicked = False
 
     def _watch(self, start: Callable[[], bool], what: str) -> bool:
@@ -198,13 +228,11 @@ class URArm:
         speed = min(speed_m_s, MAX_TOOL_SPEED_M_S)
         return self._watch(lambda: self.control.moveL(target, speed, accel_m_s2, True), "moveL")
 
-    def stop(self) -> None:
-        """Decelerate now; best effort (a dead link cannot be commanded: the watchdog stops the arm then)."""
-        if self.control is None:
-            return
+    def stop(self) -> bool:
+        """Decelerate now, if the link is live (fresh data, connected); False when no stop could be sent: the
+        controller's RTDE watchdog then stops the arm by itself within 1 / watchdog_hz."""
         with self._lock:
-            try:
-                self._ready()
-                self.control.stopL(2.0)
-            except RuntimeError:
-                pass
+            if not self._link_alive():
+                return False
+            self._ready()
+            return self._bounded(lambda: self.control.stopL(2.0), "stopL")

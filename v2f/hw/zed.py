@@ -94,6 +94,8 @@ class ZedCamera:
         self.per_frame = isinstance(source, str) and "://" in source
 
     def connect(self) -> None:
+        if self.capture is not None or self.sdk is not None:
+            return
         if self.source == "zed-sdk":
             self._connect_sdk()
             return

@@ -124,8 +124,10 @@ class URState:
 class ControlProgram:
     """The rtde_control URScript, executed as a state machine stepped once per control period."""
 
-    def __init__(self, state: URState, register_offset: int) -> None:
-        self.s, self.offset = state, register_offset
+    SETTLE_RAD, SETTLE_TIMEOUT_S = 1e-3, 1.0
+
+    def __init__(self, state: URState, register_offset: int, actual: Callable[[], np.ndarray]) -> None:
+        self.s, self.offset, self.actual = state, register_offset, actual
         self.motion: Motion | None = None
         self.executing = False
         self.async_writes, self.async_operation = 0, 0
@@ -165,10 +167,14 @@ class ControlProgram:
             self._stop_motion(10.0)
             return False
         if self.motion is not None:
-            q_target = self.motion.trajectory[self.motion.index]
-            self.motion.index += 1
-            finished = self.motion.index >= len(self.motion.trajectory)
-            blocking = self.motion.blocking
+            m = self.motion
+            q_target = m.trajectory[min(m.index, len(m.trajectory) - 1)]
+            m.index += 1
+            # A move is done when the joints are there: at once for the kinematic arm, after settling for the twin.
+            finished = m.index >= len(m.trajectory) and (
+                np.abs(self.actual() - q_target).max() < self.SETTLE_RAD
+                or (m.index - len(m.trajectory)) * CONTROL_PERIOD_S > self.SETTLE_TIMEOUT_S)
+            blocking = m.blocking
             if finished:
                 self.motion = None
                 if not blocking:
@@ -315,7 +321,7 @@ class URController:
                 if s.safety_bits != SAFETY_NORMAL:
                     s.events.append(f"{s.time_s:.3f} program {s.program} refused: robot not in normal mode")
                     return
-                self.program = ControlProgram(s, int(offset.group(1)) if offset else 0)
+                self.program = ControlProgram(s, int(offset.group(1)) if offset else 0, lambda: self.actual_q)
                 s.runtime_state = RUNTIME_PLAYING
                 s.events.append(f"{s.time_s:.3f} program {s.program} started")
             else:

@@ -44,11 +44,12 @@ class TwinGripper(RegisterGripper):
     def set(self, key: str, value: int) -> None:
         with self.lock:
             fw = self.world.firmware
-            if key == "ACT":
+            if key == "ACT":  # a reset clears the request and any fault; activation completes at once here
                 if value and not fw.registers.act:
                     fw.activate()
                 elif not value:
-                    fw.registers.act, fw.registers.sta, fw.registers.gto = 0, 0, 0
+                    fw.registers.act, fw.registers.sta, fw.registers.gto, fw.registers.flt = 0, 0, 0, 0
+                    self.request["GTO"] = 0
                 return
             if key in self.request:
                 self.request[key] = min(int(value), 255)

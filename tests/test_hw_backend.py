@@ -1,0 +1,110 @@
+"""The hardware backend end to end against the twin-backed emulators (`v2f hw emulate`): the backend contract,
+`v2f hw probe`, and dry runs of `v2f run --backend hw` that place a date or end in a safe stop."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import subprocess
+import sys
+
+import pytest
+from backend_contract import ALL_CHECKS
+from hw_fixtures import fresh_host
+
+from v2f.cli import main
+from v2f.hw.backend import hw_robot
+from v2f.hw.config import load_hw_config
+
+pytest.importorskip("rtde_control")
+
+
+@contextlib.contextmanager
+def workcell(directory, host):
+    process = subprocess.Popen([sys.executable, "-m", "v2f.cli", "hw", "emulate", "--dir", str(directory),
+                                "--host", host, "--cultivar", "Barhi", "--seed", "1"],
+                               stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        ready = json.loads(process.stdout.readline())
+        yield ready
+    finally:
+        process.terminate()
+        process.wait(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def emulated(tmp_path_factory):
+    host = fresh_host()
+    with workcell(tmp_path_factory.mktemp("cell"), host) as ready:
+        yield ready, host
+
+
+@pytest.mark.parametrize("check", ALL_CHECKS, ids=[c.__name__ for c in ALL_CHECKS])
+def test_emulated_hw_backend_honours_the_contract(emulated, check):
+    ready, _ = emulated
+    robot, monitor = hw_robot(load_hw_config(ready["config"]))
+    try:
+        robot.connect()
+        check(robot)
+    finally:
+        robot.disconnect()
+    assert monitor.records == []
+
+
+def test_probe_reports_each_device_and_names_a_missing_one(emulated, capsys):
+    ready, host = emulated
+    config = load_hw_config(ready["config"])
+    assert main(["hw", "probe", "--robot-host", host, "--gripper", config.gripper.url,
+                 "--loadcell", config.loadcell.url]) == 0  # fmt: skip
+    report = json.loads(capsys.readouterr().out)
+    assert report["arm"]["ok"] and report["arm"]["dashboard"]["robotmode"] == "Robotmode: RUNNING"
+    assert report["gripper"]["ok"] and report["load_cell"]["ok"]
+    assert main(["hw", "probe", "--gripper", f"rtu://{ready['gripper_rtu']}"]) == 0
+    capsys.readouterr()
+    assert main(["hw", "probe", "--robot-host", fresh_host(), "--loadcell", "/dev/v2f-no-such-port"]) == 1
+    captured = capsys.readouterr()
+    report = json.loads(captured.out)
+    assert not report["arm"]["ok"] and "cannot connect" in report["arm"]["error"]
+    assert "v2f: error: load cell /dev/v2f-no-such-port: cannot open" in captured.err
+
+
+@pytest.fixture(scope="module")
+def model_dir(tmp_path_factory):
+    from v2f.lab.dataset import make_dataset
+    from v2f.model.artifacts import save_model
+    from v2f.model.v2f_model import V2FModel
+
+    frame = make_dataset(300, 0, progress=False)
+    model = V2FModel(alpha=0.2, seed=0, n_members=2, epochs=400).fit(frame)
+    by_group = frame.groupby(["date_type", "hydration_state"])["eps_y"].median()
+    eps = frame[frame.hydration_state == "Normal"].groupby("date_type")["eps_y"].median()
+    out = tmp_path_factory.mktemp("model")
+    save_model(model, out, {"eps_y_prior": {"by_group": {f"{c}/{h}": float(v) for (c, h), v in by_group.items()},
+                                            "by_cultivar": {k: float(v) for k, v in eps.items()}}})  # fmt: skip
+    return out
+
+
+def test_a_dry_run_against_the_emulators_places_the_date(model_dir, tmp_path, capsys):
+    out = tmp_path / "dry"
+    assert main(["run", "--backend", "hw", "--emulate", "--emulator-host", fresh_host(), "--cultivar", "Sagai",
+                 "--out", str(out), "--model", str(model_dir)]) == 0  # fmt: skip
+    result = json.loads((out / "result.json").read_text())
+    log = result["log"]
+    assert log["outcome"] == "placed" and result["safety"] == []
+    # The twin behind the emulators agrees: the date lies on the place stand, squeezed to about the set-point.
+    assert result["emulator"]["fruit_on_place_stand"]
+    assert result["emulator"]["peak_force_n"] == pytest.approx(log["setpoint"]["F_set_N"], rel=0.25)
+    assert log["rescan"] is not None
+
+
+def test_a_dry_run_with_a_low_force_limit_ends_in_a_safe_stop(model_dir, tmp_path):
+    out = tmp_path / "limit"
+    assert main(["run", "--backend", "hw", "--emulate", "--emulator-host", fresh_host(), "--cultivar", "Ajwa",
+                 "--out", str(out), "--model", str(model_dir), "--set", "safety.max_force_n=0.2"]) == 1  # fmt: skip
+    result = json.loads((out / "result.json").read_text())
+    assert result["log"]["outcome"] == "aborted"
+    assert result["log"]["reason"].startswith("load cell: over-force")
+    (record,) = result["safety"]
+    assert record["actions"] == ["arm stop sent", "gripper open sent"]
+    # Nothing was lifted: the date is still on the pick stand.
+    assert not result["emulator"]["fruit_on_place_stand"]

@@ -1,0 +1,157 @@
+"""Fault injection through the safety layer, with the real drivers (ur_rtde, the socket gripper, the serial load
+cell) against the emulators: every fault ends in a safe stop with a clear reason and a record."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+from hw_fixtures import dashboard, ur_emulator, wait_until
+
+from v2f.hw.backend import WallClock
+from v2f.hw.emulators.loadcell import LoadCellEmulator
+from v2f.hw.emulators.robotiq_socket import EmulatedGripper, RobotiqSocketEmulator
+from v2f.hw.loadcell import SerialLoadCell
+from v2f.hw.robotiq_socket import SocketGripper
+from v2f.hw.safety import OPEN, SafetyLimits, SafetyStop, safe_robot
+from v2f.hw.ur_arm import URArm
+from v2f.robot.interfaces import Robot
+
+pytest.importorskip("rtde_control")
+
+
+class Cell:
+    def __init__(self, process, host, gripper_emulator, load_cell_emulator, robot, monitor):
+        self.process, self.host = process, host
+        self.gripper_emulator, self.load_cell_emulator = gripper_emulator, load_cell_emulator
+        self.robot, self.monitor = robot, monitor
+
+    def long_move(self):
+        """A 12 cm line at 5 cm/s (about 2.6 s) from the current pose."""
+        pose = self.robot.arm.observe().tcp_pose.copy()
+        pose[:3, 3] += [0.0, 0.0, 0.12]
+        return pose
+
+    def during(self, delay_s: float, action) -> threading.Thread:
+        thread = threading.Thread(target=lambda: (time.sleep(delay_s), action()), daemon=True)
+        thread.start()
+        return thread
+
+
+@pytest.fixture
+def cell():
+    with ur_emulator() as (process, host), RobotiqSocketEmulator(EmulatedGripper()) as grip, \
+            LoadCellEmulator(rate_hz=200.0) as load:  # fmt: skip
+        inner = Robot(URArm(host, frequency_hz=125.0, stale_s=0.15), SocketGripper("127.0.0.1", grip.port),
+                      SerialLoadCell(load.url, stale_s=0.15), camera=None, clock=WallClock())  # fmt: skip
+        robot, monitor = safe_robot(inner, SafetyLimits(max_force_n=2.0))
+        for device in (robot.arm, robot.gripper, robot.load_cell):
+            device.connect()
+        robot.gripper.activate()
+        time.sleep(0.1)
+        robot.load_cell.tare()
+        yield Cell(process, host, grip.gripper, load, robot, monitor)
+        for device in (robot.load_cell, robot.gripper, robot.arm):
+            device.disconnect()
+
+
+NOT_SENT = "arm stop not sent: no live link (the controller's watchdog stops the arm)"
+
+
+def _assert_safe_stop(cell: Cell, excinfo, device: str, reason: str, arm_action: str = "arm stop sent") -> None:
+    assert str(excinfo.value).startswith(f"{device}: ") and reason in str(excinfo.value)
+    record = cell.monitor.records[0]
+    assert record.device == device and reason in record.reason
+    assert record.actions == [arm_action, "gripper open sent"]
+    assert cell.gripper_emulator.registers["PRE"] == OPEN
+    # Latched: nothing moves again until a new connect().
+    with pytest.raises(SafetyStop, match="moveL refused: the safety layer tripped"):
+        cell.robot.arm.move_linear(np.eye(4), 0.05, 0.5)
+
+
+def test_over_force_during_a_move_opens_the_gripper_and_stops_the_arm(cell):
+    target = cell.long_move()
+    cell.during(0.4, lambda: setattr(cell.load_cell_emulator, "force_n", 2.5))
+    with pytest.raises(SafetyStop) as excinfo:
+        cell.robot.arm.move_linear(target, 0.05, 0.5)
+    _assert_safe_stop(cell, excinfo, "load cell", "over-force 2.500 N > 2.000 N")
+    stopped = cell.robot.arm.inner.observe().tcp_pose[:3, 3]
+    time.sleep(0.3)
+    after = cell.robot.arm.inner.observe().tcp_pose[:3, 3]
+    assert np.linalg.norm(after - stopped) < 1e-3 and after[2] < target[2, 3] - 0.05  # at rest, short of it
+
+
+def test_a_killed_controller_mid_move_ends_in_a_safe_stop(cell):
+    target = cell.long_move()
+    cell.during(0.4, cell.process.kill)
+    start = time.monotonic()
+    with pytest.raises(SafetyStop) as excinfo:
+        cell.robot.arm.move_linear(target, 0.05, 0.5)
+    assert time.monotonic() - start < 1.5  # the move alone takes 2.6 s
+    _assert_safe_stop(cell, excinfo, "arm", "", arm_action=NOT_SENT)
+
+
+def test_stale_timestamps_mid_move_end_in_a_safe_stop(cell):
+    target = cell.long_move()
+    cell.during(0.4, lambda: dashboard(cell.host, "emulate freeze"))
+    with pytest.raises(SafetyStop) as excinfo:
+        cell.robot.arm.move_linear(target, 0.05, 0.5)
+    _assert_safe_stop(cell, excinfo, "arm", "stale data", arm_action=NOT_SENT)
+
+
+def test_a_protective_stop_mid_move_ends_in_a_safe_stop(cell):
+    target = cell.long_move()
+    cell.during(0.4, lambda: dashboard(cell.host, "emulate protective_stop"))
+    with pytest.raises(SafetyStop) as excinfo:
+        cell.robot.arm.move_linear(target, 0.05, 0.5)
+    _assert_safe_stop(cell, excinfo, "arm", "protective stop")
+
+
+def test_load_cell_checksum_errors_are_dropped_until_nothing_good_is_left(cell):
+    cell.load_cell_emulator.corrupt_every = 3
+    time.sleep(0.2)
+    assert abs(cell.robot.load_cell.observe().force_n) < 0.01  # good lines still arrive
+    assert cell.robot.load_cell.inner.bad_lines > 10
+    cell.load_cell_emulator.corrupt_every = 1
+    time.sleep(0.3)
+    with pytest.raises(SafetyStop) as excinfo:
+        cell.robot.load_cell.observe()
+    _assert_safe_stop(cell, excinfo, "load cell", "stale data")
+
+
+def test_a_load_cell_reset_after_the_tare_ends_in_a_safe_stop(cell):
+    cell.load_cell_emulator.reset()
+    assert wait_until(lambda: cell.robot.load_cell.inner.resets == 1)
+    with pytest.raises(SafetyStop) as excinfo:
+        cell.robot.load_cell.observe()
+    _assert_safe_stop(cell, excinfo, "load cell", "reset since the tare")
+
+
+@pytest.mark.parametrize("code, name", [(0x08, "over temperature"), (0x0E, "over current")])
+def test_gripper_fault_codes_end_in_a_safe_stop(cell, code, name):
+    cell.robot.gripper.move(50, 255, 0)
+    cell.gripper_emulator.registers["FLT"] = code
+    with pytest.raises(SafetyStop) as excinfo:
+        cell.robot.gripper.observe()
+    assert f"fault 0x{code:02X} ({name})" in str(excinfo.value)
+    record = cell.monitor.records[0]
+    assert record.device == "gripper" and record.actions == ["arm stop sent", "gripper open sent"]
+    with pytest.raises(SafetyStop, match="gripper close refused"):
+        cell.robot.gripper.move(120, 0, 0)
+
+
+def test_clamps_and_the_workspace_apply_before_any_command(cell):
+    arm = cell.robot.arm
+    pose = arm.observe().tcp_pose.copy()
+    pose[:3, 3] += [0.0, 0.0, 0.01]
+    start = time.monotonic()
+    assert arm.move_linear(pose, 50.0, 50.0)  # asked for 50 m/s: clamped to 0.25 m/s and 1 m/s^2
+    assert time.monotonic() - start > 0.15  # 10 mm at 1 m/s^2 takes 0.2 s
+    cell.robot.gripper.move(100, 255, 255)
+    assert cell.gripper_emulator.registers["FOR"] == 0  # the FOR ceiling
+    outside = pose.copy()
+    outside[2, 3] = -0.05  # below the table
+    with pytest.raises(SafetyStop, match="outside the workspace"):
+        arm.move_linear(outside, 0.1, 0.5)

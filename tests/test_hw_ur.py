@@ -1,0 +1,132 @@
+"""The real ur_rtde client (RTDEControlInterface, RTDEReceiveInterface) against the project's UR emulator, and the
+URArm driver on top of it. Independent truth: the DH forward kinematics and the commanded targets."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from hw_fixtures import dashboard, ur_emulator, wait_until
+
+from v2f.hw.emulators.ur_motion import tcp_pose
+from v2f.hw.ur_arm import ArmFault, URArm
+
+rtde_control = pytest.importorskip("rtde_control")
+rtde_receive = pytest.importorskip("rtde_receive")
+TCP = [0.0, 0.0, 0.156, 0.0, 0.0, 0.0]
+
+
+@pytest.fixture
+def ur():
+    with ur_emulator() as (process, host):
+        receive = rtde_receive.RTDEReceiveInterface(host, 125.0)
+        control = rtde_control.RTDEControlInterface(host, 125.0)
+        yield process, host, control, receive
+        control.disconnect()
+        receive.disconnect()
+
+
+def test_the_real_client_moves_with_movej_and_movel(ur):
+    _, _, control, receive = ur
+    assert control.isProgramRunning()
+    assert control.setTcp(TCP)
+    time.sleep(0.05)
+    q0 = np.array(receive.getActualQ())
+    target_q = q0 + np.array([0.1, -0.05, 0.05, 0.05, -0.05, 0.1])
+    assert control.moveJ(target_q.tolist(), 1.0, 2.0)
+    assert np.allclose(receive.getActualQ(), target_q, atol=1e-6)
+    start = np.array(receive.getActualTCPPose())
+    goal = start + np.array([0.03, -0.02, 0.04, 0.0, 0.0, 0.0])
+    t0 = time.monotonic()
+    assert control.moveL(goal.tolist(), 0.1, 0.5)
+    elapsed = time.monotonic() - t0
+    reached = np.array(receive.getActualTCPPose())
+    assert np.linalg.norm(reached[:3] - goal[:3]) < 1e-4
+    # The reported pose is the DH flange plus the TCP offset at the reported joints.
+    assert np.allclose(tcp_pose(np.array(receive.getActualQ()), np.array(TCP))[:3], reached[:3], atol=1e-9)
+    # 54 mm at 0.1 m/s with 0.5 m/s^2 ramps takes 0.74 s; the client blocks for the move.
+    assert 0.6 < elapsed < 1.5
+
+
+def test_the_real_client_stops_an_asynchronous_move(ur):
+    _, _, control, receive = ur
+    assert control.setTcp(TCP)
+    time.sleep(0.05)  # the receive interface's next package carries the new TCP
+    start = np.array(receive.getActualTCPPose())
+    goal = start + np.array([0.0, 0.0, 0.15, 0.0, 0.0, 0.0])
+    assert control.moveL(goal.tolist(), 0.1, 0.5, True)
+    assert wait_until(lambda: receive.getActualTCPPose()[2] > start[2] + 0.02)
+    control.stopL(2.0)
+    assert not control.getAsyncOperationProgressEx().isAsyncOperationRunning()
+    stopped = receive.getActualTCPPose()[2]
+    time.sleep(0.2)
+    assert receive.getActualTCPPose()[2] == pytest.approx(stopped, abs=1e-6)  # at rest
+    assert stopped < goal[2] - 0.05
+
+
+def test_the_watchdog_stops_the_program_when_the_pc_goes_quiet(ur):
+    _, _, control, _ = ur
+    assert control.setWatchdog(20.0)  # 50 ms
+    for _ in range(10):
+        assert control.kickWatchdog()
+        time.sleep(0.02)
+    assert control.isProgramRunning()
+    quiet = time.monotonic()
+    assert wait_until(lambda: not control.isProgramRunning(), timeout_s=1.0)
+    assert time.monotonic() - quiet < 0.3
+
+
+def test_a_protective_stop_makes_commands_fail_and_is_reported(ur):
+    _, host, control, receive = ur
+    assert dashboard(host, "emulate protective_stop") == "ok"
+    assert wait_until(receive.isProtectiveStopped)
+    pose = receive.getActualTCPPose()
+    pose[2] += 0.02
+    assert control.moveL(pose, 0.1, 0.5) is False
+    assert dashboard(host, "safetystatus") == "Safetystatus: PROTECTIVE_STOP"
+    assert dashboard(host, "unlock protective stop") == "Protective stop releasing"
+    assert wait_until(lambda: not receive.isProtectiveStopped())
+
+
+def test_urarm_reports_its_tcp_in_the_controllers_kinematics():
+    with ur_emulator() as (_, host):
+        arm = URArm(host, frequency_hz=125.0)
+        arm.connect()
+        try:
+            state = arm.observe()
+            assert np.allclose(state.tcp_pose[:3, 3], tcp_pose(state.q, np.array(TCP))[:3], atol=1e-9)
+            pose = state.tcp_pose.copy()
+            pose[:3, 3] += [0.02, -0.01, 0.03]
+            assert arm.move_linear(pose, 0.1, 0.5)
+            # Moves follow each other although the watchdog is kicked between them (see ur_arm's docstring).
+            assert arm.move_joints(state.q, 1.0, 2.0)
+            assert np.allclose(arm.observe().q, state.q, atol=1e-6)
+        finally:
+            arm.disconnect()
+
+
+def test_urarm_detects_stale_data_and_a_dead_controller():
+    with ur_emulator() as (process, host):
+        arm = URArm(host, frequency_hz=125.0, stale_s=0.1)
+        arm.connect()
+        dashboard(host, "emulate freeze")
+        time.sleep(0.2)
+        with pytest.raises(ArmFault, match="stale data"):
+            arm.observe()
+        dashboard(host, "emulate thaw")
+        assert wait_until(lambda: _fresh(arm))
+        process.kill()
+        process.wait()
+        time.sleep(0.2)
+        with pytest.raises(ArmFault):
+            arm.observe()
+        arm.disconnect()
+
+
+def _fresh(arm: URArm) -> bool:
+    try:
+        arm.observe()
+        return True
+    except ArmFault:
+        return False

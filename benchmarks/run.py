@@ -1,6 +1,6 @@
 """Benchmarks (not timed tests): dataset generation, the whole `v2f cv`, the twin's step rate and render times.
 
-Run: python benchmarks/run.py [--n 500] [--only lab|twin|vision|episode|campaign] [--out benchmarks/results.json]
+Run: python benchmarks/run.py [--n 500] [--only lab|twin|vision|episode|campaign|hw] [--out benchmarks/results.json]
 Targets from the issues: 500 samples in under 30 s; the full cv (13 models x 5 folds) in under 60 s, on 2 cores.
 The twin's figures are reported: raw mj_step of the full scene on one core, and RGB, depth and segmentation
 render times at the ZED's VGA resolution (672x376).
@@ -162,11 +162,66 @@ def bench_campaign(seed: int) -> dict:
     return {"rollouts_per_second": results, "speedup": results[2] / results[1]}
 
 
+def bench_hw(seed: int) -> dict:
+    """The arm driver against the UR emulator (real ur_rtde client): connect time, the watch loop's cycle rate
+    during a move (target 125 Hz: one 8 ms cycle), and the time from a fault to the safe stop."""
+    import json
+    import subprocess
+    import sys
+    import threading
+
+    from v2f.hw.backend import dashboard_query
+    from v2f.hw.ur_arm import URArm
+
+    results = {}
+    for fault in ("none", "kill", "freeze"):
+        host = f"127.77.{seed % 250}.{len(results) + 1}"
+        process = subprocess.Popen([sys.executable, "-m", "v2f.hw.emulators.ur", "--host", host],
+                                   stdout=subprocess.PIPE, text=True)  # fmt: skip
+        json.loads(process.stdout.readline())
+        arm = URArm(host, frequency_hz=125.0)
+        start = time.perf_counter()
+        arm.connect()
+        connect_s = time.perf_counter() - start
+        cycles = []
+        arm.monitor = lambda cycles=cycles: cycles.append(time.perf_counter())
+        pose = arm.observe().tcp_pose.copy()
+        pose[2, 3] += 0.1
+        injected = []
+
+        def inject(fault=fault, host=host, process=process, injected=injected):
+            time.sleep(0.5)
+            injected.append(time.perf_counter())
+            if fault == "kill":
+                process.kill()
+            else:
+                dashboard_query(host, ["emulate freeze"])
+
+        if fault != "none":
+            threading.Thread(target=inject, daemon=True).start()
+        try:
+            arm.move_linear(pose, 0.1, 0.5)
+        except Exception as exc:  # the fault ends the move
+            results[f"{fault}_to_stop_s"] = time.perf_counter() - injected[0]
+            results[f"{fault}_reason"] = str(exc)
+        if fault == "none":
+            rate = (len(cycles) - 1) / (cycles[-1] - cycles[0])
+            results |= {"connect_s": connect_s, "watch_cycle_hz": rate}
+            _row("hw: ur_rtde connect to the emulator (s)", connect_s)
+            _row("hw: watch loop during a move (Hz)", rate, 125.0)
+        else:
+            _row(f"hw: {fault} -> safe stop (s)", results[f"{fault}_to_stop_s"], 0.2)
+        arm.disconnect()
+        process.kill()
+        process.wait()
+    return results
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--n", type=int, default=500)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--only", choices=("lab", "twin", "vision", "episode", "campaign"))
+    parser.add_argument("--only", choices=("lab", "twin", "vision", "episode", "campaign", "hw"))
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results.json"))
     args = parser.parse_args()
 
@@ -182,6 +237,8 @@ def main() -> None:
         results["episode"] = bench_episode(args.seed)
     if args.only in (None, "campaign"):
         results["campaign"] = bench_campaign(args.seed)
+    if args.only in (None, "hw"):
+        results["hw"] = bench_hw(args.seed)
     atomic_write_json(args.out, results)
 
 

@@ -108,3 +108,27 @@ def test_a_dry_run_with_a_low_force_limit_ends_in_a_safe_stop(model_dir, tmp_pat
     assert record["actions"] == ["arm stop sent", "gripper open sent"]
     # Nothing was lifted: the date is still on the pick stand.
     assert not result["emulator"]["fruit_on_place_stand"]
+
+
+def test_handoff_checks_the_example_cell_then_runs_the_twin(model_dir, tmp_path, capsys):
+    out = tmp_path / "handoff"
+    assert main(["handoff", "--config", "hw/example.toml", "--out", str(out), "--model", str(model_dir),
+                 "--cultivar", "Barhi"]) == 0  # fmt: skip
+    report = json.loads((out / "handoff.json").read_text())
+    assert [r["check"] for r in report["checks"] if not r["ok"]] == []
+    assert report["twin"]["success"] and (out / "twin" / "states.npz").is_file()
+
+
+def test_handoff_names_what_disagrees_and_bad_hw_options_fail_cleanly(tmp_path, capsys):
+    assert main(["handoff", "--config", "hw/example.toml", "--out", str(tmp_path / "h"),
+                 "--set", "robot.tcp_offset_m=0,0,0.2", "--set", "scene.camera_fx=400"]) == 2  # fmt: skip
+    captured = capsys.readouterr()
+    assert "FAIL  TCP offset (m)" in captured.out and "FAIL  camera intrinsics" in captured.out
+    assert "v2f: error: --config hw/example.toml: the twin and the cell disagree" in captured.err
+    assert main(["run", "--backend", "hw", "--out", str(tmp_path / "r")]) == 2
+    assert "--backend hw: give the cell's --config" in capsys.readouterr().err
+    assert main(["hw", "probe"]) == 2
+    assert "name at least one device" in capsys.readouterr().err
+    assert main(["run", "--backend", "hw", "--config", "hw/example.toml", "--out", str(tmp_path / "r"),
+                 "--set", "gripper.url=http://x"]) == 2  # fmt: skip
+    assert "[gripper]: url must be socket://HOST:PORT or rtu:///dev/PORT" in capsys.readouterr().err

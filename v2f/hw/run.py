@@ -74,6 +74,7 @@ def handoff_checks(hw: HardwareConfig, episode: EpisodeConfig) -> list[dict]:
     from v2f.hw.zed import StereoCalibration
     from v2f.sim.gripper import TCP_OFFSET_M
     from v2f.sim.render import camera_intrinsics
+    from v2f.sim.scene import CAMERAS
     from v2f.sim.snapshot import make_twin
 
     rows = []
@@ -99,7 +100,7 @@ def handoff_checks(hw: HardwareConfig, episode: EpisodeConfig) -> list[dict]:
         check("camera intrinsics", False, twin_k, None, str(exc))
     if hw.camera.camera_to_base:
         twin = make_twin(s, episode.cultivar, episode.hydration, episode.seed)
-        pose = np.asarray(camera_intrinsics(twin)["extrinsics"]["left"]["camera_to_world"])
+        pose = np.asarray(camera_intrinsics(twin)["extrinsics"][CAMERAS[0]]["camera_to_world"])
         pose[:3, 3] -= np.asarray(s.robot_base_m)
         cell = np.asarray(hw.camera.camera_to_base).reshape(4, 4)
         moved = float(np.linalg.norm(pose[:3, 3] - cell[:3, 3]))

@@ -36,7 +36,7 @@ class SafetyLimits:
     max_force_n: float = 5.0  # the load cell's absolute limit, whatever the model predicts
     max_gripper_speed: int = 255  # SPE register ceiling
     max_gripper_force: int = 0  # FOR register ceiling: 0 is the 2F-85's lowest motor current, about 20 N
-    workspace_min_m: tuple[float, float, float] = (0.2, -0.8, 0.0)  # TCP targets, in the robot base frame
+    workspace_min_m: tuple[float, float, float] = (0.2, -0.8, 0.03)  # TCP targets, in the robot base frame
     workspace_max_m: tuple[float, float, float] = (1.1, 0.8, 0.9)
 
     def validate(self, source: str = "safety") -> None:

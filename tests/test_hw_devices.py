@@ -69,9 +69,22 @@ def test_serial_load_cell_reads_tares_and_drops_bad_lines():
         time.sleep(0.3)
         assert cell.observe().force_n == pytest.approx(0.42, abs=1e-3)
         assert cell.bad_lines >= 5  # every fifth line was corrupt, and none of them was believed
-        cell.tare()
-        time.sleep(0.05)
+        cell.tare()  # on the device: it answers, and reports from the new zero
+        assert emulator.offset_n == pytest.approx(0.42)
         assert cell.observe().force_n == pytest.approx(0.0, abs=1e-3)
+        cell.disconnect()
+
+
+def test_serial_load_cell_sets_the_rate_and_needs_a_tare_answer():
+    with LoadCellEmulator(rate_hz=200) as emulator:
+        cell = SerialLoadCell(emulator.url, rate_hz=50)
+        cell.connect()
+        assert _wait(lambda: emulator.rate_hz == 50)
+        assert _wait(lambda: cell._latest is not None)
+        emulator.silent = True
+        with pytest.raises(LoadCellFault, match=r"stale data|tare not acknowledged"):
+            time.sleep(0.15)
+            cell.tare()
         cell.disconnect()
 
 

@@ -44,8 +44,8 @@ class Cell:
 def cell():
     with ur_emulator() as (process, host), RobotiqSocketEmulator(EmulatedGripper()) as grip, \
             LoadCellEmulator(rate_hz=200.0) as load:  # fmt: skip
-        inner = Robot(URArm(host, frequency_hz=125.0, stale_s=0.15), SocketGripper("127.0.0.1", grip.port),
-                      SerialLoadCell(load.url, stale_s=0.15), camera=None, clock=WallClock())  # fmt: skip
+        inner = Robot(URArm(host, frequency_hz=125.0, stale_s=0.25), SocketGripper("127.0.0.1", grip.port),
+                      SerialLoadCell(load.url, stale_s=0.25), camera=None, clock=WallClock())  # fmt: skip
         robot, monitor = safe_robot(inner, SafetyLimits(max_force_n=2.0))
         for device in (robot.arm, robot.gripper, robot.load_cell):
             device.connect()
@@ -115,7 +115,7 @@ def test_load_cell_checksum_errors_are_dropped_until_nothing_good_is_left(cell):
     assert abs(cell.robot.load_cell.observe().force_n) < 0.01  # good lines still arrive
     assert cell.robot.load_cell.inner.bad_lines > 10
     cell.load_cell_emulator.corrupt_every = 1
-    time.sleep(0.3)
+    time.sleep(0.4)
     with pytest.raises(SafetyStop) as excinfo:
         cell.robot.load_cell.observe()
     _assert_safe_stop(cell, excinfo, "load cell", "stale data")

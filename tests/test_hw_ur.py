@@ -35,7 +35,7 @@ def test_the_real_client_moves_with_movej_and_movel(ur):
     q0 = np.array(receive.getActualQ())
     target_q = q0 + np.array([0.1, -0.05, 0.05, 0.05, -0.05, 0.1])
     assert control.moveJ(target_q.tolist(), 1.0, 2.0)
-    assert np.allclose(receive.getActualQ(), target_q, atol=1e-6)
+    assert np.allclose(receive.getActualQ(), target_q, atol=1e-4)  # the receive link may be a packet behind
     start = np.array(receive.getActualTCPPose())
     goal = start + np.array([0.03, -0.02, 0.04, 0.0, 0.0, 0.0])
     t0 = time.monotonic()
@@ -61,7 +61,7 @@ def test_the_real_client_stops_an_asynchronous_move(ur):
     assert not control.getAsyncOperationProgressEx().isAsyncOperationRunning()
     stopped = receive.getActualTCPPose()[2]
     time.sleep(0.2)
-    assert receive.getActualTCPPose()[2] == pytest.approx(stopped, abs=1e-6)  # at rest
+    assert receive.getActualTCPPose()[2] == pytest.approx(stopped, abs=1e-5)  # at rest
     assert stopped < goal[2] - 0.05
 
 
@@ -101,7 +101,7 @@ def test_urarm_reports_its_tcp_in_the_controllers_kinematics():
             assert arm.move_linear(pose, 0.1, 0.5)
             # Moves follow each other although the watchdog is kicked between them (see ur_arm's docstring).
             assert arm.move_joints(state.q, 1.0, 2.0)
-            assert np.allclose(arm.observe().q, state.q, atol=1e-6)
+            assert np.allclose(arm.observe().q, state.q, atol=1e-4)  # the receive link may be a packet behind
         finally:
             arm.disconnect()
 

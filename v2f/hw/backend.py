@@ -51,7 +51,7 @@ def hw_robot(config: HardwareConfig) -> tuple[Robot, SafetyMonitor]:
     r, lc = config.robot, config.loadcell
     arm = URArm(r.host, tuple(r.tcp_offset_m), r.rtde_frequency_hz, r.stale_s, r.watchdog_hz)
     robot = Robot(arm, make_gripper(config.gripper.url, config.gripper.modbus_slave),
-                  SerialLoadCell(lc.url, lc.stale_s, lc.baudrate, lc.scale), make_camera(config), WallClock())  # fmt: skip
+                  SerialLoadCell(lc.url, lc.stale_s, lc.baudrate, lc.scale, lc.rate_hz), make_camera(config), WallClock())  # fmt: skip
     return safe_robot(robot, config.safety)
 
 

@@ -36,6 +36,7 @@ class LoadCellConfig:
     baudrate: int = 115200
     stale_s: float = 0.1
     scale: float = 1.0  # reference-weight calibration on top of the firmware's own
+    rate_hz: int = 200  # asked of the firmware at connect (R<hz>)
 
 
 @dataclass(frozen=True)

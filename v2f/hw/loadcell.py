@@ -69,8 +69,9 @@ def parse_line(line: str) -> Parsed | None:
 class SerialLoadCell:
     """The `LoadCell` protocol on a serial URL, read by a background thread."""
 
-    def __init__(self, url: str, stale_s: float = 0.1, baudrate: int = 115200, scale: float = 1.0) -> None:
-        self.url, self.stale_s, self.baudrate = url, stale_s, baudrate
+    def __init__(self, url: str, stale_s: float = 0.1, baudrate: int = 115200, scale: float = 1.0,
+                 rate_hz: int = 200) -> None:  # fmt: skip
+        self.url, self.stale_s, self.baudrate, self.rate_hz = url, stale_s, baudrate, rate_hz
         self.scale = scale  # calibration against a reference weight, on top of the firmware's own
         self.port = None
         self.bad_lines = 0
@@ -78,7 +79,7 @@ class SerialLoadCell:
         self.gaps = 0
         self._latest: tuple[float, float] | None = None  # (monotonic time, force)
         self._seq = -1
-        self._offset = 0.0
+        self._tared = threading.Event()
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -95,6 +96,13 @@ class SerialLoadCell:
         self._stop.clear()
         self._thread = threading.Thread(target=self._read, daemon=True)
         self._thread.start()
+        self._send(f"R{self.rate_hz}")
+
+    def _send(self, command: str) -> None:
+        try:
+            self.port.write(command.encode() + b"\n")
+        except Exception as exc:  # pyserial raises several types for a port that went away
+            raise LoadCellFault(f"load cell {self.url}: cannot write ({exc})") from None
 
     def disconnect(self) -> None:
         self._stop.set()
@@ -125,6 +133,9 @@ class SerialLoadCell:
                 self.resets += 1
                 self._seq = -1
                 self._latest = None  # a reset device has lost its tare: nothing is trusted until a new reading
+            elif parsed.kind == "tare":
+                self._latest = None  # only lines after the answer carry the new zero
+                self._tared.set()
             elif parsed.kind == "force":
                 if self._seq >= 0 and parsed.seq != (self._seq + 1) % 65536:
                     if parsed.seq == 0:
@@ -137,9 +148,18 @@ class SerialLoadCell:
                 else:
                     self._latest = (time.monotonic(), parsed.force_n * self.scale)
 
-    def tare(self) -> None:
-        reading = self.observe()
-        self._offset += reading.force_n
+    def tare(self, timeout_s: float = 0.5) -> None:
+        """Zero the amplifier (on the device, so that a reset visibly loses it) and wait for its answer."""
+        self.observe()  # only a live, fresh cell is tared
+        self._tared.clear()
+        self._send("T")
+        deadline = time.monotonic() + timeout_s
+        if not self._tared.wait(timeout_s):
+            raise LoadCellFault(f"load cell {self.url}: tare not acknowledged within {timeout_s * 1e3:.0f} ms")
+        while self._latest is None:
+            if time.monotonic() > deadline:
+                raise LoadCellFault(f"load cell {self.url}: no reading after the tare")
+            time.sleep(0.002)
 
     def observe(self) -> ForceReading:
         with self._lock:
@@ -152,4 +172,4 @@ class SerialLoadCell:
             raise LoadCellFault(f"load cell {self.url}: stale data ({age * 1e3:.0f} ms old)")
         if force != force:
             raise LoadCellFault(f"load cell {self.url}: amplifier saturated")
-        return ForceReading(force - self._offset, when)
+        return ForceReading(force, when)

@@ -60,12 +60,16 @@ class URArm:
             if self._link_alive():
                 return
             self.disconnect()  # written off or stale: start again
-        try:
-            self.receive = rtde_receive.RTDEReceiveInterface(self.host, self.frequency_hz)
-            self.control = rtde_control.RTDEControlInterface(self.host, self.frequency_hz)
-        except RuntimeError as exc:
-            self.control = self.receive = None
-            raise ArmFault(f"arm at {self.host}: cannot connect ({exc})") from None
+        for attempt in range(self.reconnect_attempts + 1):
+            try:
+                self.receive = rtde_receive.RTDEReceiveInterface(self.host, self.frequency_hz)
+                self.control = rtde_control.RTDEControlInterface(self.host, self.frequency_hz)
+                break
+            except RuntimeError as exc:
+                self.control = self.receive = None
+                if attempt == self.reconnect_attempts:
+                    raise ArmFault(f"arm at {self.host}: cannot connect ({exc})") from None
+                time.sleep(0.5)
         self._dead = False
         self._check(self.control.setTcp([*self.tcp_offset_m, 0.0, 0.0, 0.0]), "setTcp")
         self._check(self.control.setWatchdog(self.watchdog_hz), "setWatchdog")
@@ -123,6 +127,10 @@ class URArm:
         r = self.receive
         if r is None or not r.isConnected():
             return "not connected"
+        # The receive and control links stream separately: give the safety bits a few packets to arrive.
+        deadline = time.monotonic() + 4.0 / self.frequency_hz
+        while time.monotonic() < deadline and not (r.isEmergencyStopped() or r.isProtectiveStopped()):
+            time.sleep(0.002)
         if r.isEmergencyStopped():
             return "emergency stop"
         if r.isProtectiveStopped():
@@ -132,36 +140,31 @@ class URArm:
         return "the controller refused the command"
 
     def _ensure_connected(self) -> None:
-        """Reconnect between moves, never during one."""
+        """A link lost since connect() is never re-established mid-episode: the move is refused, and a new
+        connect() (which retries `reconnect_attempts` times) builds fresh interfaces. ur_rtde's own background
+        reconnect may have restored the link by then; its program must be running either way."""
         if self.control is None or self.receive is None:
             raise ArmFault("arm: not connected")
         if self._dead:
             raise ArmFault(f"arm at {self.host}: the link stopped answering; reconnect before moving")
-        for _ in range(self.reconnect_attempts):
-            if self.control.isConnected() and self.receive.isConnected() and self.control.isProgramRunning():
-                return
-            try:
-                self.receive.reconnect()
-                self.control.reconnect()
-            except RuntimeError:
-                time.sleep(0.2)
         if not (self.control.isConnected() and self.receive.isConnected()):
-            raise ArmFault(f"arm at {self.host}: connection lost and {self.reconnect_attempts} reconnects failed")
+            raise ArmFault(f"arm at {self.host}: connection lost")
+        if not self.control.isProgramRunning():
+            raise ArmFault(f"arm at {self.host}: the control program is not running ({self._diagnosis()})")
 
     # --- state -------------------------------------------------------------------------------------------------
 
     def _fresh_timestamp(self) -> float:
-        """When (local monotonic time) the controller's timestamp last advanced; ArmFault when that is too long ago."""
+        """The local time of this reading; ArmFault when the controller's timestamp has not advanced for stale_s."""
         stamp = float(self.receive.getTimestamp())
         now = time.monotonic()
         last, changed_at = self._stamp
         if stamp != last:
             self._stamp = (stamp, now)
-            return now
-        if now - changed_at > self.stale_s:
+        elif now - changed_at > self.stale_s:
             raise ArmFault(f"arm: stale data (controller timestamp {stamp:.3f} s unchanged for "
                            f"{(now - changed_at) * 1e3:.0f} ms)")  # fmt: skip
-        return changed_at
+        return now
 
     def observe(self) -> ArmState:
         if self.receive is None:

@@ -3,7 +3,7 @@
 //   device -> host   $LC,<seq>,<force_mN>,<flags>*<XX>\r\n   at the set rate (default 200 Hz)
 //                    $LC,RESET*<XX>\r\n                       once after every power-on or watchdog reset
 //                    $LC,TARE*<XX>\r\n                        after a tare
-//   host -> device   T\n        tare (zero the current reading)
+//   host -> device   T\n        tare (zero on the mean of the last 16 samples)
 //                    R<hz>\n    set the rate, 1..1000 Hz (the HX711 itself gives 10 or 80 samples/s: at 80 SPS,
 //                               rates above 80 Hz repeat the latest sample with a new sequence number)
 // XX: XOR of the characters between '$' and '*', two upper-case hex digits. flags bit 0: the amplifier is
@@ -26,6 +26,9 @@ unsigned int seq = 0;
 unsigned long period_us = 5000;            // 200 Hz
 unsigned long next_us = 0;
 long latest = 0;
+long recent[16];
+byte recent_next = 0;
+byte recent_count = 0;
 char command[16];
 byte command_length = 0;
 
@@ -42,7 +45,9 @@ void send_line(const char *body) {
 void handle_command() {
   command[command_length] = '\0';
   if (command[0] == 'T') {
-    zero_counts = latest;
+    long long sum = 0;
+    for (byte i = 0; i < recent_count; ++i) sum += recent[i];
+    zero_counts = recent_count ? (long)(sum / recent_count) : latest;
     send_line("LC,TARE");
   } else if (command[0] == 'R') {
     long hz = atol(command + 1);
@@ -62,7 +67,12 @@ void setup() {
 
 void loop() {
   wdt_reset();
-  if (amplifier.is_ready()) latest = amplifier.read();
+  if (amplifier.is_ready()) {
+    latest = amplifier.read();
+    recent[recent_next] = latest;
+    recent_next = (recent_next + 1) % 16;
+    if (recent_count < 16) ++recent_count;
+  }
   while (Serial.available()) {
     char c = Serial.read();
     if (c == '\n' || c == '\r') {

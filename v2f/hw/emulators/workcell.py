@@ -11,6 +11,7 @@ calibration file for the twin's cameras), and the links `loadcell` and `gripper-
 
 from __future__ import annotations
 
+import copy
 import json
 import threading
 import time
@@ -101,9 +102,10 @@ class Workcell:
             link.unlink(missing_ok=True)
             link.symlink_to(target)
         config = HardwareConfig(
-            robot=RobotConfig(host=host, rtde_frequency_hz=125.0),
+            # stale_s: the emulators share this machine's cores with the controller; a real cell keeps 0.1 s.
+            robot=RobotConfig(host=host, rtde_frequency_hz=125.0, stale_s=0.3),
             gripper=GripperConfig(url=f"socket://{host}:{gripper_port}"),
-            loadcell=LoadCellConfig(url=str((d / "loadcell").resolve())),
+            loadcell=LoadCellConfig(url=str((d / "loadcell").resolve()), stale_s=0.3),
             camera=CameraConfig(source=f"http://{host}:{camera_port}/zed.mjpg", calibration_file="zed.conf",
                                 resolution="VGA", camera_to_base=tuple(intrinsics.camera_to_world.ravel()),
                                 flush_frames=0),
@@ -160,9 +162,30 @@ class Workcell:
 
         return Handler
 
+    def _render_frames(self, stop: threading.Event) -> None:
+        """Render requested frames from a copy of the world's state, so that physics never waits for a render.
+        The renderer lives on this thread, which owns its GL context."""
+        import mujoco
+
+        from v2f.sim.render import StereoRenderer
+        from v2f.sim.scene import CAMERAS
+
+        view = copy.copy(self.twin)
+        view.data = mujoco.MjData(self.twin.model)
+        with StereoRenderer(view) as renderer:
+            while not stop.is_set():
+                try:
+                    reply = self._frames.get(timeout=0.1)
+                except Empty:
+                    continue
+                with self.lock:
+                    mujoco.mj_copyData(view.data, self.twin.model, self.world.data)
+                reply.put((renderer.rgb(CAMERAS[0]), renderer.rgb(CAMERAS[1])))
+
     def run(self, stop: threading.Event) -> None:
-        """Step the twin in real time; render camera frames on this thread (it owns the GL context)."""
+        """Step the twin in real time, with the camera's renders on a thread of their own."""
         threading.Thread(target=self._camera_server.serve_forever, daemon=True).start()
+        threading.Thread(target=self._render_frames, args=(stop,), daemon=True).start()
         with self.socket, self.modbus, self.loadcell:
             w = self.world
             next_tick = time.monotonic()
@@ -173,11 +196,6 @@ class Workcell:
                     force = w.load_cell_true_n()
                 self.peak_force_n = max(self.peak_force_n, force)
                 self.loadcell.force_n = force + self.rng.normal(0.0, w.load_cell_noise_n)
-                while not self._frames.empty():
-                    reply = self._frames.get()
-                    with self.lock:
-                        frame = self.camera.observe()
-                    reply.put((frame.left, frame.right))
                 next_tick += CONTROL_PERIOD_S
                 lag = next_tick - time.monotonic()
                 if lag > 0:
@@ -185,5 +203,4 @@ class Workcell:
                 elif lag < -0.05:
                     next_tick = time.monotonic()
         self._camera_server.shutdown()
-        self.camera.disconnect()
         self.ur.close()

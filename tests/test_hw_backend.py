@@ -110,13 +110,14 @@ def test_a_dry_run_with_a_low_force_limit_ends_in_a_safe_stop(model_dir, tmp_pat
     assert not result["emulator"]["fruit_on_place_stand"]
 
 
-def test_handoff_checks_the_example_cell_then_runs_the_twin(model_dir, tmp_path, capsys):
+def test_handoff_checks_the_example_cell_runs_the_twin_then_the_emulated_cell(model_dir, tmp_path, capsys):
     out = tmp_path / "handoff"
     assert main(["handoff", "--config", "hw/example.toml", "--out", str(out), "--model", str(model_dir),
-                 "--cultivar", "Barhi"]) == 0  # fmt: skip
+                 "--cultivar", "Barhi", "--run-hw", "--emulate", "--emulator-host", fresh_host()]) == 0  # fmt: skip
     report = json.loads((out / "handoff.json").read_text())
     assert [r["check"] for r in report["checks"] if not r["ok"]] == []
     assert report["twin"]["success"] and (out / "twin" / "states.npz").is_file()
+    assert report["hw"]["outcome"] == "placed" and report["hw"]["agrees_with_twin"]
 
 
 def test_handoff_names_what_disagrees_and_bad_hw_options_fail_cleanly(tmp_path, capsys):

@@ -405,12 +405,17 @@ def cmd_handoff(args: argparse.Namespace) -> int:
     print(f"twin: {json.dumps(report['twin'])}")
     ok = bool(twin.checks.get("success"))
     if ok and args.run_hw:
-        hw_args = argparse.Namespace(**vars(args), out=out / "hw", backend="hw", emulate=args.emulate)
+        hw_args = argparse.Namespace(**(vars(args) | {"out": out / "hw", "backend": "hw"}))
         status = _run_hw(hw_args, config, hw_overrides)
         hw_log = json.loads((out / "hw" / "result.json").read_text())["log"]
-        report["hw"] = {"outcome": hw_log["outcome"], "reason": hw_log["reason"], "hold_force_N": hw_log["hold_force_n"],
-                        "F_set_N": (hw_log["setpoint"] or {}).get("F_set_N")}  # fmt: skip
-        ok = status == 0
+        hold_twin, hold_hw = twin.log.hold_force_n, hw_log["hold_force_n"]
+        # The twin computed the targets; the cell executed them: the same outcome and hold force within 15 %.
+        agree = hw_log["outcome"] == twin.log.outcome and abs(hold_hw - hold_twin) <= 0.15 * hold_twin
+        report["hw"] = {"outcome": hw_log["outcome"], "reason": hw_log["reason"], "hold_force_N": hold_hw,
+                        "F_set_N": (hw_log["setpoint"] or {}).get("F_set_N"), "twin_hold_force_N": hold_twin,
+                        "agrees_with_twin": agree}  # fmt: skip
+        print(f"cell: {json.dumps(report['hw'])}")
+        ok = status == 0 and agree
     atomic_write_json(out / "handoff.json", report)
     print(f"wrote {out / 'handoff.json'}")
     return 0 if ok else 1

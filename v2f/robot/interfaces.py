@@ -15,7 +15,7 @@ from v2f.vision.measure import Intrinsics
 class ArmState:
     q: np.ndarray  # joint angles (rad), the controller's zeros and directions
     tcp_pose: np.ndarray  # 4x4, in the workcell frame
-    timestamp_s: float
+    timestamp_s: float  # when it was read, on the robot's clock (sim time in the twin, monotonic on hardware)
     protective_stop: bool = False
 
 

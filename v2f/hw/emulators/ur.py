@@ -34,8 +34,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from v2f.hw.emulators.ur_motion import joint_trajectory, linear_trajectory, matrix_to_pose, stop_trajectory, tcp_pose
-from v2f.sim.ur10e import dh_forward_kinematics, solve_ik
+from v2f.hw.emulators.ur_motion import joint_trajectory, linear_trajectory, pose_to_matrix, stop_trajectory, tcp_pose
+from v2f.sim.ur10e import solve_ik
 
 RTDE_PORT, DASHBOARD_PORT, SCRIPT_PORTS = 30004, 29999, (30001, 30002, 30003)
 CONTROL_PERIOD_S = 0.002  # e-Series: 500 Hz
@@ -289,8 +289,6 @@ class ControlProgram:
         return True
 
     def _pose_matrix(self, pose: np.ndarray) -> np.ndarray:
-        from v2f.hw.emulators.ur_motion import pose_to_matrix
-
         return pose_to_matrix(pose) @ np.linalg.inv(pose_to_matrix(self.s.tcp_offset))
 
     def _stop_async(self) -> None:
@@ -703,10 +701,6 @@ class UREmulator:
                 time.sleep(lag)
             elif lag < -0.05:  # far behind (a long IK plan): do not replay the backlog
                 next_tick = time.monotonic()
-
-
-def flange_pose(q: np.ndarray) -> np.ndarray:
-    return matrix_to_pose(dh_forward_kinematics(q))
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -5,15 +5,16 @@ runs. `force_n` is the true force; the device reports it less its tare offset.""
 from __future__ import annotations
 
 import os
-import threading
 import time
 from collections import deque
 
+from v2f.hw.emulators.pty import PtyDevice
 from v2f.hw.loadcell import checksum, frame
 
 
-class LoadCellEmulator:
+class LoadCellEmulator(PtyDevice):
     def __init__(self, rate_hz: float = 200.0) -> None:
+        super().__init__()
         self.rate_hz = rate_hz
         self.force_n = 0.0
         self.offset_n = 0.0  # the device's tare
@@ -22,24 +23,6 @@ class LoadCellEmulator:
         self.silent = False
         self._seq = 0
         self._count = 0
-        self._master, slave = os.openpty()
-        self.url = os.ttyname(slave)
-        self._slave = slave
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-
-    def __enter__(self) -> LoadCellEmulator:
-        import tty
-
-        tty.setraw(self._slave)
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self._stop.set()
-        self._thread.join(timeout=1)
-        os.close(self._master)
-        os.close(self._slave)
 
     def reset(self) -> None:
         """A watchdog reset: the device announces it and its sequence restarts."""

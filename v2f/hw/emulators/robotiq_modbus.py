@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import os
 import struct
-import threading
 
+from v2f.hw.emulators.pty import PtyDevice
 from v2f.hw.emulators.robotiq_socket import EmulatedGripper, RegisterGripper
 from v2f.hw.robotiq_modbus import COMMAND_REGISTER, SLAVE_ID, STATUS_REGISTER
 
@@ -30,28 +30,12 @@ def status_registers(status: dict[str, int], current: int = 0) -> list[int]:
     return [byte0 << 8, (status["FLT"] & 0x0F) << 8 | status["PRE"], (status["POS"] & 0xFF) << 8 | current]
 
 
-class RobotiqModbusEmulator:
+class RobotiqModbusEmulator(PtyDevice):
     def __init__(self, gripper: RegisterGripper | None = None, slave: int = SLAVE_ID) -> None:
-        import tty
-
+        super().__init__()
         self.gripper, self.slave = gripper or EmulatedGripper(), slave
         self.bad_frames = 0
         self.silent = False  # a dead bus: nothing answers
-        self._master, self._slave_fd = os.openpty()
-        tty.setraw(self._slave_fd)
-        self.url = os.ttyname(self._slave_fd)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-
-    def __enter__(self) -> RobotiqModbusEmulator:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self._stop.set()
-        self._thread.join(timeout=1)
-        os.close(self._master)
-        os.close(self._slave_fd)
 
     def _run(self) -> None:
         import select

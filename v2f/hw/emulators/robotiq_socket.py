@@ -6,6 +6,7 @@ from __future__ import annotations
 import socket
 import threading
 import time
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 from v2f.sim.gripper import POS_CLOSED, POS_OPEN, STROKE_PER_COUNT_M, pos_of_width, speed_of_spe
@@ -13,14 +14,16 @@ from v2f.sim.gripper import POS_CLOSED, POS_OPEN, STROKE_PER_COUNT_M, pos_of_wid
 WRITABLE = ("ACT", "GTO", "ATR", "ARD", "POS", "SPE", "FOR")
 
 
-class RegisterGripper:
+class RegisterGripper(ABC):
     """The URCap socket's text protocol over any gripper model with `set(key, value)` and `status()`."""
 
+    @abstractmethod
     def set(self, key: str, value: int) -> None:
-        raise NotImplementedError
+        """Write one request register (ACT GTO ATR ARD POS SPE FOR)."""
 
+    @abstractmethod
     def status(self) -> dict[str, int]:
-        raise NotImplementedError
+        """Every register by name, POS being the actual position."""
 
     def handle(self, line: str) -> str:
         words = line.split()

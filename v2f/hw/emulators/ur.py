@@ -336,22 +336,19 @@ class URController:
             s.events.append(f"{s.time_s:.3f} program stopped: {why}")
 
     def protective_stop(self) -> None:
-        s = self.state
-        with s.lock:
-            s.safety_bits = SAFETY_PROTECTIVE
-            self.program = None  # a protective stop halts the arm at once and ends the program
-            s.qd = np.zeros(6)
-            s.runtime_state = RUNTIME_PAUSED
-            s.events.append(f"{s.time_s:.3f} protective stop")
+        self._safety_stop(SAFETY_PROTECTIVE, RUNTIME_PAUSED, "protective stop")
 
     def emergency_stop(self) -> None:
+        self._safety_stop(SAFETY_ESTOP_BITS, RUNTIME_STOPPED, "emergency stop")
+
+    def _safety_stop(self, bits: int, runtime_state: int, what: str) -> None:
+        """A safety stop halts the arm at once and ends the program."""
         s = self.state
         with s.lock:
-            s.safety_bits = SAFETY_ESTOP_BITS
-            self.program = None
+            s.safety_bits, s.runtime_state = bits, runtime_state
+            self.program, self._coast_motion = None, None
             s.qd = np.zeros(6)
-            s.runtime_state = RUNTIME_STOPPED
-            s.events.append(f"{s.time_s:.3f} emergency stop")
+            s.events.append(f"{s.time_s:.3f} {what}")
 
     def unlock_protective_stop(self) -> bool:
         s = self.state

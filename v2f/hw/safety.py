@@ -113,59 +113,71 @@ class SafetyMonitor:
         return [asdict(r) for r in self.records]
 
 
-class SafeArm:
-    def __init__(self, monitor: SafetyMonitor) -> None:
-        self.monitor, self.inner = monitor, monitor.inner.arm
-        self.inner.monitor = monitor.cycle
+class _Guarded:
+    """One device behind the monitor: its faults become trips (or, while connecting, a plain stop)."""
+
+    device = ""  # its name in records and messages
+
+    def __init__(self, monitor: SafetyMonitor, inner) -> None:
+        self.monitor, self.inner = monitor, inner
+
+    def _setup(self, call):
+        """Connecting or activating: nothing moves yet, so a fault stops the episode without a trip."""
+        try:
+            return call()
+        except DeviceFault as exc:
+            raise SafetyStop(f"{self.device}: {str(exc).removeprefix(self.device + ': ')}") from None
+
+    def _guard(self, call):
+        try:
+            return call()
+        except DeviceFault as exc:
+            raise self.monitor.trip(self.device, str(exc)) from None
 
     def connect(self) -> None:
-        try:
-            self.inner.connect()
-        except DeviceFault as exc:
-            raise SafetyStop(f"arm: {exc}") from None
-        self.monitor.latched = False
+        self._setup(self.inner.connect)
 
     def disconnect(self) -> None:
         self.inner.disconnect()
 
+
+class SafeArm(_Guarded):
+    device = "arm"
+
+    def __init__(self, monitor: SafetyMonitor) -> None:
+        super().__init__(monitor, monitor.inner.arm)
+        self.inner.monitor = monitor.cycle
+
+    def connect(self) -> None:
+        super().connect()
+        self.monitor.latched = False
+
     def observe(self) -> ArmState:
-        try:
-            state = self.inner.observe()
-        except DeviceFault as exc:
-            raise self.monitor.trip("arm", str(exc)) from None
+        state = self._guard(self.inner.observe)
         if state.protective_stop:
             raise self.monitor.trip("arm", "protective stop")
         return state
 
-    def _inside(self, position: np.ndarray) -> bool:
+    def _check_target(self, what: str, position: np.ndarray) -> None:
+        self.monitor.refuse_if_latched(what)
         lo, hi = np.asarray(self.monitor.limits.workspace_min_m), np.asarray(self.monitor.limits.workspace_max_m)
-        return bool(np.all(position >= lo) and np.all(position <= hi))
+        if not (np.all(position >= lo) and np.all(position <= hi)):
+            raise self.monitor.trip("arm", f"{what} target {np.round(position, 3).tolist()} outside the workspace")
 
     def move_joints(self, q: np.ndarray, speed_rad_s: float, accel_rad_s2: float) -> bool:
         from v2f.sim.ur10e import dh_forward_kinematics
 
-        self.monitor.refuse_if_latched("moveJ")
         flange = dh_forward_kinematics(np.asarray(q, float))
-        tcp = flange[:3, 3] + flange[:3, :3] @ np.asarray(self.inner.tcp_offset_m)
-        if not self._inside(tcp):
-            raise self.monitor.trip("arm", f"moveJ target TCP {np.round(tcp, 3).tolist()} outside the workspace")
+        self._check_target("moveJ", flange[:3, 3] + flange[:3, :3] @ np.asarray(self.inner.tcp_offset_m))
         lim = self.monitor.limits
-        try:
-            return self.inner.move_joints(q, min(speed_rad_s, lim.max_joint_speed_rad_s),
-                                          min(accel_rad_s2, lim.max_joint_accel_rad_s2))  # fmt: skip
-        except DeviceFault as exc:
-            raise self.monitor.trip("arm", str(exc)) from None
+        return self._guard(lambda: self.inner.move_joints(q, min(speed_rad_s, lim.max_joint_speed_rad_s),
+                                                          min(accel_rad_s2, lim.max_joint_accel_rad_s2)))  # fmt: skip
 
     def move_linear(self, pose: np.ndarray, speed_m_s: float, accel_m_s2: float) -> bool:
-        self.monitor.refuse_if_latched("moveL")
-        if not self._inside(np.asarray(pose)[:3, 3]):
-            raise self.monitor.trip("arm", f"moveL target {np.round(pose[:3, 3], 3).tolist()} outside the workspace")
+        self._check_target("moveL", np.asarray(pose)[:3, 3])
         lim = self.monitor.limits
-        try:
-            return self.inner.move_linear(pose, min(speed_m_s, lim.max_tcp_speed_m_s),
-                                          min(accel_m_s2, lim.max_tcp_accel_m_s2))  # fmt: skip
-        except DeviceFault as exc:
-            raise self.monitor.trip("arm", str(exc)) from None
+        return self._guard(lambda: self.inner.move_linear(pose, min(speed_m_s, lim.max_tcp_speed_m_s),
+                                                          min(accel_m_s2, lim.max_tcp_accel_m_s2)))  # fmt: skip
 
     def stop(self) -> None:
         # A dead link cannot be commanded; the controller's RTDE watchdog stops the arm then.
@@ -173,30 +185,17 @@ class SafeArm:
             self.inner.stop()
 
 
-class SafeGripper:
+class SafeGripper(_Guarded):
+    device = "gripper"
+
     def __init__(self, monitor: SafetyMonitor) -> None:
-        self.monitor, self.inner = monitor, monitor.inner.gripper
-
-    def connect(self) -> None:
-        try:
-            self.inner.connect()
-        except DeviceFault as exc:
-            raise SafetyStop(f"gripper: {exc}") from None
-
-    def disconnect(self) -> None:
-        self.inner.disconnect()
+        super().__init__(monitor, monitor.inner.gripper)
 
     def activate(self) -> None:
-        try:
-            self.inner.activate()
-        except DeviceFault as exc:
-            raise SafetyStop(f"gripper: {exc}") from None
+        self._setup(self.inner.activate)
 
     def observe(self) -> GripperState:
-        try:
-            state = self.inner.observe()
-        except DeviceFault as exc:
-            raise self.monitor.trip("gripper", str(exc)) from None
+        state = self._guard(self.inner.observe)
         if state.fault:
             from v2f.hw.robotiq_socket import fault_name
 
@@ -216,56 +215,33 @@ class SafeGripper:
             raise self.monitor.trip("gripper", str(exc)) from None
 
 
-class SafeLoadCell:
+class SafeLoadCell(_Guarded):
+    device = "load cell"
+
     def __init__(self, monitor: SafetyMonitor) -> None:
-        self.monitor, self.inner = monitor, monitor.inner.load_cell
+        super().__init__(monitor, monitor.inner.load_cell)
         self._resets = 0
 
-    def connect(self) -> None:
-        try:
-            self.inner.connect()
-        except DeviceFault as exc:
-            raise SafetyStop(f"load cell: {exc}") from None
-
-    def disconnect(self) -> None:
-        self.inner.disconnect()
-
     def tare(self) -> None:
-        try:
-            self.inner.tare()
-        except DeviceFault as exc:
-            raise self.monitor.trip("load cell", str(exc)) from None
+        self._guard(self.inner.tare)
         self._resets = getattr(self.inner, "resets", 0)
 
     def observe(self) -> ForceReading:
-        try:
-            reading = self.inner.observe()
-        except DeviceFault as exc:
-            raise self.monitor.trip("load cell", str(exc)) from None
+        reading = self._guard(self.inner.observe)
         if getattr(self.inner, "resets", 0) != self._resets:
             raise self.monitor.trip("load cell", "the amplifier reset since the tare: its zero is lost")
         self.monitor.check_force(reading)
         return reading
 
 
-class SafeCamera:
+class SafeCamera(_Guarded):
+    device = "camera"
+
     def __init__(self, monitor: SafetyMonitor) -> None:
-        self.monitor, self.inner = monitor, monitor.inner.camera
-
-    def connect(self) -> None:
-        try:
-            self.inner.connect()
-        except DeviceFault as exc:
-            raise SafetyStop(f"camera: {exc}") from None
-
-    def disconnect(self) -> None:
-        self.inner.disconnect()
+        super().__init__(monitor, monitor.inner.camera)
 
     def observe(self) -> StereoImage:
-        try:
-            return self.inner.observe()
-        except DeviceFault as exc:
-            raise self.monitor.trip("camera", str(exc)) from None
+        return self._guard(self.inner.observe)
 
 
 def safe_robot(robot: Robot, limits: SafetyLimits) -> tuple[Robot, SafetyMonitor]:

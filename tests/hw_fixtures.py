@@ -33,6 +33,19 @@ def ur_emulator(host: str | None = None):
         process.wait()
 
 
+def check_contract(config, check) -> None:
+    """One backend-contract check on a fresh hardware backend; no safety trip may happen."""
+    from v2f.hw.backend import hw_robot
+
+    robot, monitor = hw_robot(config)
+    try:
+        robot.connect()
+        check(robot)
+    finally:
+        robot.disconnect()
+    assert monitor.records == []
+
+
 def dashboard(host: str, command: str) -> str:
     from v2f.hw.backend import dashboard_query
 

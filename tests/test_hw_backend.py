@@ -10,10 +10,9 @@ import sys
 
 import pytest
 from backend_contract import ALL_CHECKS
-from hw_fixtures import fresh_host
+from hw_fixtures import check_contract, fresh_host
 
 from v2f.cli import main
-from v2f.hw.backend import hw_robot
 from v2f.hw.config import load_hw_config
 
 pytest.importorskip("rtde_control")
@@ -42,13 +41,7 @@ def emulated(tmp_path_factory):
 @pytest.mark.parametrize("check", ALL_CHECKS, ids=[c.__name__ for c in ALL_CHECKS])
 def test_emulated_hw_backend_honours_the_contract(emulated, check):
     ready, _ = emulated
-    robot, monitor = hw_robot(load_hw_config(ready["config"]))
-    try:
-        robot.connect()
-        check(robot)
-    finally:
-        robot.disconnect()
-    assert monitor.records == []
+    check_contract(load_hw_config(ready["config"]), check)
 
 
 def test_probe_reports_each_device_and_names_a_missing_one(emulated, capsys):

@@ -8,8 +8,9 @@ import os
 
 import pytest
 from backend_contract import ALL_CHECKS
+from hw_fixtures import check_contract
 
-from v2f.hw.backend import hw_robot, probe
+from v2f.hw.backend import probe
 from v2f.hw.config import load_hw_config
 
 pytestmark = [pytest.mark.hardware,
@@ -28,10 +29,4 @@ def test_every_device_of_the_cell_answers(config):
 
 @pytest.mark.parametrize("check", ALL_CHECKS, ids=[c.__name__ for c in ALL_CHECKS])
 def test_the_cell_honours_the_backend_contract(config, check):
-    robot, monitor = hw_robot(config)
-    try:
-        robot.connect()
-        check(robot)
-    finally:
-        robot.disconnect()
-    assert monitor.records == []
+    check_contract(config, check)

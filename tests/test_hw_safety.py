@@ -93,20 +93,14 @@ def test_a_killed_controller_mid_move_ends_in_a_safe_stop(cell):
     _assert_safe_stop(cell, excinfo, "arm", "", arm_action=NOT_SENT)
 
 
-def test_stale_timestamps_mid_move_end_in_a_safe_stop(cell):
+@pytest.mark.parametrize("fault, reason, arm_action", [("freeze", "stale data", NOT_SENT),
+                                                      ("protective_stop", "protective stop", "arm stop sent")])  # fmt: skip
+def test_stale_timestamps_or_a_protective_stop_mid_move_end_in_a_safe_stop(cell, fault, reason, arm_action):
     target = cell.long_move()
-    cell.during(0.4, lambda: dashboard(cell.host, "emulate freeze"))
+    cell.during(0.4, lambda: dashboard(cell.host, f"emulate {fault}"))
     with pytest.raises(SafetyStop) as excinfo:
         cell.robot.arm.move_linear(target, 0.05, 0.5)
-    _assert_safe_stop(cell, excinfo, "arm", "stale data", arm_action=NOT_SENT)
-
-
-def test_a_protective_stop_mid_move_ends_in_a_safe_stop(cell):
-    target = cell.long_move()
-    cell.during(0.4, lambda: dashboard(cell.host, "emulate protective_stop"))
-    with pytest.raises(SafetyStop) as excinfo:
-        cell.robot.arm.move_linear(target, 0.05, 0.5)
-    _assert_safe_stop(cell, excinfo, "arm", "protective stop")
+    _assert_safe_stop(cell, excinfo, "arm", reason, arm_action=arm_action)
 
 
 def test_load_cell_checksum_errors_are_dropped_until_nothing_good_is_left(cell):

@@ -457,6 +457,50 @@ def cmd_sim_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sim_rollout(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from v2f.config import build_config, read_toml_table
+    from v2f.control import env_rollouts as rollouts
+    from v2f.control.runs import load_or_train
+    from v2f.io import atomic_write_json, atomic_write_text
+    from v2f.model.setpoint import GraspEnvelopeConfig
+    from v2f.sim.config import SceneConfig
+    from v2f.sim.suite import GraspTaskConfig, load
+
+    if args.episodes < 1:
+        raise InputError(f"--episodes {args.episodes}: expected at least 1")
+    rollouts.check_policy(args.policy, args.hold_force)
+    defaults = {"task": GraspTaskConfig(), "scene": SceneConfig(pad_friction=0.5),
+                "envelope": GraspEnvelopeConfig(friction_coefficient=0.5)}  # fmt: skip
+    overrides: dict[str, list[str]] = {name: [] for name in defaults}
+    for item in args.set:
+        section, dot, rest = item.partition(".")
+        if not dot or section not in defaults:
+            raise InputError(f"--set {item!r}: expected SECTION.KEY=VALUE with SECTION one of {', '.join(defaults)}")
+        overrides[section].append(rest)
+    source = str(args.config) if args.config else "config"
+    parts = {name: build_config(type(value), dataclasses.asdict(value) | read_toml_table(args.config, name),
+                                overrides[name], source) for name, value in defaults.items()}  # fmt: skip
+    parts["task"].validate(source)
+    parts["scene"].validate(source)
+    out = _run_dir(args.out)
+    model = metadata = model_dir = None
+    if args.policy == "v2f":
+        (model, metadata), model_dir = load_or_train(args.model, out)
+    env = load(parts["task"], parts["scene"], seed=args.seed)
+    results = rollouts.run_env_rollouts(env, args.policy, args.episodes, args.seed, args.hold_force, model, metadata,
+                                        parts["envelope"], progress=True)  # fmt: skip
+    atomic_write_text(out / "episodes.csv", rollouts.episodes_csv(results))
+    config = rollouts.rollout_config(env, args.policy, args.episodes, args.seed, args.hold_force, model_dir,
+                                     parts["envelope"])  # fmt: skip
+    atomic_write_json(out / "results.json", {"config": config, "summary": rollouts.summary(results)})
+    rollouts.plot_env_rollouts(results, out / "rollouts.png")
+    print(rollouts.episodes_csv(results), end="")
+    print(f"wrote {out}: episodes.csv, results.json, rollouts.png")
+    return 0
+
+
 def _vision_config(args: argparse.Namespace):
     from v2f.config import build_config, read_toml_table
     from v2f.vision.config import VisionConfig
@@ -647,7 +691,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     predict.set_defaults(func=cmd_predict)
 
-    sim = sub.add_parser("sim", help="the digital twin: render a scene, export its MJCF")
+    sim = sub.add_parser("sim", help="the digital twin: render a scene, export its MJCF, roll out its dm_env")
     ssub = sim.add_subparsers(dest="sim_command", required=True)
     render = ssub.add_parser("render", help="stereo RGB, depth, mask and ground truth of one settled scene")
     _add_scene_options(render)
@@ -655,6 +699,17 @@ def build_parser() -> argparse.ArgumentParser:
     export = ssub.add_parser("export", help="the assembled scene as a self-contained scene.xml with its assets")
     _add_scene_options(export)
     export.set_defaults(func=cmd_sim_export)
+    rollout = ssub.add_parser("rollout", help="episodes of the dm_control grasp environment under a reference policy")
+    rollout.add_argument("--policy", default="v2f", help="v2f (hold at the model's F_set), fixed, or random")
+    rollout.add_argument("--hold-force", type=float, help="with --policy fixed: the force (N) held on every fruit")
+    rollout.add_argument("--model", type=Path, help="V2F model directory (default: train one into OUT/model)")
+    rollout.add_argument("--episodes", type=int, default=3)
+    rollout.add_argument("--seed", type=int, default=0, help="draws the fruits, the noise and random actions")
+    rollout.add_argument("--out", type=Path, required=True, help="run directory")
+    rollout.add_argument("--config", type=Path, help="TOML file with [task], [scene] and [envelope] tables")
+    rollout.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                         help="override one setting, e.g. task.time_limit_s=6")  # fmt: skip
+    rollout.set_defaults(func=cmd_sim_rollout)
 
     vision = sub.add_parser("vision", help="segment, refine and measure a date from images")
     vsub = vision.add_subparsers(dest="vision_command", required=True)

@@ -15,7 +15,7 @@ import numpy as np
 import v2f.sim  # noqa: F401  (GL backend first)
 from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
 from v2f.sim.gripper import TCP_OFFSET_M, RobotiqFirmware
-from v2f.sim.scene import CAMERAS, Twin
+from v2f.sim.scene import CAMERAS, Twin, pad_contacts
 from v2f.sim.ur10e import dh_forward_kinematics, solve_ik
 from v2f.vision.measure import Intrinsics
 
@@ -92,21 +92,7 @@ class SimWorld:
 
     def pad_contacts(self) -> tuple[tuple[float, float], tuple[float, float]]:
         """(penetration, normal force) of each pad on the date; zeros where they do not touch."""
-        import mujoco
-
-        pen, force = [0.0, 0.0], [0.0, 0.0]
-        if self.ids.date_collision < 0:
-            return (0.0, 0.0), (0.0, 0.0)
-        wrench = np.zeros(6)
-        for k in range(self.data.ncon):
-            c = self.data.contact[k]
-            pair = {int(c.geom1), int(c.geom2)}
-            for side in (0, 1):
-                if pair == {self.ids.pads[side], self.ids.date_collision}:
-                    mujoco.mj_contactForce(self.model, self.data, k, wrench)
-                    pen[side] = max(pen[side], float(-c.dist))
-                    force[side] += float(wrench[0])
-        return (pen[0], pen[1]), (force[0], force[1])
+        return pad_contacts(self.model, self.data, self.ids)
 
     def load_cell_true_n(self, side: int = 0) -> float:
         return float(self.data.sensordata[self.ids.load_cell_adr[side] + 2])

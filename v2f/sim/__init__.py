@@ -6,6 +6,8 @@ Importing this package chooses the OpenGL backend before anything imports mujoco
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import os
 
 
@@ -15,4 +17,12 @@ def _choose_gl_backend() -> None:
         os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 
+def _load_triton_before_gl() -> None:
+    """Triton bundles its own LLVM: loaded after Mesa's (any EGL display, dm_control's opens one on import) it crashes
+    the process. Torch loads it lazily (the first optimizer, torchvision), so load it first where it is installed."""
+    if importlib.util.find_spec("triton") is not None:
+        importlib.import_module("triton._C.libtriton")
+
+
 _choose_gl_backend()
+_load_triton_before_gl()

@@ -239,7 +239,7 @@ class Twin:
         if self.date is not None:
             self.calibration = self._calibrate_contact()
         self.data = mujoco.MjData(self.model)
-        self.ids = _Ids(self.model)
+        self.ids = SceneIds(self.model)
         self.reset()
 
     def _calibrate_contact(self) -> ContactCalibration:
@@ -270,7 +270,26 @@ class Twin:
         mujoco.mj_forward(self.model, self.data)
 
 
-class _Ids:
+def pad_contacts(model, data, ids: SceneIds) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(penetration, normal force) of each pad on the date, left and right; zeros where they do not touch."""
+    import mujoco
+
+    pen, force = [0.0, 0.0], [0.0, 0.0]
+    if ids.date_collision < 0:
+        return (0.0, 0.0), (0.0, 0.0)
+    wrench = np.zeros(6)
+    for k in range(data.ncon):
+        c = data.contact[k]
+        pair = {int(c.geom1), int(c.geom2)}
+        for side in (0, 1):
+            if pair == {ids.pads[side], ids.date_collision}:
+                mujoco.mj_contactForce(model, data, k, wrench)
+                pen[side] = max(pen[side], float(-c.dist))
+                force[side] += float(wrench[0])
+    return (pen[0], pen[1]), (force[0], force[1])
+
+
+class SceneIds:
     """Name -> index lookups the controller and the renderer need, resolved once."""
 
     def __init__(self, model) -> None:

@@ -75,8 +75,7 @@ def build_model(backbone: str, image_size: tuple[int, int]):
 
 def render_training_set(n_images: int, seed: int, scale: float, progress: bool = True):
     """(images, masks) from randomised twin scenes (the eval's randomisation, on its own seed stream)."""
-    # torchvision (through triton) must load before the first EGL context, or its import crashes the process.
-    _torchvision()
+    _torchvision()  # a clear error before the renders when it is missing
     import cv2
     from tqdm import tqdm
 

@@ -1,0 +1,357 @@
+"""The twin as a dm_control environment: a damage-aware grasp for learning agents.
+
+Kept apart as in dm_control's suite: `GraspPhysics` is the twin's physics with its readings and the 2F-85's own
+firmware (run once per 2 ms control period, like the device's loop); `DamageAwareGrasp` draws a fruit per episode,
+turns actions into UR10e servo targets and a POS request, and scores lifting the date off the pick stand without
+crushing it; `load` assembles the `control.Environment`. `ScriptedGrasp` is a reference policy (IK to the fruit,
+close to a given force, lift) for baselines and demonstrations.
+
+Actions are 7 numbers in [-1, 1]: six joint speeds (scaled by `max_joint_speed_rad_s`, integrated into the servo
+targets like speedJ) and the POS request, -1 open to +1 closed. The reward lies in [0, 1]; an episode ends early,
+with discount 0, when the pads deform the fruit to its bioyield deformation (damage) or the fruit falls off the
+stand.
+"""
+
+from __future__ import annotations
+
+import collections
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+import v2f.sim  # noqa: F401  (chooses the GL backend before mujoco is imported)
+from v2f.errors import InputError
+from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
+from v2f.lab.sampling import material_of
+from v2f.physics.fruit import FruitBody
+from v2f.robot.sim import CONTROL_PERIOD_S, TOOL_OFFSET
+from v2f.sim.config import SceneConfig
+from v2f.sim.contact import LAB_RATE_M_S
+from v2f.sim.gripper import POS_CLOSED, POS_OPEN, RobotiqFirmware, pos_of_width
+from v2f.sim.scene import CAMERAS, SceneIds, Twin, pad_contacts
+from v2f.sim.snapshot import make_twin
+from v2f.sim.ur10e import dh_forward_kinematics, solve_ik
+
+from dm_control import mujoco  # isort: skip  (after v2f.sim, which sets MUJOCO_GL)
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import rewards
+from dm_env import specs
+
+ARM_JOINTS = 6
+TOUCH_FORCE_N = 0.02  # a pad whose normal force exceeds this holds the fruit
+FALLEN_M = 0.02  # the fruit this far below its rest height has left the stand
+
+
+@dataclass(frozen=True)
+class GraspTaskConfig:
+    """The learning task (TOML section [task]); the scene is a `SceneConfig` beside it."""
+
+    cultivars: tuple[str, ...] = CULTIVARS
+    hydrations: tuple[str, ...] = HYDRATION_STATES
+    control_timestep_s: float = 0.02
+    time_limit_s: float = 10.0
+    max_joint_speed_rad_s: float = 1.0
+    gripper_speed: int = 255  # SPE register of every POS request
+    gripper_force: int = 0  # FOR register: the 2F-85's lowest current limit
+    lift_height_m: float = 0.03  # full lift reward from here on
+    # Full reward below this fraction of the bioyield deformation (about 60 % of the bioyield force, as Hertz's
+    # force grows with deformation^1.5), none at bioyield.
+    gentle_fraction: float = 0.7
+    load_cell_noise_n: float = 0.004
+    yaw_jitter_rad: float = 0.0  # random yaw of the fruit on the stand
+    pixels: bool = False  # add the left camera's RGB image to the observation
+    pixel_width: int = 168
+    pixel_height: int = 94
+
+    def validate(self, source: str = "task") -> None:
+        unknown = [c for c in self.cultivars if c not in CULTIVARS] + [
+            h for h in self.hydrations if h not in HYDRATION_STATES
+        ]
+        if not self.cultivars or not self.hydrations or unknown:
+            raise InputError(f"{source}: cultivars and hydrations must name known groups, got {unknown or 'none'}")
+        if self.control_timestep_s < CONTROL_PERIOD_S or self.time_limit_s <= 0:
+            raise InputError(f"{source}: control_timestep_s must be >= {CONTROL_PERIOD_S} s and time_limit_s > 0")
+        if self.max_joint_speed_rad_s <= 0 or self.lift_height_m <= 0 or not 0 < self.gentle_fraction < 1:
+            raise InputError(f"{source}: max_joint_speed_rad_s and lift_height_m must be positive, gentle_fraction "
+                             "in (0, 1)")  # fmt: skip
+        if not (0 <= self.gripper_speed <= 255 and 0 <= self.gripper_force <= 255):
+            raise InputError(f"{source}: gripper_speed and gripper_force are registers in [0, 255]")
+
+
+class GraspPhysics(mujoco.Physics):
+    """The twin's physics with named readings (SI units; poses in the world frame unless a name says base)."""
+
+    def bind(self, scene: SceneConfig) -> None:
+        """Look up the scene's ids and start the gripper firmware; after every (re)load."""
+        self.ids = SceneIds(self.model.ptr)
+        self.firmware = RobotiqFirmware(self.model.ptr, self.data.ptr)
+        self.firmware.activate()
+        self.control_chunk = max(1, round(CONTROL_PERIOD_S / self.timestep()))
+        self.base = np.asarray(scene.robot_base_m, float)
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance `nstep` physics steps, the firmware ramping POS once per control period as on the device."""
+        while nstep > 0:
+            k = min(self.control_chunk, nstep)
+            self.firmware.step(k * self.timestep())
+            super().step(k)
+            nstep -= k
+
+    def arm_qpos(self) -> np.ndarray:
+        return self.data.qpos[self.ids.arm_qpos].copy()
+
+    def arm_qvel(self) -> np.ndarray:
+        return self.data.qvel[self.ids.arm_dofs].copy()
+
+    def tcp_pose_base(self) -> np.ndarray:
+        pose = np.eye(4)
+        pose[:3, :3] = self.data.site_xmat[self.ids.tcp_site].reshape(3, 3)
+        pose[:3, 3] = self.data.site_xpos[self.ids.tcp_site] - self.base
+        return pose
+
+    def date_position(self) -> np.ndarray:
+        return self.data.xpos[self.ids.date_body].copy()
+
+    def date_quat(self) -> np.ndarray:
+        return self.data.xquat[self.ids.date_body].copy()
+
+    def pad_contacts(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        return pad_contacts(self.model.ptr, self.data.ptr, self.ids)
+
+    def load_cell_n(self) -> float:
+        """The left pad's load cell, noise-free and untared (the squeeze along its axis)."""
+        return float(self.data.sensordata[self.ids.load_cell_adr[0] + 2])
+
+
+@dataclass
+class EpisodeFruit:
+    """The fruit drawn for an episode, with the truths the reward uses (hidden from the observation)."""
+
+    cultivar: str
+    hydration: str
+    fruit_seed: int
+    width_m: float
+    length_m: float
+    mass_kg: float
+    bioyield_deformation_m: float
+    bioyield_force_n: float
+    rest_height_m: float = field(repr=False, default=0.0)
+
+    def to_json(self) -> dict:
+        return {k: v for k, v in asdict(self).items() if k != "rest_height_m"}
+
+
+class DamageAwareGrasp(base.Task):
+    """Lift the date off the pick stand and hold it, never pressing it to bioyield."""
+
+    def __init__(self, config: GraspTaskConfig, scene: SceneConfig, random=None) -> None:
+        config.validate()
+        scene.validate()
+        super().__init__(random=random)
+        self.config, self.scene = config, scene
+        self.fruit: EpisodeFruit | None = None
+
+    # --- episodes ------------------------------------------------------------------------------------------------
+
+    def draw_twin(self) -> Twin:
+        """A new fruit from the task's random state: group, then the fruit's own seed."""
+        cultivar = str(self.random.choice(self.config.cultivars))
+        hydration = str(self.random.choice(self.config.hydrations))
+        seed = int(self.random.randint(2**31 - 1))
+        return make_twin(self.scene, cultivar, hydration, seed, yaw_jitter_rad=self.config.yaw_jitter_rad)
+
+    def load_twin(self, physics: GraspPhysics, twin: Twin) -> None:
+        """Put `twin`'s fruit, calibrated contact and settled state into `physics`."""
+        import mujoco as mj
+
+        physics.reload_from_xml_string(twin.spec.to_xml(), twin.assets)
+        # The XML keeps six significant digits; the calibrated contact goes in exactly.
+        physics.model.pair_solref[:] = twin.model.pair_solref
+        physics.model.pair_solimp[:] = twin.model.pair_solimp
+        what = mj.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mj.mj_stateSize(twin.model, what))
+        mj.mj_getState(twin.model, twin.data, state, what)
+        mj.mj_setState(physics.model.ptr, physics.data.ptr, state, what)
+        physics.forward()
+        physics.bind(self.scene)
+        sample = twin.date.sample
+        body = FruitBody(sample.width_m, sample.length_m, material_of([sample]))
+        deformation = float(body.bioyield_deformation_m[0])
+        self.fruit = EpisodeFruit(
+            sample.cultivar, sample.hydration, twin.seed, sample.width_m, sample.length_m,
+            float(physics.model.body_mass[physics.ids.date_body]), deformation,
+            float(body.ramp_force_n(body.bioyield_deformation_m, LAB_RATE_M_S)[0, 0]), float(physics.date_position()[2]),
+        )  # fmt: skip
+        self._servo_target = physics.arm_qpos()
+        self._pos_request = -1
+        self._tare_n = physics.load_cell_n()
+
+    def initialize_episode(self, physics: GraspPhysics) -> None:
+        self.load_twin(physics, self.draw_twin())
+        super().initialize_episode(physics)
+
+    # --- acting --------------------------------------------------------------------------------------------------
+
+    def action_spec(self, physics: GraspPhysics) -> specs.BoundedArray:
+        return specs.BoundedArray((ARM_JOINTS + 1,), np.float64, -1.0, 1.0, name="joint_speeds_then_gripper")
+
+    def before_step(self, action, physics: GraspPhysics) -> None:
+        action = np.clip(np.asarray(action, float), -1.0, 1.0)
+        step = action[:ARM_JOINTS] * self.config.max_joint_speed_rad_s * self.config.control_timestep_s
+        # Servo targets stay near the arm (a blocked arm does not wind up a huge correction).
+        q = physics.arm_qpos()
+        self._servo_target = np.clip(self._servo_target + step, q - 0.1, q + 0.1)
+        physics.data.ctrl[physics.ids.arm_actuators] = self._servo_target
+        pos = round(POS_OPEN + (action[ARM_JOINTS] + 1.0) / 2.0 * (POS_CLOSED - POS_OPEN))
+        if pos != self._pos_request:  # a new request resets OBJ on the device: send only changes
+            physics.firmware.request(pos, self.config.gripper_speed, self.config.gripper_force)
+            self._pos_request = pos
+
+    # --- observing and scoring -----------------------------------------------------------------------------------
+
+    def deformation_fraction(self, physics: GraspPhysics) -> float:
+        """Plate-to-plate deformation of the fruit by the pads, as a fraction of its bioyield deformation."""
+        (left, right), _ = physics.pad_contacts()
+        return (left + right) / self.fruit.bioyield_deformation_m
+
+    def get_observation(self, physics: GraspPhysics) -> collections.OrderedDict:
+        tcp = physics.tcp_pose_base()
+        date = physics.date_position() - physics.base
+        obs = collections.OrderedDict()
+        obs["arm_qpos"] = physics.arm_qpos()
+        obs["arm_qvel"] = physics.arm_qvel()
+        obs["gripper_pos"] = np.array([physics.firmware.actual_pos()])
+        obs["gripper_object"] = np.array([float(physics.firmware.registers.obj)])
+        noise = self.random.normal(0.0, self.config.load_cell_noise_n)
+        obs["load_cell_n"] = np.array([physics.load_cell_n() - self._tare_n + noise])
+        obs["tcp_pos"] = tcp[:3, 3]
+        obs["tcp_to_date"] = tcp[:3, :3].T @ (date - tcp[:3, 3])
+        obs["date_quat"] = physics.date_quat()
+        obs["date_height_m"] = np.array([physics.date_position()[2] - self.fruit.rest_height_m])
+        # What the vision pipeline measures on the real cell (Y0 and Z0 across and along the fruit).
+        obs["fruit_size_m"] = np.array([self.fruit.width_m, self.fruit.length_m])
+        if self.config.pixels:
+            obs["pixels"] = physics.render(self.config.pixel_height, self.config.pixel_width, camera_id=CAMERAS[0])
+        return obs
+
+    def get_reward(self, physics: GraspPhysics) -> float:
+        """gentle x (0.2 reach + 0.8 lift): reach the fruit, lift it held by both pads, far from bioyield."""
+        tcp = physics.tcp_pose_base()[:3, 3] + physics.base
+        reach = rewards.tolerance(float(np.linalg.norm(physics.date_position() - tcp)), bounds=(0.0, 0.005),
+                                  margin=0.1)  # fmt: skip
+        _, (left, right) = physics.pad_contacts()
+        lift = 0.0
+        if min(left, right) > TOUCH_FORCE_N:
+            height = float(physics.date_position()[2] - self.fruit.rest_height_m)
+            lift = rewards.tolerance(height, bounds=(self.config.lift_height_m, np.inf),
+                                     margin=self.config.lift_height_m, sigmoid="linear", value_at_margin=0.0)  # fmt: skip
+        gentle = rewards.tolerance(self.deformation_fraction(physics), bounds=(0.0, self.config.gentle_fraction),
+                                   margin=1.0 - self.config.gentle_fraction, sigmoid="linear",
+                                   value_at_margin=0.0)  # fmt: skip
+        return float(gentle * (0.2 * reach + 0.8 * lift))
+
+    def failure(self, physics: GraspPhysics) -> str | None:
+        """Why the episode must end now: "damage" (the fruit reached bioyield), "fallen" (off the stand), or None."""
+        if self.deformation_fraction(physics) >= 1.0:
+            return "damage"
+        if physics.date_position()[2] < self.fruit.rest_height_m - FALLEN_M:
+            return "fallen"
+        return None
+
+    def get_termination(self, physics: GraspPhysics) -> float | None:
+        return 0.0 if self.failure(physics) else None
+
+
+def load(task: GraspTaskConfig | None = None, scene: SceneConfig | None = None, seed: int = 0) -> control.Environment:
+    """The damage-aware grasp as a `dm_env` environment; `seed` draws every fruit and all observation noise."""
+    task = task or GraspTaskConfig()
+    scene = scene or SceneConfig(pad_friction=0.5)  # the episodes' silicone pads (see EpisodeConfig)
+    grasp = DamageAwareGrasp(task, scene, random=seed)
+    twin = grasp.draw_twin()
+    physics = GraspPhysics.from_xml_string(twin.spec.to_xml(), twin.assets)
+    grasp.load_twin(physics, twin)
+    return control.Environment(physics, grasp, time_limit=task.time_limit_s,
+                               control_timestep=task.control_timestep_s)  # fmt: skip
+
+
+def gripper_action(pos: float) -> float:
+    """The action value that requests POS `pos`."""
+    return float(np.clip(2.0 * (pos - POS_OPEN) / (POS_CLOSED - POS_OPEN) - 1.0, -1.0, 1.0))
+
+
+class ScriptedGrasp:
+    """Reference policy from the observation alone: IK waypoints to a side grasp (the controller's approach along
+    the fruit's length), close one POS count at a time until the load cell reads `hold_force_n`, lift by `lift_m`,
+    then hold."""
+
+    def __init__(self, config: GraspTaskConfig, hold_force_n: float, lift_m: float = 0.04, gain_per_s: float = 8.0,
+                 steps_per_count: int = 2) -> None:  # fmt: skip
+        self.config, self.hold_force_n, self.lift_m = config, hold_force_n, lift_m
+        self.gain, self.steps_per_count = gain_per_s, steps_per_count
+        self.phase = "plan"
+        self.pos = POS_OPEN
+        self._ticks = 0
+
+    def _plan(self, obs) -> None:
+        q = obs["arm_qpos"]
+        flange = dh_forward_kinematics(q)
+        tcp_rot, tcp_pos = flange[:3, :3], flange[:3, 3] + flange[:3, :3] @ np.asarray(TOOL_OFFSET)
+        centre = tcp_pos + tcp_rot @ obs["tcp_to_date"]
+        w, x, y, z = obs["date_quat"]
+        length_axis = np.array([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 0.0])  # the body's x axis, level
+        approach = length_axis / np.linalg.norm(length_axis)
+        approach = approach if approach[0] >= 0 else -approach  # away from the base
+        pinch = np.cross([0.0, 0.0, 1.0], approach)
+        pose = np.eye(4)
+        pose[:3, :3] = np.stack([np.cross(pinch, approach), pinch, approach], axis=1)
+        pre = centre - 0.08 * approach
+
+        def joints(points) -> list[np.ndarray]:
+            nonlocal q
+            path = []
+            for point in points:
+                pose[:3, 3] = point
+                q = solve_ik(pose, q, tool_offset_m=TOOL_OFFSET)
+                path.append(q)
+            return path
+
+        # Above the pre-grasp, down to it, then 5 mm steps along the approach: a straight line for the pads.
+        up = np.array([0.0, 0.0, 1.0])
+        self.reach = joints([pre + 0.05 * up, *np.linspace(pre, centre, 17)])
+        self.lift = joints([centre + h * up for h in np.linspace(0.005, self.lift_m, 8)])
+        self.close_from = float(np.floor(pos_of_width(obs["fruit_size_m"][0] + 0.004)))
+
+    def _follow(self, path: list[np.ndarray], q: np.ndarray) -> np.ndarray:
+        """Joint speeds towards the path's first waypoint; the waypoint is dropped once reached."""
+        tolerance = 1e-3 if len(path) == 1 else 5e-3
+        if path and np.abs(path[0] - q).max() < tolerance:
+            path.pop(0)
+        if not path:
+            return np.zeros(ARM_JOINTS)
+        vmax = self.config.max_joint_speed_rad_s
+        return np.clip(self.gain * (path[0] - q), -vmax, vmax) / vmax
+
+    def __call__(self, timestep) -> np.ndarray:
+        obs = timestep.observation
+        if self.phase == "plan":
+            self._plan(obs)
+            self.phase = "reach"
+        q, speeds = obs["arm_qpos"], np.zeros(ARM_JOINTS)
+        if self.phase == "reach":
+            speeds = self._follow(self.reach, q)
+            if not self.reach:
+                self.phase = "close"
+        elif self.phase == "close":
+            self._ticks += 1
+            if obs["load_cell_n"][0] >= self.hold_force_n:
+                self.phase = "lift"
+            elif self.pos < self.close_from:
+                self.pos = self.close_from
+            elif self._ticks % self.steps_per_count == 0:
+                self.pos += 1
+        elif self.phase == "lift":
+            speeds = self._follow(self.lift, q)
+            if not self.lift:
+                self.phase = "hold"
+        return np.append(speeds, gripper_action(self.pos))

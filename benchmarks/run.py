@@ -1,6 +1,6 @@
 """Benchmarks (not timed tests): dataset generation, the whole `v2f cv`, the twin's step rate and render times.
 
-Run: python benchmarks/run.py [--n 500] [--only lab|twin|vision|episode|campaign|hw] [--out benchmarks/results.json]
+Run: python benchmarks/run.py [--n 500] [--only lab|twin|vision|episode|campaign|hw|env] [--out benchmarks/results.json]
 Targets from the issues: 500 samples in under 30 s; the full cv (13 models x 5 folds) in under 60 s, on 2 cores.
 The twin's figures are reported: raw mj_step of the full scene on one core, and RGB, depth and segmentation
 render times at the ZED's VGA resolution (672x376).
@@ -136,6 +136,46 @@ def bench_episode(seed: int) -> dict:
             "raw_steps_per_second": raw_rate, "ratio": loop_rate / raw_rate}  # fmt: skip
 
 
+def bench_env(seed: int) -> dict:
+    """The dm_control grasp environment: reset time, and control steps per second (random and scripted actions)
+    against the raw mj_step rate of the same model (one control step is 40 physics steps at 0.5 ms)."""
+    import mujoco
+    import numpy as np
+
+    from v2f.sim.suite import GraspTaskConfig, ScriptedGrasp, load
+
+    config = GraspTaskConfig(time_limit_s=6.0)
+    env = load(config, seed=seed)
+    start = time.perf_counter()
+    resets = 5
+    for _ in range(resets):
+        env.reset()
+    reset_s = (time.perf_counter() - start) / resets
+    rng = np.random.default_rng(seed)
+    rates = {}
+    for name in ("random", "scripted"):
+        step, steps = env.reset(), 0
+        policy = ScriptedGrasp(config, 0.5) if name == "scripted" else None
+        start = time.perf_counter()
+        while not step.last():
+            step = env.step(policy(step) if policy else rng.uniform(-1, 1, 7))
+            steps += 1
+        rates[name] = steps / (time.perf_counter() - start)
+    m = env.physics.model.ptr
+    d = mujoco.MjData(m)
+    t0 = time.perf_counter()
+    for _ in range(20000):
+        mujoco.mj_step(m, d)
+    raw = 20000 / (time.perf_counter() - t0)
+    sub_steps = round(config.control_timestep_s / m.opt.timestep)
+    _row("env: reset, new fruit (s)", reset_s)
+    _row("env: control steps/s, random actions", rates["random"])
+    _row("env: control steps/s, scripted grasp", rates["scripted"])
+    _row("env: random / raw mj_step per control step", rates["random"] * sub_steps / raw, 0.8)
+    return {"reset_seconds": reset_s, "steps_per_second": rates, "raw_steps_per_second": raw,
+            "ratio_random": rates["random"] * sub_steps / raw}  # fmt: skip
+
+
 def bench_campaign(seed: int) -> dict:
     """Campaign throughput (rollouts/s, including worker start-up) with 1 and 2 workers on the CI campaign."""
     import shutil
@@ -221,7 +261,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--n", type=int, default=500)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--only", choices=("lab", "twin", "vision", "episode", "campaign", "hw"))
+    parser.add_argument("--only", choices=("lab", "twin", "vision", "episode", "campaign", "hw", "env"))
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results.json"))
     args = parser.parse_args()
 
@@ -239,6 +279,8 @@ def main() -> None:
         results["campaign"] = bench_campaign(args.seed)
     if args.only in (None, "hw"):
         results["hw"] = bench_hw(args.seed)
+    if args.only in (None, "env"):
+        results["env"] = bench_env(args.seed)
     atomic_write_json(args.out, results)
 
 

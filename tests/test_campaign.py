@@ -10,27 +10,14 @@ import pytest
 from v2f.campaign.plan import CampaignConfig, plan
 from v2f.campaign.report import build_report
 from v2f.campaign.runner import RESULTS, read_results, run_campaign
-from v2f.lab.dataset import make_dataset
-from v2f.model.artifacts import save_model
-from v2f.model.v2f_model import V2FModel
 
 CAMPAIGN = CampaignConfig(name="test", seed=4, cultivars=("Barhi",), hydrations=("Normal",), fruits_per_cell=2,
                           safety_factors=(0.6, 0.9))  # fmt: skip
 
 
-@pytest.fixture(scope="module")
-def model_dir(tmp_path_factory):
-    frame = make_dataset(300, 0, progress=False)
-    model = V2FModel(alpha=0.2, seed=0, n_members=2, epochs=400).fit(frame)
-    eps = frame[frame.hydration_state == "Normal"].groupby("date_type")["eps_y"].median()
-    directory = tmp_path_factory.mktemp("model") / "model"
-    save_model(model, directory, {"eps_y_prior": {"by_group": {}, "by_cultivar": {k: float(v) for k, v in eps.items()}}})
-    return directory
-
-
-def _run_dir(tmp_path, name, model_dir):
+def _run_dir(tmp_path, name, small_model_dir):
     out = tmp_path / name
-    shutil.copytree(model_dir, out / "model")
+    shutil.copytree(small_model_dir, out / "model")
     return out
 
 
@@ -39,8 +26,8 @@ def _comparable(rows):
 
 
 @pytest.fixture(scope="module")
-def uninterrupted(model_dir, tmp_path_factory):
-    out = _run_dir(tmp_path_factory.mktemp("full"), "run", model_dir)
+def uninterrupted(small_model_dir, tmp_path_factory):
+    out = _run_dir(tmp_path_factory.mktemp("full"), "run", small_model_dir)
     return out, run_campaign(CAMPAIGN, out, workers=2, progress=False)
 
 
@@ -50,9 +37,9 @@ def test_plan_is_deterministic_with_a_seed_per_rollout():
     assert len({r.rollout_id for r in first}) == 4 and len({r.seed for r in first}) == 4
 
 
-def test_resumed_campaign_equals_the_uninterrupted_one(uninterrupted, model_dir, tmp_path):
+def test_resumed_campaign_equals_the_uninterrupted_one(uninterrupted, small_model_dir, tmp_path):
     _, full = uninterrupted
-    out = _run_dir(tmp_path, "run", model_dir)
+    out = _run_dir(tmp_path, "run", small_model_dir)
     partial = run_campaign(CAMPAIGN, out, workers=1, limit=2, progress=False)
     assert len(partial) == 2
     with (out / RESULTS).open("a") as f:  # a crash mid-write leaves a torn line
@@ -64,10 +51,10 @@ def test_resumed_campaign_equals_the_uninterrupted_one(uninterrupted, model_dir,
     assert len(again) == 4 and len((out / RESULTS).read_text().splitlines()) == 4
 
 
-def test_local_ray_equals_the_process_pool(uninterrupted, model_dir, tmp_path):
+def test_local_ray_equals_the_process_pool(uninterrupted, small_model_dir, tmp_path):
     ray = pytest.importorskip("ray")
     _, full = uninterrupted
-    out = _run_dir(tmp_path, "run", model_dir)
+    out = _run_dir(tmp_path, "run", small_model_dir)
     try:
         rows = run_campaign(CAMPAIGN, out, workers=2, ray_address="local", progress=False)
     finally:

@@ -11,19 +11,9 @@ from backend_contract import ALL_CHECKS
 
 from v2f.control.episode import EpisodeConfig, run_episode
 from v2f.control.runs import replay, save_run
-from v2f.lab.dataset import make_dataset
-from v2f.model.v2f_model import V2FModel
 from v2f.physics.slip import coulomb_min_grip_force_n
 from v2f.robot.sim import SimWorld, sim_robot
 from v2f.sim.snapshot import make_twin
-
-
-@pytest.fixture(scope="module")
-def model():
-    frame = make_dataset(300, 0, progress=False)
-    fitted = V2FModel(alpha=0.2, seed=0, n_members=2, epochs=400).fit(frame)
-    eps = frame[frame.hydration_state == "Normal"].groupby("date_type")["eps_y"].median()
-    return fitted, {"eps_y_prior": {"by_group": {}, "by_cultivar": {k: float(v) for k, v in eps.items()}}}
 
 
 @pytest.mark.parametrize("check", ALL_CHECKS, ids=[c.__name__ for c in ALL_CHECKS])
@@ -36,8 +26,8 @@ def test_sim_backend_honours_the_contract(check):
 
 
 @pytest.mark.parametrize("cultivar", ["Ajwa", "Barhi", "Sagai"])
-def test_an_episode_per_cultivar_succeeds(model, cultivar):
-    result = run_episode(EpisodeConfig(cultivar=cultivar, seed=3), *model, rescan_deformed=False)
+def test_an_episode_per_cultivar_succeeds(small_model, cultivar):
+    result = run_episode(EpisodeConfig(cultivar=cultivar, seed=3), *small_model, rescan_deformed=False)
     c = result.checks
     assert result.log.outcome == "placed", result.log.events
     assert c["success"] and not c["slip"] and not c["damage"] and c["slip_margin"] > 1.0
@@ -46,67 +36,67 @@ def test_an_episode_per_cultivar_succeeds(model, cultivar):
     assert 0 < c["residual_mm"] < c["bioyield_deformation_mm"]
 
 
-def test_half_the_coulomb_minimum_slips(model):
+def test_half_the_coulomb_minimum_slips(small_model):
     base = EpisodeConfig(cultivar="Ajwa", seed=3)
     twin = make_twin(base.scene, "Ajwa", "Normal", 3)
     minimum = float(coulomb_min_grip_force_n(twin.date.sample.mass_kg, base.scene.pad_friction,
                                              base.envelope.max_acceleration_m_s2))  # fmt: skip
     config = replace(base, controller=replace(base.controller, force_override_n=0.5 * minimum))
-    result = run_episode(config, *model, rescan_deformed=False)
+    result = run_episode(config, *small_model, rescan_deformed=False)
     assert result.checks["slip_margin"] < 1.0 and not result.checks["coulomb_ok"]
     assert result.checks["slip"] and not result.checks["success"]
 
 
-def test_far_above_bioyield_fires_the_damage_check(model):
+def test_far_above_bioyield_fires_the_damage_check(small_model):
     base = EpisodeConfig(cultivar="Barhi", seed=3)
     config = replace(base, controller=replace(base.controller, force_override_n=3.0, hard_force_limit_n=20.0))
-    result = run_episode(config, *model, rescan_deformed=False)
+    result = run_episode(config, *small_model, rescan_deformed=False)
     assert result.checks["damage"] and result.checks["bioyield_margin"] < 1.0 and not result.checks["success"]
 
 
-def test_over_force_opens_the_gripper_and_reports(model):
+def test_over_force_opens_the_gripper_and_reports(small_model):
     base = EpisodeConfig(cultivar="Barhi", seed=3)
     config = replace(base, controller=replace(base.controller, force_override_n=3.0, hard_force_limit_n=0.5))
-    result = run_episode(config, *model, rescan_deformed=False)
+    result = run_episode(config, *small_model, rescan_deformed=False)
     assert result.log.outcome == "aborted" and "over-force" in result.log.reason
     assert result.world.samples[-1].contact_force_n == (0.0, 0.0)  # opened: nothing is squeezed
 
 
-def test_refused_envelope_does_not_grasp(model):
+def test_refused_envelope_does_not_grasp(small_model):
     base = EpisodeConfig(cultivar="Sagai", seed=3)
     config = replace(base, envelope=replace(base.envelope, slip_margin_required=50.0))
-    result = run_episode(config, *model, rescan_deformed=False)
+    result = run_episode(config, *small_model, rescan_deformed=False)
     assert result.log.outcome == "refused" and "infeasible envelope" in result.log.reason
     assert max(max(s.contact_force_n) for s in result.world.samples) == 0.0
 
 
-def test_same_seed_same_episode_and_replay(model, tmp_path):
+def test_same_seed_same_episode_and_replay(small_model, tmp_path):
     from v2f.model.artifacts import save_model
 
     config = EpisodeConfig(cultivar="Barhi", seed=5)
-    first = run_episode(config, *model, rescan_deformed=False)
-    second = run_episode(config, *model, rescan_deformed=False)
+    first = run_episode(config, *small_model, rescan_deformed=False)
+    second = run_episode(config, *small_model, rescan_deformed=False)
     assert len(first.world.samples) == len(second.world.samples)
     assert all(np.array_equal(a.state, b.state) for a, b in zip(first.world.samples, second.world.samples, strict=True))
     assert first.checks == second.checks
-    save_model(model[0], tmp_path / "model", model[1])
-    full = run_episode(config, *model)
+    save_model(small_model[0], tmp_path / "model", small_model[1])
+    full = run_episode(config, *small_model)
     save_run(full, tmp_path / "model", tmp_path / "run", recording=False)
     identical, message = replay(tmp_path / "run")
     assert identical, message
 
 
-def test_no_date_detected_aborts_before_moving(model):
+def test_no_date_detected_aborts_before_moving(small_model):
     base = EpisodeConfig(cultivar="Ajwa", seed=3)
     blind = replace(base, vision=replace(base.vision, saturation_min=1.1, darkness_max=0.0))
-    result = run_episode(blind, *model, rescan_deformed=False)
+    result = run_episode(blind, *small_model, rescan_deformed=False)
     assert result.log.outcome == "aborted" and "no date found" in result.log.reason
     assert "approach" not in result.log.phase_times_s
 
 
-def test_force_not_reached_opens_and_aborts(model):
+def test_force_not_reached_opens_and_aborts(small_model):
     base = EpisodeConfig(cultivar="Ajwa", seed=3)
     hurried = replace(base, controller=replace(base.controller, close_timeout_s=0.3))
-    result = run_episode(hurried, *model, rescan_deformed=False)
+    result = run_episode(hurried, *small_model, rescan_deformed=False)
     assert result.log.outcome == "aborted" and "not reached" in result.log.reason
     assert result.world.samples[-1].gripper_width_m > result.log.measurement.Y0_cm / 100

@@ -61,26 +61,10 @@ def test_probe_reports_each_device_and_names_a_missing_one(emulated, capsys):
     assert "v2f: error: load cell /dev/v2f-no-such-port: cannot open" in captured.err
 
 
-@pytest.fixture(scope="module")
-def model_dir(tmp_path_factory):
-    from v2f.lab.dataset import make_dataset
-    from v2f.model.artifacts import save_model
-    from v2f.model.v2f_model import V2FModel
-
-    frame = make_dataset(300, 0, progress=False)
-    model = V2FModel(alpha=0.2, seed=0, n_members=2, epochs=400).fit(frame)
-    by_group = frame.groupby(["date_type", "hydration_state"])["eps_y"].median()
-    eps = frame[frame.hydration_state == "Normal"].groupby("date_type")["eps_y"].median()
-    out = tmp_path_factory.mktemp("model")
-    save_model(model, out, {"eps_y_prior": {"by_group": {f"{c}/{h}": float(v) for (c, h), v in by_group.items()},
-                                            "by_cultivar": {k: float(v) for k, v in eps.items()}}})  # fmt: skip
-    return out
-
-
-def test_a_dry_run_against_the_emulators_places_the_date(model_dir, tmp_path, capsys):
+def test_a_dry_run_against_the_emulators_places_the_date(small_model_dir, tmp_path, capsys):
     out = tmp_path / "dry"
     assert main(["run", "--backend", "hw", "--emulate", "--emulator-host", fresh_host(), "--cultivar", "Sagai",
-                 "--out", str(out), "--model", str(model_dir)]) == 0  # fmt: skip
+                 "--out", str(out), "--model", str(small_model_dir)]) == 0  # fmt: skip
     result = json.loads((out / "result.json").read_text())
     log = result["log"]
     assert log["outcome"] == "placed" and result["safety"] == []
@@ -90,10 +74,10 @@ def test_a_dry_run_against_the_emulators_places_the_date(model_dir, tmp_path, ca
     assert log["rescan"] is not None
 
 
-def test_a_dry_run_with_a_low_force_limit_ends_in_a_safe_stop(model_dir, tmp_path):
+def test_a_dry_run_with_a_low_force_limit_ends_in_a_safe_stop(small_model_dir, tmp_path):
     out = tmp_path / "limit"
     assert main(["run", "--backend", "hw", "--emulate", "--emulator-host", fresh_host(), "--cultivar", "Ajwa",
-                 "--out", str(out), "--model", str(model_dir), "--set", "safety.max_force_n=0.2"]) == 1  # fmt: skip
+                 "--out", str(out), "--model", str(small_model_dir), "--set", "safety.max_force_n=0.2"]) == 1  # fmt: skip
     result = json.loads((out / "result.json").read_text())
     assert result["log"]["outcome"] == "aborted"
     assert result["log"]["reason"].startswith("load cell: over-force")
@@ -103,9 +87,9 @@ def test_a_dry_run_with_a_low_force_limit_ends_in_a_safe_stop(model_dir, tmp_pat
     assert not result["emulator"]["fruit_on_place_stand"]
 
 
-def test_handoff_checks_the_example_cell_runs_the_twin_then_the_emulated_cell(model_dir, tmp_path, capsys):
+def test_handoff_checks_the_example_cell_runs_the_twin_then_the_emulated_cell(small_model_dir, tmp_path, capsys):
     out = tmp_path / "handoff"
-    assert main(["handoff", "--config", "hw/example.toml", "--out", str(out), "--model", str(model_dir),
+    assert main(["handoff", "--config", "hw/example.toml", "--out", str(out), "--model", str(small_model_dir),
                  "--cultivar", "Barhi", "--run-hw", "--emulate", "--emulator-host", fresh_host()]) == 0  # fmt: skip
     report = json.loads((out / "handoff.json").read_text())
     assert [r["check"] for r in report["checks"] if not r["ok"]] == []

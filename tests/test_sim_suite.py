@@ -196,17 +196,6 @@ def test_rollout_command_rejects_bad_input_leaving_nothing(tmp_path, capsys, ext
     assert not out.exists()
 
 
-@pytest.fixture(scope="module")
-def small_model():
-    from v2f.lab.dataset import make_dataset
-    from v2f.model.v2f_model import V2FModel
-
-    frame = make_dataset(300, 0, progress=False)
-    fitted = V2FModel(alpha=0.2, seed=0, n_members=2, epochs=400).fit(frame)
-    eps = frame[frame.hydration_state == "Normal"].groupby("date_type")["eps_y"].median()
-    return fitted, {"eps_y_prior": {"by_group": {}, "by_cultivar": {k: float(v) for k, v in eps.items()}}}
-
-
 def test_the_v2f_policy_holds_at_the_models_set_point_or_refuses(small_model):
     model, metadata = small_model
     config = GraspTaskConfig(cultivars=("Ajwa",), hydrations=("Normal",), time_limit_s=6.0)

@@ -121,11 +121,11 @@ def test_observations_agree_with_the_controllers_kinematics_and_the_sensors():
 
 
 def test_the_seed_fixes_every_fruit_and_every_observation():
-    def rollout(seed):
-        env = load(GraspTaskConfig(time_limit_s=0.1), seed=seed)
+    def rollout(seed, time_limit_s=0.1):
+        env = load(GraspTaskConfig(time_limit_s=time_limit_s), seed=seed)
         rng = np.random.default_rng(0)
         fruits, trace = [], []
-        for _ in range(2):
+        for _ in range(3):
             step = env.reset()
             fruits.append(env.task.fruit.to_json())
             while not step.last():
@@ -139,6 +139,9 @@ def test_the_seed_fixes_every_fruit_and_every_observation():
     np.testing.assert_array_equal(trace_a, trace_b)
     fruits_c, _ = rollout(5)
     assert fruits_c != fruits_a
+    # Longer episodes draw more noise, yet meet the same fruits: policies compared at one seed see the same fruits.
+    fruits_d, _ = rollout(4, time_limit_s=0.3)
+    assert fruits_d == fruits_a
 
 
 def test_pixels_are_the_twins_left_camera():

@@ -151,14 +151,17 @@ class DamageAwareGrasp(base.Task):
         super().__init__(random=random)
         self.config, self.scene = config, scene
         self.fruit: EpisodeFruit | None = None
+        # Fruits come from their own stream, so that episode lengths (and the noise they draw) never change which
+        # fruits follow: policies compared at one seed meet the same fruits.
+        self._fruits = np.random.RandomState(self.random.randint(2**31 - 1))
 
     # --- episodes ------------------------------------------------------------------------------------------------
 
     def draw_twin(self) -> Twin:
-        """A new fruit from the task's random state: group, then the fruit's own seed."""
-        cultivar = str(self.random.choice(self.config.cultivars))
-        hydration = str(self.random.choice(self.config.hydrations))
-        seed = int(self.random.randint(2**31 - 1))
+        """The next fruit of the task's fruit stream: group, then the fruit's own seed."""
+        cultivar = str(self._fruits.choice(self.config.cultivars))
+        hydration = str(self._fruits.choice(self.config.hydrations))
+        seed = int(self._fruits.randint(2**31 - 1))
         return make_twin(self.scene, cultivar, hydration, seed, yaw_jitter_rad=self.config.yaw_jitter_rad)
 
     def load_twin(self, physics: GraspPhysics, twin: Twin) -> None:

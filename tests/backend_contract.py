@@ -46,15 +46,21 @@ def check_arm_moves(robot: Robot) -> None:
     assert np.linalg.norm(flange[:3, 3] + flange[:3, 2] * 0.156 - reached[:3, 3]) < 1.5e-3
 
 
-def check_gripper_and_load_cell(robot: Robot) -> None:
-    robot.gripper.move(100, 255, 0)
-    deadline = robot.clock.now() + 2.0
+def _wait_at_target(robot: Robot, timeout_s: float = 3.0):
+    deadline = robot.clock.now() + timeout_s
     while robot.clock.now() < deadline and robot.gripper.observe().object_status != 3:
         robot.clock.sleep(0.02)
-    state = robot.gripper.observe()
+    return robot.gripper.observe()
+
+
+def check_gripper_and_load_cell(robot: Robot) -> None:
+    robot.gripper.move(100, 255, 0)
+    state = _wait_at_target(robot)
     assert state.object_status == 3 and abs(state.position - 100) <= 2
     robot.gripper.move(0, 255, 0)
-    robot.clock.sleep(1.0)
+    # Open and at rest before the tare: a pad still moving loads its cell (a loaded emulator lags the wall clock).
+    assert _wait_at_target(robot).object_status == 3
+    robot.clock.sleep(0.5)
     robot.load_cell.tare()
     readings = [robot.load_cell.observe().force_n for _ in range(50)]
     assert abs(np.mean(readings)) < 0.01  # nothing between the pads after a tare

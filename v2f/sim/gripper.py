@@ -196,7 +196,7 @@ class RobotiqFirmware:
         moving = abs(float(self.data.qvel[self.dofs[0]])) > 1e-3
         if abs(goal - self._target) > 1e-9 or moving:
             r.obj = 0
-        elif abs(actual - r.pos_request) > 2.0:
-            r.obj = 2 if r.pos_request > actual else 1
+        elif abs(actual - goal) > 2.0:  # short of the (clamped) request: something is in the way
+            r.obj = 2 if goal > actual else 1
         else:
             r.obj = 3

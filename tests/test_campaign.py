@@ -10,6 +10,7 @@ import pytest
 from v2f.campaign.plan import CampaignConfig, plan
 from v2f.campaign.report import build_report
 from v2f.campaign.runner import RESULTS, read_results, run_campaign
+from v2f.errors import InputError
 
 CAMPAIGN = CampaignConfig(name="test", seed=4, cultivars=("Barhi",), hydrations=("Normal",), fruits_per_cell=2,
                           safety_factors=(0.6, 0.9))  # fmt: skip
@@ -100,3 +101,10 @@ def test_shipped_experiment_configs_parse():
              for name in ("campaign_smoke.toml", "campaign_cells.toml", "campaign.toml")}  # fmt: skip
     assert sizes == {"campaign_smoke.toml": 8, "campaign_cells.toml": 90, "campaign.toml": 270}
     assert read_toml_table(root / "alpha_ablation.toml", "ablation")["seeds"] == 3
+
+
+def test_a_config_without_a_campaign_table_is_a_clear_error(tmp_path):
+    path = tmp_path / "other.toml"
+    path.write_text("[scene]\npad_friction = 0.4\n")
+    with pytest.raises(InputError, match=r"other.toml: needs a \[campaign\] table"):
+        CampaignConfig.from_toml(path)

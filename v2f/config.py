@@ -55,8 +55,8 @@ def build_config(cls: type[T], table: dict[str, Any] | None = None, overrides: l
     return cls(**values)
 
 
-def read_toml_table(path: Path | None, section: str) -> dict[str, Any]:
-    """The `[section]` table of a TOML file (empty when no file is given)."""
+def read_toml_table(path: Path | None, section: str, required: bool = False) -> dict[str, Any]:
+    """The `[section]` table of a TOML file (empty when no file is given; an error when `required` and absent)."""
     if path is None:
         return {}
     try:
@@ -65,6 +65,8 @@ def read_toml_table(path: Path | None, section: str) -> dict[str, Any]:
         raise InputError(f"{path}: cannot read ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not valid TOML ({exc})") from None
+    if required and section not in data:
+        raise InputError(f"{path}: needs a [{section}] table")
     table = data.get(section, {})
     if not isinstance(table, dict):
         raise InputError(f"{path}: [{section}] must be a table")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,18 +29,9 @@ class CampaignConfig:
 
     @classmethod
     def from_toml(cls, path: Path) -> CampaignConfig:
-        from v2f.config import build_config
+        from v2f.config import build_config, read_toml_table
 
-        try:
-            data = tomllib.loads(Path(path).read_text())
-        except OSError as exc:
-            raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(f"{path}: not valid TOML ({exc})") from None
-        table = data.get("campaign")
-        if not isinstance(table, dict):
-            raise InputError(f"{path}: needs a [campaign] table")
-        config = build_config(cls, table, None, str(path))
+        config = build_config(cls, read_toml_table(path, "campaign", required=True), None, str(path))
         config.validate(str(path))
         return config
 

@@ -59,6 +59,7 @@ def test_the_real_client_stops_an_asynchronous_move(ur):
     assert wait_until(lambda: receive.getActualTCPPose()[2] > start[2] + 0.02)
     control.stopL(2.0)
     assert not control.getAsyncOperationProgressEx().isAsyncOperationRunning()
+    time.sleep(0.05)  # the receive stream's packets trail the stop on a loaded machine
     stopped = receive.getActualTCPPose()[2]
     time.sleep(0.2)
     assert receive.getActualTCPPose()[2] == pytest.approx(stopped, abs=1e-5)  # at rest

@@ -27,6 +27,9 @@ from v2f.robot.interfaces import ArmState
 
 MAX_TOOL_SPEED_M_S = 3.0  # ur_rtde's own argument limits
 MAX_JOINT_SPEED_RAD_S = 3.14
+# Interfaces that a ur_rtde call may still be running inside: never called again, and never freed, since freeing
+# or disconnecting one under a running call is a native use-after-free.
+_ABANDONED: list[object] = []
 
 
 class ArmFault(DeviceFault):
@@ -49,6 +52,7 @@ class URArm:
         self._keepalive: threading.Thread | None = None
         self._closing = threading.Event()
         self._dead = False  # a call hung on the link: nothing more is sent until a new connect()
+        self._hung: list[threading.Thread] = []  # workers whose ur_rtde call outlived its timeout
 
     # --- connection --------------------------------------------------------------------------------------------
 
@@ -70,7 +74,7 @@ class URArm:
                 if attempt == self.reconnect_attempts:
                     raise ArmFault(f"arm at {self.host}: cannot connect ({exc})") from None
                 time.sleep(0.5)
-        self._dead = False
+        self._dead, self._hung = False, []
         self._check(self.control.setTcp([*self.tcp_offset_m, 0.0, 0.0, 0.0]), "setTcp")
         self._check(self.control.setWatchdog(self.watchdog_hz), "setWatchdog")
         self._stamp = (float(self.receive.getTimestamp()), time.monotonic())
@@ -81,26 +85,43 @@ class URArm:
     def _feed_watchdog(self) -> None:
         """Between moves: kick the watchdog; always: note when the controller's timestamp last advanced."""
         while not self._closing.wait(0.25 / self.watchdog_hz):
-            stamp = float(self.receive.getTimestamp())
-            if stamp != self._stamp[0]:
-                self._stamp = (stamp, time.monotonic())
-            with self._lock:
-                if self.control is not None and not self._moving:
+            with self._lock:  # every ur_rtde call under the lock: disconnect() must never race one
+                if self._closing.is_set() or self._dead or self.control is None:
+                    return
+                stamp = float(self.receive.getTimestamp())
+                if stamp != self._stamp[0]:
+                    self._stamp = (stamp, time.monotonic())
+                if not self._moving:
                     self.control.kickWatchdog()
                     self._kicked = True
 
     def disconnect(self) -> None:
         self._closing.set()
-        if self._keepalive is not None:
-            self._keepalive.join(timeout=2)
-            self._keepalive = None
-        control, receive = self.control, self.receive
+        keepalive, self._keepalive = self._keepalive, None
+        if keepalive is not None:
+            keepalive.join(timeout=2)
+        if not self._lock.acquire(timeout=2):
+            self._abandon()  # a move or a kick is stuck inside ur_rtde
+            return
+        try:
+            if (keepalive is not None and keepalive.is_alive()) or any(w.is_alive() for w in self._hung):
+                self._abandon()
+                return
+            control, receive = self.control, self.receive
+            self.control = self.receive = None
+            if control is not None and self._link_alive(control, receive):
+                self._bounded(control.stopScript, "stopScript")
+            for interface in (control, receive):
+                if interface is not None and not self._dead:
+                    self._bounded(interface.disconnect, "disconnect")
+            if self._dead:  # a call above hung: it still runs inside the interfaces
+                _ABANDONED.extend(i for i in (control, receive) if i is not None)
+        finally:
+            self._lock.release()
+
+    def _abandon(self) -> None:
+        _ABANDONED.extend(i for i in (self.control, self.receive) if i is not None)
         self.control = self.receive = None
-        if control is not None and self._link_alive(control, receive):
-            self._bounded(control.stopScript, "stopScript")
-        for interface in (control, receive):
-            if interface is not None:
-                self._bounded(interface.disconnect, "disconnect")
 
     def _link_alive(self, control=None, receive=None) -> bool:
         control, receive = control or self.control, receive or self.receive
@@ -116,6 +137,7 @@ class URArm:
         worker.join(timeout_s)
         if worker.is_alive():
             self._dead = True
+            self._hung.append(worker)
             return False
         return True
 
@@ -190,6 +212,11 @@ class URArm:
             self._moving = True
             try:
                 return self._run_move(start, what)
+            except DeviceFault:
+                raise
+            except RuntimeError as exc:  # ur_rtde itself raises when the controller vanished under a call
+                self._dead = True
+                raise ArmFault(f"arm at {self.host}: {what}: link lost ({exc})") from None
             finally:
                 self._moving = False
 

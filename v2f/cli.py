@@ -458,9 +458,7 @@ def cmd_sim_export(args: argparse.Namespace) -> int:
 
 
 def cmd_sim_rollout(args: argparse.Namespace) -> int:
-    import dataclasses
-
-    from v2f.config import build_config, read_toml_table
+    from v2f.config import build_sections
     from v2f.control import env_rollouts as rollouts
     from v2f.control.runs import load_or_train
     from v2f.io import atomic_write_json, atomic_write_text
@@ -473,15 +471,8 @@ def cmd_sim_rollout(args: argparse.Namespace) -> int:
     rollouts.check_policy(args.policy, args.hold_force)
     defaults = {"task": GraspTaskConfig(), "scene": SceneConfig(pad_friction=0.5),
                 "envelope": GraspEnvelopeConfig(friction_coefficient=0.5)}  # fmt: skip
-    overrides: dict[str, list[str]] = {name: [] for name in defaults}
-    for item in args.set:
-        section, dot, rest = item.partition(".")
-        if not dot or section not in defaults:
-            raise InputError(f"--set {item!r}: expected SECTION.KEY=VALUE with SECTION one of {', '.join(defaults)}")
-        overrides[section].append(rest)
+    parts = build_sections(defaults, args.config, args.set)
     source = str(args.config) if args.config else "config"
-    parts = {name: build_config(type(value), dataclasses.asdict(value) | read_toml_table(args.config, name),
-                                overrides[name], source) for name, value in defaults.items()}  # fmt: skip
     parts["task"].validate(source)
     parts["scene"].validate(source)
     out = _run_dir(args.out)

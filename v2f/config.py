@@ -71,3 +71,17 @@ def read_toml_table(path: Path | None, section: str, required: bool = False) -> 
     if not isinstance(table, dict):
         raise InputError(f"{path}: [{section}] must be a table")
     return table
+
+
+def build_sections(defaults: dict[str, Any], path: Path | None, overrides: list[str] | None) -> dict[str, Any]:
+    """Several typed sections at once: each default instance, then its `[name]` TOML table, then the
+    `name.key=value` overrides; an override naming no section is an InputError."""
+    per_section: dict[str, list[str]] = {name: [] for name in defaults}
+    for item in overrides or []:
+        section, dot, rest = item.partition(".")
+        if not dot or section not in defaults:
+            raise InputError(f"--set {item!r}: expected SECTION.KEY=VALUE with SECTION one of {', '.join(defaults)}")
+        per_section[section].append(rest)
+    source = str(path) if path else "config"
+    return {name: build_config(type(value), dataclasses.asdict(value) | read_toml_table(path, name),
+                               per_section[name], source) for name, value in defaults.items()}  # fmt: skip

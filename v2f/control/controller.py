@@ -16,7 +16,7 @@ import numpy as np
 from v2f.errors import InputError
 from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint
 from v2f.robot.interfaces import Robot
-from v2f.sim.gripper import POS_CLOSED, TCP_OFFSET_M, pos_of_width
+from v2f.sim.gripper import POS_CLOSED, TCP_OFFSET_M, pos_of_width, side_grasp_pose
 from v2f.sim.ur10e import solve_ik
 from v2f.vision.config import VisionConfig
 from v2f.vision.measure import Measurement
@@ -86,14 +86,7 @@ def grasp_pose(measurement: Measurement) -> np.ndarray:
     """TCP pose at the fruit's centre: approach along its length axis (pointing away from the base), pads across
     its width, in the workcell frame."""
     yaw = np.radians(measurement.orientation_deg)
-    approach = np.array([np.cos(yaw), np.sin(yaw), 0.0])
-    if approach[0] < 0:
-        approach = -approach
-    pinch = np.cross([0.0, 0.0, 1.0], approach)
-    pose = np.eye(4)
-    pose[:3, :3] = np.stack([np.cross(pinch, approach), pinch, approach], axis=1)
-    pose[:3, 3] = measurement.centre_m
-    return pose
+    return side_grasp_pose(np.asarray(measurement.centre_m, float), np.array([np.cos(yaw), np.sin(yaw), 0.0]))
 
 
 def _shifted(pose: np.ndarray, offset: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from v2f.config import build_config, read_toml_table
+from v2f.config import build_sections
 from v2f.control.controller import ControllerConfig
 from v2f.control.episode import EpisodeConfig, EpisodeResult, run_episode
 from v2f.errors import InputError
@@ -36,17 +36,8 @@ def episode_config(cultivar: str, hydration: str, seed: int, toml: Path | None =
     if hydration not in HYDRATION_STATES:
         raise InputError(f"--hydration: unknown state {hydration!r} (known: {', '.join(HYDRATION_STATES)})")
     defaults = EpisodeConfig()
-    per_section: dict[str, list[str]] = {name: [] for name in SECTIONS}
-    for item in overrides or []:
-        section, dot, rest = item.partition(".")
-        if not dot or section not in SECTIONS:
-            raise InputError(f"--set {item!r}: expected SECTION.KEY=VALUE with SECTION one of {', '.join(SECTIONS)}")
-        per_section[section].append(rest)
-    parts = {}
+    parts = build_sections({name: getattr(defaults, name) for name in SECTIONS}, toml, overrides)
     source = str(toml) if toml else "config"
-    for name, cls in SECTIONS.items():
-        table = dataclasses.asdict(getattr(defaults, name)) | read_toml_table(toml, name)
-        parts[name] = build_config(cls, table, per_section[name], source)
     parts["scene"].validate(source)
     parts["vision"].validate(source)
     parts["controller"].validate()

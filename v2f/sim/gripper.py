@@ -53,6 +53,20 @@ def force_of_for(force_register: int) -> float:
     return lo + (hi - lo) * float(np.clip(force_register, 0, 255)) / 255.0
 
 
+def side_grasp_pose(centre_m: np.ndarray, length_axis: np.ndarray) -> np.ndarray:
+    """TCP pose (4x4) at a fruit's centre for a side grasp: approach along its level length axis, pointing away from
+    the robot base (+x), pads across its width."""
+    approach = np.array([length_axis[0], length_axis[1], 0.0], float)
+    approach /= np.linalg.norm(approach)
+    if approach[0] < 0:
+        approach = -approach
+    pinch = np.cross([0.0, 0.0, 1.0], approach)
+    pose = np.eye(4)
+    pose[:3, :3] = np.stack([np.cross(pinch, approach), pinch, approach], axis=1)
+    pose[:3, 3] = centre_m
+    return pose
+
+
 def add_2f85(spec, parent, prefix: str = "", pad_friction: float = 0.3) -> None:
     """Add the gripper under MjSpec site/body `parent` frame (z out of the flange, y the pinch axis)."""
     import mujoco

@@ -27,7 +27,7 @@ from v2f.physics.fruit import FruitBody
 from v2f.robot.sim import CONTROL_PERIOD_S, TOOL_OFFSET
 from v2f.sim.config import SceneConfig
 from v2f.sim.contact import LAB_RATE_M_S
-from v2f.sim.gripper import POS_CLOSED, POS_OPEN, RobotiqFirmware, pos_of_width
+from v2f.sim.gripper import POS_CLOSED, POS_OPEN, RobotiqFirmware, pos_of_width, side_grasp_pose
 from v2f.sim.scene import CAMERAS, SceneIds, Twin, pad_contacts
 from v2f.sim.snapshot import make_twin
 from v2f.sim.ur10e import dh_forward_kinematics, solve_ik
@@ -303,12 +303,8 @@ class ScriptedGrasp:
         centre = tcp_pos + tcp_rot @ obs["tcp_to_date"]
         w, x, y, z = obs["date_quat"]
         length_axis = np.array([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 0.0])  # the body's x axis, level
-        approach = length_axis / np.linalg.norm(length_axis)
-        approach = approach if approach[0] >= 0 else -approach  # away from the base
-        pinch = np.cross([0.0, 0.0, 1.0], approach)
-        pose = np.eye(4)
-        pose[:3, :3] = np.stack([np.cross(pinch, approach), pinch, approach], axis=1)
-        pre = centre - 0.08 * approach
+        pose = side_grasp_pose(centre, length_axis)
+        pre = centre - 0.08 * pose[:3, 2]
 
         def joints(points) -> list[np.ndarray]:
             nonlocal q

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
-from v2f.sim.ur10e import dh_forward_kinematics
+from v2f.robot.ur10e import dh_forward_kinematics
 
 
 def check_connect_and_observe(robot: Robot) -> None:

@@ -48,7 +48,7 @@ def run(twin, firmware: RobotiqFirmware, seconds: float) -> None:
 
 def approach(twin, firmware: RobotiqFirmware, gap_m: float = 1e-3) -> None:
     """Close fast to `gap_m` short of the date's width, so the squeeze starts from a near touch."""
-    from v2f.sim.gripper import pos_of_width
+    from v2f.robot.gripper_2f85 import pos_of_width
 
     firmware.request(int(pos_of_width(twin.date.mesh.width_m + gap_m)), speed=255)
     run(twin, firmware, 0.8)

@@ -12,7 +12,7 @@ from backend_contract import ALL_CHECKS
 from v2f.control.episode import EpisodeConfig, run_episode
 from v2f.control.runs import replay, save_run
 from v2f.physics.slip import coulomb_min_grip_force_n
-from v2f.robot.sim import SimWorld, sim_robot
+from v2f.sim.backend import SimWorld, sim_robot
 from v2f.sim.snapshot import make_twin
 
 

@@ -10,7 +10,7 @@ from v2f.hw.emulators.loadcell import LoadCellEmulator
 from v2f.hw.emulators.robotiq_socket import EmulatedGripper, RobotiqSocketEmulator
 from v2f.hw.loadcell import LoadCellFault, SerialLoadCell, checksum, parse_line
 from v2f.hw.robotiq_socket import GripperFault, SocketGripper
-from v2f.sim.gripper import pos_of_width
+from v2f.robot.gripper_2f85 import pos_of_width
 
 
 def _wait(predicate, timeout=2.0):

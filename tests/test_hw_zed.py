@@ -9,7 +9,7 @@ import pytest
 
 from v2f.errors import InputError
 from v2f.hw.zed import CameraFault, StereoCalibration, ZedCamera, write_zed_conf
-from v2f.robot.sim import SimCamera, SimWorld
+from v2f.sim.backend import SimCamera, SimWorld
 from v2f.sim.config import SceneConfig
 from v2f.sim.snapshot import make_twin
 from v2f.vision.config import VisionConfig

@@ -9,13 +9,14 @@ from sim_fixtures import approach, hold_between_pads, load_cell_n, pad_contact, 
 
 from v2f.lab.sampling import draw_fruit, material_of, sample_rng
 from v2f.physics.fruit import FruitBody
+from v2f.robot.gripper_2f85 import pos_of_width, width_of_pos
+from v2f.robot.ur10e import dh_forward_kinematics
 from v2f.sim import gripper as robotiq
 from v2f.sim.config import SceneConfig
 from v2f.sim.contact import LAB_RATE_M_S, static_contact_force_n
 from v2f.sim.render import StereoRenderer, camera_intrinsics
 from v2f.sim.scene import Twin, build_spec
 from v2f.sim.snapshot import export_scene, make_twin
-from v2f.sim.ur10e import dh_forward_kinematics
 
 CONFIG = SceneConfig()
 
@@ -93,7 +94,7 @@ def test_gripper_stroke():
     firmware.request(0, speed=255)
     run(twin, firmware, 1.0)
     assert firmware.width_m() == pytest.approx(0.085, abs=5e-4)
-    assert robotiq.width_of_pos(3) == pytest.approx(0.085) and robotiq.width_of_pos(230) == pytest.approx(0.0)
+    assert width_of_pos(3) == pytest.approx(0.085) and width_of_pos(230) == pytest.approx(0.0)
 
 
 @pytest.mark.parametrize("force_register,expected_n", [(0, 20.0), (128, 127.9), (255, 235.0)])
@@ -135,7 +136,7 @@ def test_load_cell_reads_the_contact_normal_force():
     firmware = robotiq.RobotiqFirmware(twin.model, twin.data)
     firmware.activate()
     approach(twin, firmware)
-    firmware.request(round(robotiq.pos_of_width(twin.date.mesh.width_m)) + 2, speed=0)
+    firmware.request(round(pos_of_width(twin.date.mesh.width_m)) + 2, speed=0)
     run(twin, firmware, 1.0)
     for side in (0, 1):
         normal, _ = pad_contact(twin, side)
@@ -173,7 +174,7 @@ def test_pad_penetration_is_the_fruit_indentation(cultivar, hydration):
     firmware.activate()
     approach(twin, firmware)
     # Drive the servo directly with a slow, fractional ramp (quasi-static: the contact's period is ~15 ms).
-    start_pos = robotiq.pos_of_width(twin.date.mesh.width_m + 2e-4)
+    start_pos = pos_of_width(twin.date.mesh.width_m + 2e-4)
     act, dt = twin.ids.gripper_actuator, twin.model.opt.timestep
     checked = []
     for step in range(round(6.0 / dt)):

@@ -19,9 +19,9 @@ from v2f.lab.sampling import draw_fruit, material_of, sample_rng
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.fruit import FruitBody
 from v2f.physics.slip import coulomb_min_grip_force_n
-from v2f.robot.sim import TOOL_OFFSET
+from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
+from v2f.robot.ur10e import dh_forward_kinematics
 from v2f.sim.suite import GraspTaskConfig, ScriptedGrasp, load
-from v2f.sim.ur10e import dh_forward_kinematics
 
 SHORT = GraspTaskConfig(time_limit_s=0.2)
 
@@ -109,7 +109,7 @@ def test_observations_agree_with_the_controllers_kinematics_and_the_sensors():
     obs, physics = step.observation, env.physics
     # TCP from UR's DH parameters (what getActualTCPPose reports) against MuJoCo's tcp site, base frame.
     flange = dh_forward_kinematics(obs["arm_qpos"])
-    tcp = flange[:3, 3] + flange[:3, :3] @ np.asarray(TOOL_OFFSET)
+    tcp = flange[:3, 3] + flange[:3, :3] @ np.asarray(TOOL_OFFSET_M)
     np.testing.assert_allclose(obs["tcp_pos"], tcp, atol=1e-6)
     # The fruit offset in the TCP frame maps back onto the date body's world position.
     world = tcp + flange[:3, :3] @ obs["tcp_to_date"] + np.asarray(env.task.scene.robot_base_m)

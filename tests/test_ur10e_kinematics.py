@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from v2f.sim.ur10e import dh_forward_kinematics, dh_jacobian, solve_ik
+from v2f.robot.ur10e import dh_forward_kinematics, dh_jacobian, solve_ik
 
 
 def _log_rotation(rot: np.ndarray) -> np.ndarray:

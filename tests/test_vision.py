@@ -10,12 +10,13 @@ import numpy as np
 import pytest
 
 from v2f.cli import main
+from v2f.robot.camera import Intrinsics
 from v2f.sim.config import SceneConfig
 from v2f.sim.render import StereoRenderer, camera_intrinsics
 from v2f.sim.snapshot import make_twin, render_to_dir
 from v2f.vision.config import VisionConfig
 from v2f.vision.contour import contour_mask, mask_contour, refine_contour
-from v2f.vision.measure import Intrinsics, measure_contour, stereo_depth
+from v2f.vision.measure import measure_contour, stereo_depth
 from v2f.vision.pipeline import measure_frame
 from v2f.vision.segment import ClassicalSegmenter, mask_iou
 

@@ -317,9 +317,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 def _run_hw(args: argparse.Namespace, config, hw_overrides: list[str]) -> int:
     from dataclasses import replace
 
+    from v2f.control.hw_episode import emulated_workcell, emulator_summary, run_hw_episode
     from v2f.control.runs import load_or_train
     from v2f.hw.config import load_hw_config
-    from v2f.hw.run import emulated_workcell, emulator_summary, run_hw_episode
     from v2f.io import atomic_write_json
 
     if args.config is None and not args.emulate:
@@ -381,9 +381,9 @@ def cmd_hw_emulate(args: argparse.Namespace) -> int:
 
 def cmd_handoff(args: argparse.Namespace) -> int:
     from v2f.control.episode import run_episode
+    from v2f.control.hw_episode import handoff_checks
     from v2f.control.runs import episode_config, load_or_train, save_run
     from v2f.hw.config import load_hw_config, split_overrides
-    from v2f.hw.run import handoff_checks
     from v2f.io import atomic_write_json
 
     hw_overrides, episode_overrides = split_overrides(args.set)

@@ -15,20 +15,20 @@ import numpy as np
 
 from v2f.errors import InputError
 from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint
+from v2f.robot.faults import Abort
+from v2f.robot.grasp import side_grasp_pose
+from v2f.robot.gripper_2f85 import OBJ_AT_TARGET, POS_CLOSED, TOOL_OFFSET_M, pos_of_width
 from v2f.robot.interfaces import Robot
-from v2f.sim.gripper import POS_CLOSED, TCP_OFFSET_M, pos_of_width, side_grasp_pose
-from v2f.sim.ur10e import solve_ik
+from v2f.robot.ur10e import HOME_Q, solve_ik
 from v2f.vision.config import VisionConfig
 from v2f.vision.measure import Measurement
 from v2f.vision.pipeline import measure_frame
 from v2f.vision.segment import Segmenter
 
-TOOL = (0.0, 0.0, TCP_OFFSET_M)
-
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    home_q: tuple[float, ...] = (2.0805, -1.9343, 2.7953, -0.861, 0.5097, -1.5708)
+    home_q: tuple[float, ...] = tuple(HOME_Q.tolist())
     place_offset_m: tuple[float, float, float] = (0.0, 0.10, 0.0)  # place = pick + this (the place stand)
     approach_offset_m: float = 0.08  # pre-grasp distance back along the approach axis
     lift_m: float = 0.03
@@ -78,10 +78,6 @@ class EpisodeLog:
         return data
 
 
-class Abort(Exception):
-    """A safe stop: the gripper is opened and the arm stopped before this propagates."""
-
-
 def grasp_pose(measurement: Measurement) -> np.ndarray:
     """TCP pose at the fruit's centre: approach along its length axis (pointing away from the base), pads across
     its width, in the workcell frame."""
@@ -119,7 +115,7 @@ class GraspController:
         deadline = self.robot.clock.now() + 2.0
         while self.robot.clock.now() < deadline:
             self.robot.clock.sleep(0.02)
-            if gripper.observe().object_status == 3:
+            if gripper.observe().object_status == OBJ_AT_TARGET:
                 return
 
     def _safe_stop(self, reason: str) -> None:
@@ -173,7 +169,7 @@ class GraspController:
         self._open(self.open_width)
         home = np.asarray(c.home_q, float)
         try:
-            q_above = solve_ik(above, home, tool_offset_m=TOOL)
+            q_above = solve_ik(above, home, tool_offset_m=TOOL_OFFSET_M)
         except ValueError:
             raise Abort("approach: the pre-grasp pose is out of reach") from None
         if not self.robot.arm.move_joints(q_above, c.joint_speed_rad_s, c.joint_accel_rad_s2):

@@ -18,7 +18,7 @@ from v2f.lab.sampling import material_of
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.fruit import FruitBody
 from v2f.physics.slip import slip_margin
-from v2f.robot.sim import SimWorld, sim_robot
+from v2f.sim.backend import SimWorld, sim_robot
 from v2f.sim.config import SceneConfig
 from v2f.sim.scene import DateInstance, Twin
 from v2f.sim.snapshot import make_twin
@@ -111,8 +111,8 @@ def rescan_residual_mm(world: SimWorld, date: DateInstance, set_per_side_m: floa
     """L0 - L_after across the pinch axis: the intact and the flattened mesh rendered at the fruit's final pose."""
     import mujoco
 
+    from v2f.robot.camera import Intrinsics
     from v2f.sim.render import StereoRenderer, camera_intrinsics
-    from v2f.vision.measure import Intrinsics
 
     final = world.samples[-1].qpos
     widths = []

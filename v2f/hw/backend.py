@@ -10,8 +10,8 @@ import numpy as np
 
 from v2f.errors import InputError
 from v2f.hw.config import HardwareConfig
-from v2f.hw.faults import DeviceFault
 from v2f.hw.safety import SafetyMonitor, safe_robot
+from v2f.robot.faults import DeviceFault
 from v2f.robot.interfaces import Robot
 
 

@@ -10,16 +10,17 @@ import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from v2f.config import build_config, read_toml_table
+from v2f.config import build_sections
 from v2f.errors import InputError
 from v2f.hw.safety import SafetyLimits
+from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
 
 
 @dataclass(frozen=True)
 class RobotConfig:
     host: str = "192.168.1.10"
     rtde_frequency_hz: float = 500.0
-    tcp_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.156)  # 2F-85 fingertip centre from the flange
+    tcp_offset_m: tuple[float, float, float] = TOOL_OFFSET_M  # the 2F-85's pinch point from the flange
     stale_s: float = 0.1  # the receive timestamp must advance within this
     watchdog_hz: float = 10.0  # the controller stops the program if the PC is silent for 1 / this
 
@@ -78,13 +79,7 @@ def split_overrides(overrides: list[str]) -> tuple[list[str], list[str]]:
 def load_hw_config(path: Path, overrides: list[str] | None = None) -> HardwareConfig:
     if not Path(path).is_file():
         raise InputError(f"--config {path}: file not found")
-    per_section: dict[str, list[str]] = {name: [] for name in HW_SECTIONS}
-    for item in overrides or []:
-        section, _, rest = item.partition(".")
-        per_section[section].append(rest)
-    parts = {}
-    for name, cls in HW_SECTIONS.items():
-        parts[name] = build_config(cls, read_toml_table(path, name), per_section[name], f"{path} [{name}]")
+    parts = build_sections({name: cls() for name, cls in HW_SECTIONS.items()}, path, overrides)
     config = HardwareConfig(**parts, source=Path(path))
     config.safety.validate(f"{path} [safety]")
     if len(config.camera.camera_to_base) not in (0, 16):

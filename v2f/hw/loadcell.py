@@ -15,7 +15,7 @@ import threading
 import time
 from dataclasses import dataclass
 
-from v2f.hw.faults import DeviceFault
+from v2f.robot.faults import DeviceFault
 from v2f.robot.interfaces import ForceReading
 
 

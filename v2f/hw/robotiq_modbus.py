@@ -12,8 +12,8 @@ from __future__ import annotations
 import time
 
 from v2f.hw.robotiq_socket import GripperFault, fault_name
+from v2f.robot.gripper_2f85 import width_of_pos
 from v2f.robot.interfaces import GripperState
-from v2f.sim.gripper import width_of_pos
 
 COMMAND_REGISTER, STATUS_REGISTER, SLAVE_ID = 0x03E8, 0x07D0, 9
 

@@ -10,9 +10,9 @@ from __future__ import annotations
 import socket
 import time
 
-from v2f.hw.faults import DeviceFault
+from v2f.robot.faults import DeviceFault
+from v2f.robot.gripper_2f85 import width_of_pos
 from v2f.robot.interfaces import GripperState
-from v2f.sim.gripper import width_of_pos
 
 
 class GripperFault(DeviceFault):

@@ -19,10 +19,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from v2f.control.controller import Abort
-from v2f.hw.faults import DeviceFault
+from v2f.robot.faults import Abort, DeviceFault
+from v2f.robot.gripper_2f85 import POS_OPEN
 from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
-from v2f.sim.gripper import POS_OPEN
+from v2f.robot.ur10e import dh_forward_kinematics
 
 OPEN = int(POS_OPEN)  # the POS request that opens fully
 
@@ -165,8 +165,6 @@ class SafeArm(_Guarded):
             raise self.monitor.trip("arm", f"{what} target {np.round(position, 3).tolist()} outside the workspace")
 
     def move_joints(self, q: np.ndarray, speed_rad_s: float, accel_rad_s2: float) -> bool:
-        from v2f.sim.ur10e import dh_forward_kinematics
-
         flange = dh_forward_kinematics(np.asarray(q, float))
         self._check_target("moveJ", flange[:3, 3] + flange[:3, :3] @ np.asarray(self.inner.tcp_offset_m))
         lim = self.monitor.limits

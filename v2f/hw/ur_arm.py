@@ -21,9 +21,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from v2f.hw.emulators.ur_motion import matrix_to_pose, pose_to_matrix
-from v2f.hw.faults import DeviceFault
+from v2f.robot.faults import DeviceFault
+from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
 from v2f.robot.interfaces import ArmState
+from v2f.robot.so3 import matrix_to_pose, pose_to_matrix
 
 MAX_TOOL_SPEED_M_S = 3.0  # ur_rtde's own argument limits
 MAX_JOINT_SPEED_RAD_S = 3.14
@@ -37,7 +38,7 @@ class ArmFault(DeviceFault):
 
 
 class URArm:
-    def __init__(self, host: str, tcp_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.156),
+    def __init__(self, host: str, tcp_offset_m: tuple[float, float, float] = TOOL_OFFSET_M,
                  frequency_hz: float = 500.0, stale_s: float = 0.1, watchdog_hz: float = 10.0,
                  cycle_s: float = 0.008, reconnect_attempts: int = 2, move_timeout_s: float = 30.0) -> None:  # fmt: skip
         self.host, self.tcp_offset_m, self.frequency_hz = host, tcp_offset_m, frequency_hz

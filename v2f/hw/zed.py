@@ -17,9 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from v2f.errors import InputError
-from v2f.hw.faults import DeviceFault
+from v2f.robot.camera import Intrinsics
+from v2f.robot.faults import DeviceFault
 from v2f.robot.interfaces import StereoImage
-from v2f.vision.measure import Intrinsics, stereo_depth
+from v2f.vision.measure import stereo_depth
 
 RESOLUTIONS = {"2K": (2208, 1242), "FHD": (1920, 1080), "HD": (1280, 720), "VGA": (672, 376)}
 

@@ -8,7 +8,7 @@ from typing import Protocol
 
 import numpy as np
 
-from v2f.vision.measure import Intrinsics
+from v2f.robot.camera import Intrinsics
 
 
 @dataclass(frozen=True)

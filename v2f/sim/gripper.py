@@ -3,25 +3,38 @@
 The real finger is a four-bar linkage whose pads stay parallel; here each finger is a slide joint, which keeps the
 pads parallel and stops them rotating on a point contact (the failure facts.md measured on the linkage model).
 The actuator takes the real POS register (0-255), the firmware emulation below limits its rate to the real SPE range
-and sets the force limit from FOR, and stalls are reported as the real OBJ codes.
+and sets the force limit from FOR, and stalls are reported as the real OBJ codes (the register maths is
+`v2f.robot.gripper_2f85`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
+from v2f.robot.gripper_2f85 import (
+    FLT_ACTION_DELAYED,
+    FORCE_RANGE_N,
+    OBJ_AT_TARGET,
+    OBJ_CONTACT_CLOSING,
+    OBJ_CONTACT_OPENING,
+    OBJ_MOVING,
+    POS_CLOSED,
+    POS_OPEN,
+    STA_ACTIVE,
+    STROKE_M,
+    STROKE_PER_COUNT_M,
+    TCP_OFFSET_M,
+    force_of_for,
+    speed_of_spe,
+)
+from v2f.robot.ur10e import CONTROL_PERIOD_S
 from v2f.sim.ur10e import ROBOT_CONAFFINITY, ROBOT_CONTYPE
 
-STROKE_M = 0.085
-POS_OPEN = 3.0  # POS count at full opening
-POS_CLOSED = 230.0  # POS count at zero width
-STROKE_PER_COUNT_M = STROKE_M / (POS_CLOSED - POS_OPEN)  # ~0.37 mm per count
-SPEED_RANGE_M_S = (0.020, 0.150)  # opening-width rate at SPE 0 and 255
-FORCE_RANGE_N = (20.0, 235.0)  # grip force limit at FOR 0 and 255
 PAD_HALF_SIZE_M = (0.011, 0.004, 0.01875)  # 22 mm wide, 8 mm thick, 37.5 mm long (the real pad)
-TCP_OFFSET_M = 0.156  # flange to the pinch point between the pads (the real 2F-85 on its coupling)
 FINGER_MASS_KG = 0.05
 PAD_MASS_KG = 0.01  # pad with its load cell
 PAD_LAYER_STIFFNESS_N_M = 500.0  # foam between pad and load cell (an assumption of this rig)
@@ -31,46 +44,8 @@ FINGER_DAMPING_N_S_M = 120.0
 SIDES: tuple[str, ...] = ("left", "right")
 
 
-def width_of_pos(pos: float) -> float:
-    """Opening between the pads (m) for a POS count."""
-    return float(STROKE_M - np.clip(pos - POS_OPEN, 0.0, POS_CLOSED - POS_OPEN) * STROKE_PER_COUNT_M)
-
-
-def pos_of_width(width_m: float) -> float:
-    """POS count (fractional) that opens the pads to `width_m`."""
-    return float(POS_OPEN + (STROKE_M - np.clip(width_m, 0.0, STROKE_M)) / STROKE_PER_COUNT_M)
-
-
-def speed_of_spe(spe: int) -> float:
-    """Opening-width rate (m/s) for SPE 0-255."""
-    lo, hi = SPEED_RANGE_M_S
-    return lo + (hi - lo) * float(np.clip(spe, 0, 255)) / 255.0
-
-
-def force_of_for(force_register: int) -> float:
-    """Grip force limit (N) for FOR 0-255: the motor-current limit, not a closed-loop force."""
-    lo, hi = FORCE_RANGE_N
-    return lo + (hi - lo) * float(np.clip(force_register, 0, 255)) / 255.0
-
-
-def side_grasp_pose(centre_m: np.ndarray, length_axis: np.ndarray) -> np.ndarray:
-    """TCP pose (4x4) at a fruit's centre for a side grasp: approach along its level length axis, pointing away from
-    the robot base (+x), pads across its width."""
-    approach = np.array([length_axis[0], length_axis[1], 0.0], float)
-    approach /= np.linalg.norm(approach)
-    if approach[0] < 0:
-        approach = -approach
-    pinch = np.cross([0.0, 0.0, 1.0], approach)
-    pose = np.eye(4)
-    pose[:3, :3] = np.stack([np.cross(pinch, approach), pinch, approach], axis=1)
-    pose[:3, 3] = centre_m
-    return pose
-
-
 def add_2f85(spec, parent, prefix: str = "", pad_friction: float = 0.3) -> None:
     """Add the gripper under MjSpec site/body `parent` frame (z out of the flange, y the pinch axis)."""
-    import mujoco
-
     base = parent.add_body(name=prefix + "gripper_base")
     base.gravcomp = 1.0  # part of the arm's payload, which the controller compensates
     base.explicitinertial = True
@@ -147,8 +122,8 @@ class RobotiqRegisters:
     pos_request: int = 0
     speed: int = 255
     force: int = 0
-    sta: int = 0  # 0 reset, 3 active
-    obj: int = 0  # 0 moving, 1 contact opening, 2 contact closing, 3 at target
+    sta: int = 0  # STA_RESET or STA_ACTIVE
+    obj: int = OBJ_MOVING
     flt: int = 0
     position: int = 0
 
@@ -157,8 +132,6 @@ class RobotiqFirmware:
     """What the gripper's own controller does: ramp POS at the SPE rate, limit the force by FOR, detect objects."""
 
     def __init__(self, model, data, prefix: str = "") -> None:
-        import mujoco
-
         self.model, self.data = model, data
         self.actuator = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, prefix + "fingers")
         self.joints = [model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
@@ -168,21 +141,23 @@ class RobotiqFirmware:
         self.registers = RobotiqRegisters()
         self._target = float(data.ctrl[self.actuator])
         self._rate = 0.0
+        self.chunk = max(1, round(CONTROL_PERIOD_S / model.opt.timestep))  # physics steps per control period
+        self.steps = 0  # physics steps run through `run`
 
     def activate(self) -> None:
-        self.registers.act, self.registers.sta = 1, 3
+        self.registers.act, self.registers.sta = 1, STA_ACTIVE
         self._target = self.actual_pos()
 
     def request(self, pos: int, speed: int = 255, force: int = 0) -> None:
         """SET POS SPE FOR GTO 1."""
-        if self.registers.sta != 3:
-            self.registers.flt = 5  # action delayed: activation must complete first
+        if self.registers.sta != STA_ACTIVE:
+            self.registers.flt = FLT_ACTION_DELAYED
             return
         self.registers.pos_request = int(np.clip(pos, 0, 255))
         self.registers.speed = int(np.clip(speed, 0, 255))
         self.registers.force = int(np.clip(force, 0, 255))
         self.registers.gto = 1
-        self.registers.obj = 0
+        self.registers.obj = OBJ_MOVING
         self._rate = speed_of_spe(self.registers.speed) / STROKE_PER_COUNT_M  # counts per second
         limit = 2 * force_of_for(self.registers.force)
         self.model.actuator_forcerange[self.actuator] = [-limit, limit]
@@ -194,10 +169,24 @@ class RobotiqFirmware:
     def actual_pos(self) -> float:
         return POS_OPEN + (STROKE_M - min(max(self.width_m(), 0.0), STROKE_M)) / STROKE_PER_COUNT_M
 
+    def run(self, n_steps: int, step_physics: Callable[[int], None],
+            after_chunk: Callable[[int], None] | None = None) -> None:  # fmt: skip
+        """Advance `n_steps` physics steps by `step_physics(k)`, the firmware ticking at every control-period
+        boundary like the device's own loop; `after_chunk(k)` runs after each chunk of k steps."""
+        dt = self.model.opt.timestep
+        while n_steps > 0:
+            k = min(self.chunk - self.steps % self.chunk, n_steps)
+            self.step(k * dt)
+            step_physics(k)
+            self.steps += k
+            n_steps -= k
+            if after_chunk is not None:
+                after_chunk(k)
+
     def step(self, dt_s: float) -> None:
         """Advance the POS ramp by one control period and update the status registers."""
         r = self.registers
-        if r.sta != 3 or not r.gto:
+        if r.sta != STA_ACTIVE or not r.gto:
             return
         rate = self._rate
         # Requests beyond the stroke (POS 0-3, 230-255) mean fully open or closed.
@@ -209,8 +198,8 @@ class RobotiqFirmware:
         r.position = round(actual)
         moving = abs(float(self.data.qvel[self.dofs[0]])) > 1e-3
         if abs(goal - self._target) > 1e-9 or moving:
-            r.obj = 0
+            r.obj = OBJ_MOVING
         elif abs(actual - goal) > 2.0:  # short of the (clamped) request: something is in the way
-            r.obj = 2 if goal > actual else 1
+            r.obj = OBJ_CONTACT_CLOSING if goal > actual else OBJ_CONTACT_OPENING
         else:
-            r.obj = 3
+            r.obj = OBJ_AT_TARGET

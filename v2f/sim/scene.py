@@ -8,11 +8,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 
 import v2f.sim  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from v2f.lab.sampling import FruitSample, material_of
 from v2f.physics.fruit import FruitBody
+from v2f.robot.gripper_2f85 import POS_OPEN
+from v2f.robot.ur10e import HOME_Q, JOINT_NAMES, dh_link_transform
 from v2f.sim import gripper as robotiq
 from v2f.sim import ur10e
 from v2f.sim.config import SceneConfig
@@ -25,9 +28,6 @@ DATE_COLLISION = "date_collision"
 CAMERAS: tuple[str, ...] = ("zed_left", "zed_right")
 WORLD_CONAFFINITY = 3  # world and date geoms collide with each other and with the robot
 OPERATING_FRACTION_OF_BIOYIELD = 0.9
-# Home: the TCP at (0.5, -0.05, 0.2) m in the base frame, pointing +x, elbow up (solved with `solve_ik`): out of
-# the camera's view, and on the same IK branch as the grasps at the stands.
-HOME_Q = np.array([2.0805, -1.9343, 2.7953, -0.861, 0.5097, -1.5708])
 
 
 @dataclass
@@ -43,8 +43,6 @@ class DateInstance:
 
 def look_at_quat(position: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
     """MuJoCo camera orientation (looks along its -z, x to the right of the image) towards `target`."""
-    import mujoco
-
     forward = np.asarray(target, float) - np.asarray(position, float)
     forward /= np.linalg.norm(forward)
     right = np.cross(forward, np.asarray(up, float))
@@ -57,8 +55,6 @@ def look_at_quat(position: np.ndarray, target: np.ndarray, up: np.ndarray) -> np
 
 
 def _materials(spec) -> None:
-    import mujoco
-
     def material(name: str, rgba, specular=0.3, shininess=0.3, reflectance=0.0, texture=None, texrepeat=None):
         mat = spec.add_material(name=name, rgba=list(rgba), specular=specular, shininess=shininess,
                                 reflectance=reflectance)  # fmt: skip
@@ -84,8 +80,6 @@ def _materials(spec) -> None:
 
 
 def _world(spec, config: SceneConfig, rng: np.random.Generator) -> None:
-    import mujoco
-
     world = spec.worldbody
     h = config.table_height_m
     world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1], material="floor",
@@ -139,8 +133,6 @@ def _stereo_pair(spec, config: SceneConfig, rng: np.random.Generator) -> None:
 
 def add_date(spec, assets: dict[str, bytes], date: DateInstance, config: SceneConfig) -> None:
     """The date as a free body: a textured visual mesh, and an ellipsoid for contacts (smooth for the solver)."""
-    import mujoco
-
     mesh = flatten_contacts(date.mesh, date.set_per_side_m)
     assets["date.obj"] = mesh.to_obj()
     assets["date.png"] = mesh.texture_png()
@@ -170,8 +162,6 @@ def add_date(spec, assets: dict[str, bytes], date: DateInstance, config: SceneCo
 
 def build_spec(config: SceneConfig, date: DateInstance | None, rng: np.random.Generator):
     """The assembled scene as (MjSpec, assets)."""
-    import mujoco
-
     config.validate()
     spec = mujoco.MjSpec()
     spec.modelname = "v2f_twin"
@@ -189,7 +179,7 @@ def build_spec(config: SceneConfig, date: DateInstance | None, rng: np.random.Ge
     wrist = ur10e.add_ur10e(base)
     spec.add_exclude(bodyname1="table", bodyname2="shoulder_link")
     ur10e.add_ur10e_servos(spec)
-    flange = wrist.add_body(name="flange", pos=ur10e.dh_link_transform(5)[0].tolist())
+    flange = wrist.add_body(name="flange", pos=dh_link_transform(5)[0].tolist())
     robotiq.add_2f85(spec, flange, pad_friction=config.pad_friction)
     if date is not None:
         add_date(spec, assets, date, config)
@@ -199,7 +189,7 @@ def build_spec(config: SceneConfig, date: DateInstance | None, rng: np.random.Ge
                           friction=[config.pad_friction, config.pad_friction, 0.002, 0.0001, 0.0001])  # fmt: skip
     key = spec.add_key(name="home")
     key.qpos = _home_qpos(date)
-    key.ctrl = [*HOME_Q.tolist(), robotiq.POS_OPEN]
+    key.ctrl = [*HOME_Q.tolist(), POS_OPEN]
     spec.assets = assets
     return spec, assets
 
@@ -231,8 +221,6 @@ class Twin:
     calibration: ContactCalibration | None = field(init=False, default=None)
 
     def __post_init__(self) -> None:
-        import mujoco
-
         rng = np.random.default_rng(self.seed)
         self.spec, self.assets = build_spec(self.config, self.date, rng)
         self.model = self.spec.compile()
@@ -244,8 +232,6 @@ class Twin:
 
     def _calibrate_contact(self) -> ContactCalibration:
         """Fit the pad-date contact to the fruit's loading curve, then write it into both contact pairs."""
-        import mujoco
-
         sample = self.date.sample
         fruit = FruitBody(sample.width_m, sample.length_m, material_of([sample]))
         pad = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "left_pad")
@@ -264,16 +250,12 @@ class Twin:
         return calibration
 
     def reset(self) -> None:
-        import mujoco
-
         mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
         mujoco.mj_forward(self.model, self.data)
 
 
 def pad_contacts(model, data, ids: SceneIds) -> tuple[tuple[float, float], tuple[float, float]]:
     """(penetration, normal force) of each pad on the date, left and right; zeros where they do not touch."""
-    import mujoco
-
     pen, force = [0.0, 0.0], [0.0, 0.0]
     if ids.date_collision < 0:
         return (0.0, 0.0), (0.0, 0.0)
@@ -293,8 +275,6 @@ class SceneIds:
     """Name -> index lookups the controller and the renderer need, resolved once."""
 
     def __init__(self, model) -> None:
-        import mujoco
-
         def find(kind, name: str) -> int:
             index = mujoco.mj_name2id(model, kind, name)
             if index < 0:
@@ -302,10 +282,10 @@ class SceneIds:
             return index
 
         obj = mujoco.mjtObj
-        self.arm_joints = [find(obj.mjOBJ_JOINT, n) for n in ur10e.JOINT_NAMES]
+        self.arm_joints = [find(obj.mjOBJ_JOINT, n) for n in JOINT_NAMES]
         self.arm_qpos = [int(model.jnt_qposadr[j]) for j in self.arm_joints]
         self.arm_dofs = [int(model.jnt_dofadr[j]) for j in self.arm_joints]
-        self.arm_actuators = [find(obj.mjOBJ_ACTUATOR, n) for n in ur10e.JOINT_NAMES]
+        self.arm_actuators = [find(obj.mjOBJ_ACTUATOR, n) for n in JOINT_NAMES]
         self.gripper_actuator = find(obj.mjOBJ_ACTUATOR, "fingers")
         self.attachment_site = find(obj.mjOBJ_SITE, "attachment_site")
         self.tcp_site = find(obj.mjOBJ_SITE, "tcp")

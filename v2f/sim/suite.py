@@ -24,13 +24,14 @@ from v2f.errors import InputError
 from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
 from v2f.lab.sampling import material_of
 from v2f.physics.fruit import FruitBody
-from v2f.robot.sim import CONTROL_PERIOD_S, TOOL_OFFSET
+from v2f.robot.grasp import side_grasp_pose
+from v2f.robot.gripper_2f85 import POS_CLOSED, POS_OPEN, TOOL_OFFSET_M, pos_of_width
+from v2f.robot.ur10e import CONTROL_PERIOD_S, dh_forward_kinematics, solve_ik
 from v2f.sim.config import SceneConfig
 from v2f.sim.contact import LAB_RATE_M_S
-from v2f.sim.gripper import POS_CLOSED, POS_OPEN, RobotiqFirmware, pos_of_width, side_grasp_pose
+from v2f.sim.gripper import RobotiqFirmware
 from v2f.sim.scene import CAMERAS, SceneIds, Twin, pad_contacts
 from v2f.sim.snapshot import make_twin
-from v2f.sim.ur10e import dh_forward_kinematics, solve_ik
 
 from dm_control import mujoco  # isort: skip  (after v2f.sim, which sets MUJOCO_GL)
 from dm_control.rl import control
@@ -87,16 +88,11 @@ class GraspPhysics(mujoco.Physics):
         self.ids = SceneIds(self.model.ptr)
         self.firmware = RobotiqFirmware(self.model.ptr, self.data.ptr)
         self.firmware.activate()
-        self.control_chunk = max(1, round(CONTROL_PERIOD_S / self.timestep()))
         self.base = np.asarray(scene.robot_base_m, float)
 
     def step(self, nstep: int = 1) -> None:
         """Advance `nstep` physics steps, the firmware ramping POS once per control period as on the device."""
-        while nstep > 0:
-            k = min(self.control_chunk, nstep)
-            self.firmware.step(k * self.timestep())
-            super().step(k)
-            nstep -= k
+        self.firmware.run(nstep, super().step)
 
     def arm_qpos(self) -> np.ndarray:
         return self.data.qpos[self.ids.arm_qpos].copy()
@@ -299,7 +295,7 @@ class ScriptedGrasp:
     def _plan(self, obs) -> None:
         q = obs["arm_qpos"]
         flange = dh_forward_kinematics(q)
-        tcp_rot, tcp_pos = flange[:3, :3], flange[:3, 3] + flange[:3, :3] @ np.asarray(TOOL_OFFSET)
+        tcp_rot, tcp_pos = flange[:3, :3], flange[:3, 3] + flange[:3, :3] @ np.asarray(TOOL_OFFSET_M)
         centre = tcp_pos + tcp_rot @ obs["tcp_to_date"]
         w, x, y, z = obs["date_quat"]
         length_axis = np.array([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 0.0])  # the body's x axis, level
@@ -311,7 +307,7 @@ class ScriptedGrasp:
             path = []
             for point in points:
                 pose[:3, 3] = point
-                q = solve_ik(pose, q, tool_offset_m=TOOL_OFFSET)
+                q = solve_ik(pose, q, tool_offset_m=TOOL_OFFSET_M)
                 path.append(q)
             return path
 

@@ -9,7 +9,7 @@ import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
-from v2f.sim.gripper import POS_CLOSED, POS_OPEN, STROKE_PER_COUNT_M, pos_of_width, speed_of_spe
+from v2f.robot.gripper_2f85 import POS_CLOSED, POS_OPEN, STROKE_PER_COUNT_M, pos_of_width, speed_of_spe
 
 WRITABLE = ("ACT", "GTO", "ATR", "ARD", "POS", "SPE", "FOR")
 

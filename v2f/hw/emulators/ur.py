@@ -34,11 +34,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from v2f.hw.emulators.ur_motion import joint_trajectory, linear_trajectory, pose_to_matrix, stop_trajectory, tcp_pose
-from v2f.sim.ur10e import solve_ik
+from v2f.hw.emulators.ur_motion import joint_trajectory, linear_trajectory, stop_trajectory, tcp_pose
+from v2f.robot.so3 import pose_to_matrix
+from v2f.robot.ur10e import CONTROL_PERIOD_S, HOME_Q, solve_ik
 
 RTDE_PORT, DASHBOARD_PORT, SCRIPT_PORTS = 30004, 29999, (30001, 30002, 30003)
-CONTROL_PERIOD_S = 0.002  # e-Series: 500 Hz
 CONTROLLER_VERSION = (5, 11, 1, 108318)
 POLYSCOPE = "URSoftware 5.11.1.108318 (Mar 22 2021)"
 
@@ -543,10 +543,8 @@ class UREmulator:
     """The servers around one `URController`; `run_realtime()` ticks it against the wall clock."""
 
     def __init__(self, host: str = "127.0.0.1", q0=None, drive=None, ports: dict[str, int] | None = None) -> None:
-        from v2f.control.controller import ControllerConfig
-
         self.host = host
-        self.controller = URController(np.asarray(q0 if q0 is not None else ControllerConfig().home_q), drive)
+        self.controller = URController(np.asarray(q0 if q0 is not None else HOME_Q), drive)
         self.ports = {"rtde": RTDE_PORT, "dashboard": DASHBOARD_PORT} | {f"script{p}": p for p in SCRIPT_PORTS}
         self.ports |= ports or {}
         self.sessions: list[RTDESession] = []

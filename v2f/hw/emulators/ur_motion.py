@@ -6,21 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from v2f.robot.sim import _rotation_exp, _rotation_log, _trapezoid
-from v2f.sim.ur10e import dh_forward_kinematics, solve_ik
-
-IK_EVERY = 10  # control ticks between IK solutions of a linear move; joints interpolate between
-
-
-def pose_to_matrix(pose: np.ndarray) -> np.ndarray:
-    matrix = np.eye(4)
-    matrix[:3, :3] = _rotation_exp(np.asarray(pose[3:6], float))
-    matrix[:3, 3] = pose[:3]
-    return matrix
-
-
-def matrix_to_pose(matrix: np.ndarray) -> np.ndarray:
-    return np.concatenate([matrix[:3, 3], _rotation_log(matrix[:3, :3])])
+from v2f.robot.planner import ik_knots, linear_waypoint, trapezoid
+from v2f.robot.so3 import matrix_to_pose, pose_to_matrix, so3_log
+from v2f.robot.ur10e import dh_forward_kinematics, solve_ik
 
 
 def tcp_pose(q: np.ndarray, tcp_offset: np.ndarray) -> np.ndarray:
@@ -31,7 +19,7 @@ def tcp_pose(q: np.ndarray, tcp_offset: np.ndarray) -> np.ndarray:
 def joint_trajectory(q0: np.ndarray, q1: np.ndarray, speed: float, accel: float, dt: float) -> np.ndarray:
     """movej: all joints start and stop together; the largest move follows a trapezoid at (speed, accel)."""
     delta = np.asarray(q1, float) - q0
-    fractions = _trapezoid(float(np.abs(delta).max()), speed, accel, dt)
+    fractions = trapezoid(float(np.abs(delta).max()), speed, accel, dt)
     return q0 + fractions[:, None] * delta
 
 
@@ -41,18 +29,14 @@ def linear_trajectory(q0: np.ndarray, target: np.ndarray, tcp_offset: np.ndarray
     tool = pose_to_matrix(tcp_offset)
     start = dh_forward_kinematics(q0) @ tool
     goal = pose_to_matrix(target)
-    rot_delta = _rotation_log(goal[:3, :3] @ start[:3, :3].T)
+    rot_delta = so3_log(goal[:3, :3] @ start[:3, :3].T)
     distance = float(np.linalg.norm(goal[:3, 3] - start[:3, 3]))
-    fractions = _trapezoid(max(distance, 1e-9), speed, accel, dt)
-    knots = np.unique(np.append(np.arange(0, len(fractions), IK_EVERY), len(fractions) - 1))
+    fractions = trapezoid(max(distance, 1e-9), speed, accel, dt)
     flange_of_tcp = np.linalg.inv(tool)
     qs = np.empty((len(fractions), 6))
     q_prev, previous = np.asarray(q0, float), -1
-    for knot in knots:
-        f = fractions[knot]
-        waypoint = np.eye(4)
-        waypoint[:3, :3] = _rotation_exp(f * rot_delta) @ start[:3, :3]
-        waypoint[:3, 3] = start[:3, 3] + f * (goal[:3, 3] - start[:3, 3])
+    for knot in ik_knots(len(fractions)):
+        waypoint = linear_waypoint(start, goal, rot_delta, fractions[knot])
         q = solve_ik(waypoint @ flange_of_tcp, q_prev, max_iterations=50)
         steps = np.arange(previous + 1, knot + 1)
         qs[steps] = q_prev + (q - q_prev) * ((steps - previous) / (knot - previous))[:, None]

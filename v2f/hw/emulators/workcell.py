@@ -27,9 +27,10 @@ from v2f.hw.config import CameraConfig, GripperConfig, HardwareConfig, LoadCellC
 from v2f.hw.emulators.loadcell import LoadCellEmulator
 from v2f.hw.emulators.robotiq_modbus import RobotiqModbusEmulator
 from v2f.hw.emulators.robotiq_socket import RegisterGripper, RobotiqSocketEmulator
-from v2f.hw.emulators.ur import CONTROL_PERIOD_S, UREmulator
+from v2f.hw.emulators.ur import UREmulator
 from v2f.io import atomic_write_text
-from v2f.robot.sim import SimCamera, SimWorld
+from v2f.robot.ur10e import CONTROL_PERIOD_S
+from v2f.sim.backend import SimCamera, SimWorld
 from v2f.sim.config import SceneConfig
 from v2f.sim.snapshot import make_twin
 

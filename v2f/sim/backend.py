@@ -10,18 +10,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 
-import v2f.sim  # noqa: F401  (GL backend first)
+from v2f.robot.camera import Intrinsics
+from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
 from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
-from v2f.sim.gripper import TCP_OFFSET_M, RobotiqFirmware
+from v2f.robot.planner import ik_knots, linear_waypoint, trapezoid
+from v2f.robot.so3 import so3_log
+from v2f.robot.ur10e import CONTROL_PERIOD_S, dh_forward_kinematics, solve_ik
+from v2f.sim.gripper import RobotiqFirmware
+from v2f.sim.render import StereoRenderer, camera_intrinsics
 from v2f.sim.scene import CAMERAS, Twin, pad_contacts
-from v2f.sim.ur10e import dh_forward_kinematics, solve_ik
-from v2f.vision.measure import Intrinsics
-
-CONTROL_PERIOD_S = 0.002  # 500 Hz, like the UR controller
-TOOL_OFFSET = (0.0, 0.0, TCP_OFFSET_M)
-IK_EVERY = 10  # control ticks between IK solutions of a linear move (a 20 ms planning grid)
 
 
 @dataclass
@@ -48,13 +48,11 @@ class SimWorld:
     samples: list[Sample] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        import mujoco
-
         self.model, self.data, self.ids = self.twin.model, self.twin.data, self.twin.ids
         self.firmware = RobotiqFirmware(self.model, self.data)
         self.rng = np.random.default_rng(np.random.SeedSequence(entropy=self.seed, spawn_key=(7,)))
         self.base = np.asarray(self.twin.config.robot_base_m, float)
-        self._chunk = max(1, round(CONTROL_PERIOD_S / self.model.opt.timestep))
+        self._chunk = self.firmware.chunk
         # Record on control-period boundaries, at (about) record_hz.
         self._record_every = self._chunk * max(1, round(1.0 / (self.record_hz * CONTROL_PERIOD_S)))
         # The arm's joints and servos are contiguous: slices are cheaper than index lists in the control loop.
@@ -64,7 +62,6 @@ class SimWorld:
             range(self.model.nu)[self.arm_ctrl]
         ) != self.ids.arm_actuators:
             raise RuntimeError("the scene's arm joints or servos are not contiguous")
-        self._steps = 0
         self._state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         self._state_size = mujoco.mj_stateSize(self.model, self._state_spec)
         self.record()
@@ -73,17 +70,14 @@ class SimWorld:
 
     def step(self, n: int = 1) -> None:
         """Advance n physics steps; the gripper firmware runs once per control period, like a device's own loop."""
-        import mujoco
+        self.firmware.run(n, self._mj_step, self._record_on_schedule)
 
-        dt, chunk = self.model.opt.timestep, self._chunk
-        while n > 0:
-            k = min(chunk - self._steps % chunk, n)
-            self.firmware.step(k * dt)
-            mujoco.mj_step(self.model, self.data, k)
-            self._steps += k
-            n -= k
-            if self._steps % self._record_every < k:
-                self.record()
+    def _mj_step(self, k: int) -> None:
+        mujoco.mj_step(self.model, self.data, k)
+
+    def _record_on_schedule(self, k: int) -> None:
+        if self.firmware.steps % self._record_every < k:
+            self.record()
 
     def advance(self, seconds: float) -> None:
         self.step(max(1, round(seconds / self.model.opt.timestep)))
@@ -109,8 +103,6 @@ class SimWorld:
         return np.concatenate([self.data.xpos[self.ids.date_body], self.data.xquat[self.ids.date_body]])
 
     def record(self) -> None:
-        import mujoco
-
         state = np.empty(self._state_size)
         mujoco.mj_getState(self.model, self.data, state, self._state_spec)
         pen, force = self.pad_contacts()
@@ -128,39 +120,6 @@ class SimClock:
 
     def sleep(self, seconds: float) -> None:
         self.world.advance(seconds)
-
-
-def _trapezoid(distance: float, speed: float, accel: float, dt: float) -> np.ndarray:
-    """Fractions of `distance` covered at each control tick by a trapezoidal speed profile."""
-    if distance <= 1e-12:
-        return np.array([1.0])
-    t_acc = speed / accel
-    if accel * t_acc**2 > distance:  # triangular: never reaches the cruise speed
-        t_acc = np.sqrt(distance / accel)
-        speed = accel * t_acc
-    t_total = 2 * t_acc + (distance - accel * t_acc**2) / speed
-    t = np.arange(dt, t_total + dt, dt)
-    s = np.where(t < t_acc, 0.5 * accel * t**2,
-                 np.where(t < t_total - t_acc, 0.5 * accel * t_acc**2 + speed * (t - t_acc),
-                          distance - 0.5 * accel * np.clip(t_total - t, 0, None) ** 2))  # fmt: skip
-    return np.clip(s / distance, 0.0, 1.0)
-
-
-def _rotation_log(rot: np.ndarray) -> np.ndarray:
-    angle = np.arccos(np.clip((np.trace(rot) - 1.0) / 2.0, -1.0, 1.0))
-    if angle < 1e-9:
-        return np.zeros(3)
-    axis = np.array([rot[2, 1] - rot[1, 2], rot[0, 2] - rot[2, 0], rot[1, 0] - rot[0, 1]]) / (2 * np.sin(angle))
-    return axis * angle
-
-
-def _rotation_exp(vector: np.ndarray) -> np.ndarray:
-    angle = float(np.linalg.norm(vector))
-    if angle < 1e-12:
-        return np.eye(3)
-    k = vector / angle
-    cross = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(angle) * cross + (1 - np.cos(angle)) * cross @ cross
 
 
 class SimArm:
@@ -206,27 +165,22 @@ class SimArm:
     def move_joints(self, q: np.ndarray, speed_rad_s: float, accel_rad_s2: float) -> bool:
         start = self._target.copy()
         delta = np.asarray(q, float) - start
-        for fraction in _trapezoid(float(np.abs(delta).max()), speed_rad_s, accel_rad_s2, CONTROL_PERIOD_S):
+        for fraction in trapezoid(float(np.abs(delta).max()), speed_rad_s, accel_rad_s2, CONTROL_PERIOD_S):
             self._servo_to(start + fraction * delta)
         return self._settle()
 
     def move_linear(self, pose: np.ndarray, speed_m_s: float, accel_m_s2: float) -> bool:
         """Straight TCP line (orientation interpolated on the geodesic); False when a waypoint has no IK."""
         start = dh_forward_kinematics(self._target)
-        start[:3, 3] += start[:3, :3] @ np.array(TOOL_OFFSET)
-        rot_delta = _rotation_log(pose[:3, :3] @ start[:3, :3].T)
+        start[:3, 3] += start[:3, :3] @ np.array(TOOL_OFFSET_M)
+        rot_delta = so3_log(pose[:3, :3] @ start[:3, :3].T)
         distance = float(np.linalg.norm(pose[:3, 3] - start[:3, 3]))
-        fractions = _trapezoid(max(distance, 1e-9), speed_m_s, accel_m_s2, CONTROL_PERIOD_S)
-        # IK at every IK_EVERY-th tick (and the last), joint-space interpolation between.
-        knots = np.unique(np.append(np.arange(0, len(fractions), IK_EVERY), len(fractions) - 1))
+        fractions = trapezoid(max(distance, 1e-9), speed_m_s, accel_m_s2, CONTROL_PERIOD_S)
         q_prev, previous_knot = self._target.copy(), -1
-        for knot in knots:
-            fraction = fractions[knot]
-            waypoint = np.eye(4)
-            waypoint[:3, :3] = _rotation_exp(fraction * rot_delta) @ start[:3, :3]
-            waypoint[:3, 3] = start[:3, 3] + fraction * (pose[:3, 3] - start[:3, 3])
+        for knot in ik_knots(len(fractions)):
+            waypoint = linear_waypoint(start, pose, rot_delta, fractions[knot])
             try:
-                q = solve_ik(waypoint, q_prev, tool_offset_m=TOOL_OFFSET, max_iterations=50)
+                q = solve_ik(waypoint, q_prev, tool_offset_m=TOOL_OFFSET_M, max_iterations=50)
             except ValueError:
                 return False
             for tick in range(previous_knot + 1, knot + 1):
@@ -288,8 +242,6 @@ class SimCamera:
         self.renderer = None
 
     def connect(self) -> None:
-        from v2f.sim.render import StereoRenderer
-
         if self.renderer is None:
             self.renderer = StereoRenderer(self.world.twin)
 
@@ -299,8 +251,6 @@ class SimCamera:
             self.renderer = None
 
     def intrinsics(self) -> Intrinsics:
-        from v2f.sim.render import camera_intrinsics
-
         data = camera_intrinsics(self.world.twin)
         pose = np.asarray(data["extrinsics"][CAMERAS[0]]["camera_to_world"])
         pose[:3, 3] -= self.world.base

@@ -16,6 +16,7 @@ import numpy as np
 from v2f.control.episode import EpisodeConfig
 from v2f.errors import InputError
 from v2f.hw.config import HardwareConfig
+from v2f.robot.gripper_2f85 import TCP_OFFSET_M, TOOL_OFFSET_M
 
 
 def run_hw_episode(hw: HardwareConfig, episode: EpisodeConfig, model, metadata: dict) -> dict:
@@ -72,7 +73,6 @@ def emulator_summary(host: str) -> dict:
 def handoff_checks(hw: HardwareConfig, episode: EpisodeConfig) -> list[dict]:
     """Do the twin and the cell agree on what the controller relies on? One row per check."""
     from v2f.hw.zed import StereoCalibration
-    from v2f.sim.gripper import TCP_OFFSET_M
     from v2f.sim.render import camera_intrinsics
     from v2f.sim.scene import CAMERAS
     from v2f.sim.snapshot import make_twin
@@ -83,8 +83,8 @@ def handoff_checks(hw: HardwareConfig, episode: EpisodeConfig) -> list[dict]:
         rows.append({"check": name, "ok": bool(ok), "twin": twin, "cell": cell, "note": note})
 
     tcp = np.asarray(hw.robot.tcp_offset_m, float)
-    check("TCP offset (m)", np.allclose(tcp, [0.0, 0.0, TCP_OFFSET_M], atol=1e-3), [0.0, 0.0, TCP_OFFSET_M],
-          tcp.tolist(), "the controller's IK and the twin use the fingertip centre 0.156 m along the flange z")  # fmt: skip
+    check("TCP offset (m)", np.allclose(tcp, TOOL_OFFSET_M, atol=1e-3), list(TOOL_OFFSET_M), tcp.tolist(),
+          f"the controller's IK and the twin use the fingertip centre {TCP_OFFSET_M} m along the flange z")
     s = episode.scene
     twin_k = {"width": s.camera_width, "height": s.camera_height, "fx": s.camera_fx, "fy": s.camera_fy,
               "cx": s.camera_cx, "cy": s.camera_cy, "baseline_m": s.camera_baseline_m}  # fmt: skip

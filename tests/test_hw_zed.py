@@ -14,7 +14,7 @@ from v2f.sim.config import SceneConfig
 from v2f.sim.snapshot import make_twin
 from v2f.vision.config import VisionConfig
 from v2f.vision.pipeline import measure_frame
-from v2f.vision.segment import make_segmenter
+from v2f.vision.segmenters import make_segmenter
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,8 @@ import pytest
 pytest.importorskip("torchvision")
 
 from v2f.vision.config import VisionConfig
-from v2f.vision.maskrcnn import LOSS_NAMES, MaskRCNNSegmenter, TrainConfig, train
+from v2f.vision.maskrcnn.segmenter import MaskRCNNSegmenter
+from v2f.vision.maskrcnn.training import LOSS_NAMES, TrainConfig, train
 from v2f.vision.segment import Instance
 
 

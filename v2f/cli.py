@@ -506,7 +506,7 @@ def cmd_vision_measure(args: argparse.Namespace) -> int:
     from v2f.vision.io import read_depth, read_intrinsics, read_rgb
     from v2f.vision.measure import stereo_depth
     from v2f.vision.pipeline import measure_frame
-    from v2f.vision.segment import make_segmenter
+    from v2f.vision.segmenters import make_segmenter
 
     config = _vision_config(args)
     intrinsics = read_intrinsics(args.intrinsics)
@@ -528,7 +528,8 @@ def cmd_vision_measure(args: argparse.Namespace) -> int:
 
 def cmd_vision_eval(args: argparse.Namespace) -> int:
     from v2f.io import atomic_write_text
-    from v2f.vision.evaluate import default_segmenters, evaluate_vision, summarise
+    from v2f.vision.evaluate import evaluate_vision, summarise
+    from v2f.vision.segmenters import default_segmenters
 
     config = _vision_config(args)
     frame = evaluate_vision(args.n, args.seed, config, default_segmenters(config), progress=not args.json)
@@ -546,7 +547,7 @@ def cmd_vision_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_vision_train(args: argparse.Namespace) -> int:
-    from v2f.vision.maskrcnn import TrainConfig, train
+    from v2f.vision.maskrcnn.training import TrainConfig, train
 
     config = TrainConfig(backbone=args.backbone, n_images=args.n_images, epochs=args.epochs,
                          batch_size=args.batch_size, learning_rate=args.lr, patience=args.patience,

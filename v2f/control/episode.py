@@ -24,7 +24,7 @@ from v2f.sim.scene import DateInstance, Twin
 from v2f.sim.snapshot import make_twin
 from v2f.vision.config import VisionConfig
 from v2f.vision.pipeline import measure_frame
-from v2f.vision.segment import make_segmenter
+from v2f.vision.segmenters import make_segmenter
 
 SLIP_THRESHOLD_M = 0.002  # fruit displacement relative to the pads that counts as slip
 DROP_THRESHOLD_M = 0.015

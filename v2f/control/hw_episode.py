@@ -23,7 +23,7 @@ def run_hw_episode(hw: HardwareConfig, episode: EpisodeConfig, model, metadata: 
     """The controller on the hardware backend behind the safety layer; the result as JSON."""
     from v2f.control.controller import GraspController
     from v2f.hw.backend import hw_robot
-    from v2f.vision.segment import make_segmenter
+    from v2f.vision.segmenters import make_segmenter
 
     robot, monitor = hw_robot(hw)
     controller = GraspController(robot, model, make_segmenter(episode.vision), episode.vision, episode.envelope,

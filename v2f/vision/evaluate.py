@@ -10,12 +10,11 @@ import numpy as np
 import pandas as pd
 
 from v2f.errors import InputError
-from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
 from v2f.vision.config import VisionConfig
 from v2f.vision.contour import contour_mask
-from v2f.vision.measure import Intrinsics
 from v2f.vision.pipeline import measure_frame
-from v2f.vision.segment import ClassicalSegmenter, Segmenter, mask_iou
+from v2f.vision.segment import Segmenter, mask_iou
+from v2f.vision.synthetic import randomised_scene, render_scene
 
 
 def boundary_f_score(predicted: np.ndarray, truth: np.ndarray, tolerance_px: float = 1.0) -> float:
@@ -36,34 +35,15 @@ def boundary_f_score(predicted: np.ndarray, truth: np.ndarray, tolerance_px: flo
     return 0.0 if precision + recall == 0 else 2 * precision * recall / (precision + recall)
 
 
-EVAL_STREAM, TRAINING_STREAM = 0, 1  # separate seed streams: training renders never appear in an evaluation
-
-
-def randomised_scene(index: int, seed: int, stream: int = EVAL_STREAM):
-    """A randomised scene: cultivar, hydration, yaw, camera position and light intensities."""
-    from v2f.sim.config import SceneConfig
-    from v2f.sim.snapshot import make_twin
-
-    rng = np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(stream, index)))
-    cultivar, hydration = str(rng.choice(CULTIVARS)), str(rng.choice(HYDRATION_STATES))
-    config = SceneConfig(camera_jitter_m=0.01, light_jitter=0.3)
-    fruit_seed = int(rng.integers(0, 2**31))
-    return make_twin(config, cultivar, hydration, fruit_seed, yaw_jitter_rad=np.radians(20.0))
-
-
 def evaluate_vision(n: int, seed: int, config: VisionConfig, segmenters: dict[str, Segmenter],
                     progress: bool = True) -> pd.DataFrame:  # fmt: skip
     """One row per (scene, segmenter, refinement) with IoU, boundary F, errors and latency."""
     from tqdm import tqdm
 
-    from v2f.sim.render import StereoRenderer, camera_intrinsics
-
     rows = []
     for index in tqdm(range(n), desc="vision eval", disable=not progress):
         twin = randomised_scene(index, seed)
-        with StereoRenderer(twin) as renderer:
-            rgb, depth, truth = renderer.rgb(), renderer.depth(), renderer.mask()
-        intrinsics = Intrinsics.from_json(camera_intrinsics(twin))
+        rgb, depth, truth, intrinsics = render_scene(twin)
         mesh = twin.date.mesh
         for name, segmenter in segmenters.items():
             for refine in (False, True):
@@ -109,12 +89,3 @@ def summarise(frame: pd.DataFrame) -> pd.DataFrame:
     table = pd.concat(parts).reset_index()
     rate = frame.groupby(["segmenter", "refined"]).detected.mean().rename("detection_rate").reset_index()
     return table.merge(rate, on=["segmenter", "refined"])
-
-
-def default_segmenters(config: VisionConfig) -> dict[str, Segmenter]:
-    segmenters: dict[str, Segmenter] = {"classical": ClassicalSegmenter(config)}
-    if config.maskrcnn_weights:
-        from v2f.vision.maskrcnn import MaskRCNNSegmenter
-
-        segmenters["maskrcnn"] = MaskRCNNSegmenter.from_checkpoint(config)
-    return segmenters

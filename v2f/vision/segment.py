@@ -2,7 +2,7 @@
 
 `ClassicalSegmenter` (OpenCV, the CPU default) thresholds saturation and darkness: date skins are saturated
 (Barhi, Sagai) or dark (Ajwa) while the table, the stand and the shadows are light or grey.
-`MaskRCNNSegmenter` (torchvision) is in `maskrcnn.py`.
+`MaskRCNNSegmenter` (torchvision) is in `maskrcnn/segmenter.py`; `segmenters.py` picks one from the config.
 """
 
 from __future__ import annotations
@@ -83,11 +83,3 @@ def _fill_holes(mask: np.ndarray) -> np.ndarray:
     filled = np.zeros(mask.shape, np.uint8)
     cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
     return filled.astype(bool)
-
-
-def make_segmenter(config: VisionConfig) -> Segmenter:
-    if config.segmenter == "maskrcnn":
-        from v2f.vision.maskrcnn import MaskRCNNSegmenter
-
-        return MaskRCNNSegmenter.from_checkpoint(config)
-    return ClassicalSegmenter(config)

@@ -1,14 +1,8 @@
-"""Mask R-CNN (torchvision) for dates: training on the twin's renders and their ground-truth masks, checkpoints,
-and a `Segmenter` for the pipeline.
-
-ResNet-50 FPN as in the paper's Table II; ResNet-18 FPN is the lighter CPU option. Weights start random unless the
-user gives a local file (COCO weights, say): nothing is downloaded. The paper's optimiser: SGD, lr 0.001,
-momentum 0.9, weight decay 5e-4, batch 2, mask-loss weight 1.5, early stopping after 5 epochs without improvement.
-"""
+"""Training Mask R-CNN on the twin's renders: every loss component logged per epoch, best.pt (lowest validation
+loss) and last.pt kept, early stopping."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -16,20 +10,11 @@ import numpy as np
 
 from v2f.errors import InputError
 from v2f.io import atomic_write, atomic_write_json, atomic_write_text
-from v2f.vision.config import VisionConfig
-from v2f.vision.segment import Instance, non_maximum_suppression
+from v2f.vision.maskrcnn.model import BACKBONES, build_model, image_tensor, require_torchvision
+from v2f.vision.synthetic import render_training_set
 
-BACKBONES = ("resnet50", "resnet18")
 GRADIENT_CLIP = 10.0
 LOSS_NAMES = ("loss_classifier", "loss_box_reg", "loss_mask", "loss_objectness", "loss_rpn_box_reg")
-
-
-def _torchvision():
-    try:
-        import torchvision
-    except ImportError:
-        raise InputError("Mask R-CNN needs torchvision: pip install 'v2f[vision]'") from None
-    return torchvision
 
 
 @dataclass(frozen=True)
@@ -59,43 +44,6 @@ class TrainConfig:
             raise InputError(f"--init-weights: {self.init_weights}: no such file")
 
 
-def build_model(backbone: str, image_size: tuple[int, int]):
-    """Mask R-CNN with 2 classes (background, date) sized for images of (height, width)."""
-    _torchvision()
-    import torch
-    from torchvision.models.detection import MaskRCNN
-    from torchvision.models.detection.backbone_utils import resnet_fpn_backbone
-
-    height, width = image_size
-    # Trainable batch norm: frozen statistics only suit pretrained weights, and from random weights the activations
-    # of a frozen-norm ResNet blow up.
-    body = resnet_fpn_backbone(backbone_name=backbone, weights=None, trainable_layers=5, norm_layer=torch.nn.BatchNorm2d)
-    return MaskRCNN(body, num_classes=2, min_size=min(height, width), max_size=max(height, width))
-
-
-def render_training_set(n_images: int, seed: int, scale: float, progress: bool = True):
-    """(images, masks) from randomised twin scenes (the eval's randomisation, on its own seed stream)."""
-    _torchvision()  # a clear error before the renders when it is missing
-    import cv2
-    from tqdm import tqdm
-
-    from v2f.sim.render import StereoRenderer
-    from v2f.vision.evaluate import TRAINING_STREAM, randomised_scene
-
-    images, masks = [], []
-    for index in tqdm(range(n_images), desc="rendering", disable=not progress):
-        twin = randomised_scene(index, seed, TRAINING_STREAM)
-        with StereoRenderer(twin) as renderer:
-            rgb, mask = renderer.rgb(), renderer.mask()
-        if scale != 1.0:
-            size = (round(rgb.shape[1] * scale), round(rgb.shape[0] * scale))
-            rgb = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
-            mask = cv2.resize(mask.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST).astype(bool)
-        images.append(rgb)
-        masks.append(mask)
-    return images, masks
-
-
 def _target(mask: np.ndarray):
     import torch
 
@@ -106,12 +54,6 @@ def _target(mask: np.ndarray):
         "labels": torch.tensor([1], dtype=torch.int64),
         "masks": torch.from_numpy(mask[None].astype(np.uint8)),
     }
-
-
-def _tensor(rgb: np.ndarray):
-    import torch
-
-    return torch.from_numpy(rgb).permute(2, 0, 1).float() / 255.0
 
 
 def _epoch_losses(model, images, masks, order, batch_size, optimizer, weight) -> dict[str, float]:
@@ -127,7 +69,7 @@ def _epoch_losses(model, images, masks, order, batch_size, optimizer, weight) ->
     totals = dict.fromkeys(LOSS_NAMES, 0.0)
     for start in range(0, len(order), batch_size):
         batch = order[start : start + batch_size]
-        inputs = [_tensor(images[i]) for i in batch]
+        inputs = [image_tensor(images[i]) for i in batch]
         targets = [_target(masks[i]) for i in batch]
         with torch.set_grad_enabled(optimizer is not None):
             losses = model(inputs, targets)
@@ -148,6 +90,7 @@ def train(config: TrainConfig, out: Path, progress: bool = True) -> list[dict]:
     import torch
 
     config.validate()
+    require_torchvision()  # a clear error before the renders when it is missing
     torch.manual_seed(config.seed)
     images, masks = render_training_set(config.n_images, config.seed, config.image_scale, progress)
     rng = np.random.default_rng(config.seed)
@@ -200,39 +143,3 @@ def _write_history(out: Path, history: list[dict]) -> None:
     keys = list(history[0])
     lines = [",".join(keys)] + [",".join(f"{row[k]:.6g}" for k in keys) for row in history]
     atomic_write_text(out / "history.csv", "\n".join(lines) + "\n")
-
-
-class MaskRCNNSegmenter:
-    def __init__(self, model, config: VisionConfig) -> None:
-        self.model = model.eval()
-        self.config = config
-
-    @classmethod
-    def from_checkpoint(cls, config: VisionConfig) -> MaskRCNNSegmenter:
-        import torch
-
-        path = Path(config.maskrcnn_weights)
-        if path.is_dir():
-            path = path / "best.pt"
-        if not path.is_file() or not path.with_suffix(".json").is_file():
-            raise InputError(f"maskrcnn_weights: {path}: no checkpoint (train one with `v2f vision train`)")
-        meta = json.loads(path.with_suffix(".json").read_text())
-        model = build_model(meta["train"]["backbone"], tuple(meta["image_size"]))
-        try:
-            model.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
-        except (RuntimeError, ValueError) as exc:
-            raise InputError(f"maskrcnn_weights: {path}: not a compatible checkpoint ({exc})") from None
-        return cls(model, config)
-
-    def segment(self, rgb: np.ndarray) -> list[Instance]:
-        import torch
-
-        with torch.no_grad():
-            (output,) = self.model([_tensor(rgb)])
-        instances = [
-            Instance(mask=(m[0] > 0.5).numpy(), score=float(s))
-            for m, s in zip(output["masks"], output["scores"], strict=True)
-            if float(s) >= self.config.score_threshold
-        ]
-        instances = [i for i in instances if i.area_px >= self.config.min_area_px]
-        return non_maximum_suppression(instances, self.config.nms_iou)

@@ -18,7 +18,7 @@ def test_slip_margin_is_one_at_the_minimum():
 def test_paper_volume_equals_prolate_spheroid():
     y0, z0 = 0.027, 0.035
     area = geometry.projected_area_m2(y0, z0)
-    assert geometry.paper_volume_m3(area, y0) == pytest.approx(geometry.prolate_volume_m3(y0, z0), rel=1e-12)
+    assert geometry.paper_volume(area, y0) == pytest.approx(geometry.prolate_volume_m3(y0, z0), rel=1e-12)
 
 
 def test_pinch_radii_of_a_sphere():

@@ -205,14 +205,11 @@ def cmd_ablate_alpha(args: argparse.Namespace) -> int:
 
 
 def _measurement_row(args: argparse.Namespace, metadata: dict) -> dict:
-    from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
+    from v2f.lab.priors import check_group
+    from v2f.model.features import prior_eps_y
+    from v2f.physics.geometry import paper_volume
 
-    if args.cultivar not in CULTIVARS:
-        raise InputError(f"--cultivar: unknown cultivar {args.cultivar!r} (expected one of {', '.join(CULTIVARS)})")
-    if args.hydration not in HYDRATION_STATES:
-        raise InputError(
-            f"--hydration: unknown state {args.hydration!r} (expected one of {', '.join(HYDRATION_STATES)})"
-        )
+    check_group(args.cultivar, args.hydration)
     row = {"date_type": args.cultivar, "hydration_state": args.hydration}
     if args.measurement is not None:
         try:
@@ -236,14 +233,13 @@ def _measurement_row(args: argparse.Namespace, metadata: dict) -> dict:
         value = row[key]
         if not isinstance(value, int | float) or not value > 0 or value != value or value == float("inf"):
             raise InputError(f"{key}: must be a positive finite number, got {value!r}")
-    row.setdefault("V0_cm3", 2.0 / 3.0 * row["A0_cm2"] * row["Y0_cm"])
+    row.setdefault("V0_cm3", float(paper_volume(row["A0_cm2"], row["Y0_cm"])))
     if args.eps_y is not None:
         if not args.eps_y > 0:
             raise InputError(f"--eps-y: must be a positive percentage, got {args.eps_y}")
         row["eps_y"] = args.eps_y
     else:
-        prior = metadata["eps_y_prior"]
-        row["eps_y"] = prior["by_group"].get(f"{args.cultivar}/{args.hydration}", prior["by_cultivar"][args.cultivar])
+        row["eps_y"] = prior_eps_y(metadata["eps_y_prior"], args.cultivar, args.hydration)
     return row
 
 

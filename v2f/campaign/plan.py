@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from v2f.errors import InputError
-from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
+from v2f.lab.priors import CULTIVARS, HYDRATION_STATES, check_group
 
 
 @dataclass(frozen=True)
@@ -36,12 +37,8 @@ class CampaignConfig:
         return config
 
     def validate(self, source: str = "campaign") -> None:
-        for c in self.cultivars:
-            if c not in CULTIVARS:
-                raise InputError(f"{source}: unknown cultivar {c!r}")
-        for h in self.hydrations:
-            if h not in HYDRATION_STATES:
-                raise InputError(f"{source}: unknown hydration state {h!r}")
+        for c, h in itertools.product(self.cultivars, self.hydrations):
+            check_group(c, h, source)
         if self.fruits_per_cell < 1 or not self.safety_factors:
             raise InputError(f"{source}: fruits_per_cell must be at least 1 and safety_factors not empty")
         for lo, hi in (self.friction_range, self.mass_scale_range, self.stiffness_scale_range):

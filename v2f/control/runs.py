@@ -18,6 +18,7 @@ from v2f.control.controller import ControllerConfig
 from v2f.control.episode import EpisodeConfig, EpisodeResult, run_episode
 from v2f.errors import InputError
 from v2f.io import atomic_write, atomic_write_json
+from v2f.lab.priors import check_group
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.sim.config import SceneConfig
 from v2f.vision.config import VisionConfig
@@ -29,12 +30,7 @@ SECTIONS = {"scene": SceneConfig, "vision": VisionConfig, "envelope": GraspEnvel
 def episode_config(cultivar: str, hydration: str, seed: int, toml: Path | None = None,
                    overrides: list[str] | None = None) -> EpisodeConfig:  # fmt: skip
     """The episode's configuration: defaults, then the TOML file's sections, then `section.key=value` overrides."""
-    from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
-
-    if cultivar not in CULTIVARS:
-        raise InputError(f"--cultivar: unknown cultivar {cultivar!r} (known: {', '.join(CULTIVARS)})")
-    if hydration not in HYDRATION_STATES:
-        raise InputError(f"--hydration: unknown state {hydration!r} (known: {', '.join(HYDRATION_STATES)})")
+    check_group(cultivar, hydration)
     defaults = EpisodeConfig()
     parts = build_sections({name: getattr(defaults, name) for name in SECTIONS}, toml, overrides)
     source = str(toml) if toml else "config"

@@ -21,7 +21,7 @@ from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
 from v2f.lab.sampling import FruitSample, draw_fruit, material_of, sample_rng
 from v2f.physics.asae import asae_modulus_two_plate_pa
 from v2f.physics.fruit import FruitBody
-from v2f.physics.geometry import pinch_radii_m
+from v2f.physics.geometry import paper_volume, pinch_radii_m
 
 LABEL_COLUMNS = ("sample_id", "date_type", "hydration_state")
 NUMERIC_COLUMNS = ("Y0_cm", "Z0_cm", "A0_cm2", "V0_cm3", "eps_y", "E_kPa", "nu", "stress_y_kPa")
@@ -49,7 +49,7 @@ def _measure(
         "Y0_cm": width * 100.0,
         "Z0_cm": length * 100.0,
         "A0_cm2": area * 1e4,
-        "V0_cm3": 2.0 / 3.0 * area * width * 1e6,
+        "V0_cm3": float(paper_volume(area, width)) * 1e6,
         "eps_y": 100.0 * points.bioyield.deformation_m / width,
         "E_kPa": modulus / 1e3,
         "nu": nu,

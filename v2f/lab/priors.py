@@ -14,8 +14,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from v2f.errors import InputError
+
 CULTIVARS: tuple[str, ...] = ("Ajwa", "Barhi", "Sagai")
 HYDRATION_STATES: tuple[str, ...] = ("Dried", "Moistened", "Normal")
+
+
+def check_group(cultivar: str, hydration: str, source: str = "") -> None:
+    """InputError unless the lab knows the cultivar and the hydration state; the message names `source` (or
+    --cultivar / --hydration)."""
+    if cultivar not in CULTIVARS:
+        raise InputError(f"{source or '--cultivar'}: unknown cultivar {cultivar!r} (known: {', '.join(CULTIVARS)})")
+    if hydration not in HYDRATION_STATES:
+        raise InputError(f"{source or '--hydration'}: unknown hydration state {hydration!r} (known: "
+                         f"{', '.join(HYDRATION_STATES)})")  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -13,9 +13,10 @@ def projected_area_m2(width_m: ArrayLike, length_m: ArrayLike) -> FloatArray:
     return np.pi / 4.0 * np.asarray(width_m, float) * np.asarray(length_m, float)
 
 
-def paper_volume_m3(projected_area: ArrayLike, width_m: ArrayLike) -> FloatArray:
-    """The paper's volume V0 = 2/3 A0 Y0 (the prolate spheroid's volume when A0 is its projected ellipse)."""
-    return 2.0 / 3.0 * np.asarray(projected_area, float) * np.asarray(width_m, float)
+def paper_volume(projected_area: ArrayLike, width: ArrayLike) -> FloatArray:
+    """The paper's volume V0 = 2/3 A0 Y0 (the prolate spheroid's volume when A0 is its projected ellipse), in the
+    cube of the length unit of the inputs (m2 and m give m3, cm2 and cm give cm3)."""
+    return 2.0 / 3.0 * np.asarray(projected_area, float) * np.asarray(width, float)
 
 
 def prolate_volume_m3(width_m: ArrayLike, length_m: ArrayLike) -> FloatArray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 import v2f.sim  # noqa: F401  (GL backend first)
@@ -38,8 +39,6 @@ class StereoRenderer:
     """One offscreen context at the cameras' resolution; collision geoms and sites are hidden."""
 
     def __init__(self, twin: Twin) -> None:
-        import mujoco
-
         self.twin = twin
         self.renderer = mujoco.Renderer(twin.model, twin.config.camera_height, twin.config.camera_width)
         self.option = mujoco.MjvOption()
@@ -73,7 +72,5 @@ class StereoRenderer:
         return self._render(camera, "depth").astype(np.float32)
 
     def mask(self, camera: str = CAMERAS[0]) -> np.ndarray:
-        import mujoco
-
         seg = self._render(camera, "segmentation")
         return (seg[:, :, 1] == int(mujoco.mjtObj.mjOBJ_GEOM)) & (seg[:, :, 0] == self.twin.ids.date_visual)

@@ -5,14 +5,14 @@ from __future__ import annotations
 from dataclasses import asdict, replace
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 import v2f.sim  # noqa: F401  (GL backend first)
-from v2f.errors import InputError
 from v2f.io import atomic_write, atomic_write_json, atomic_write_text
-from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
+from v2f.lab.priors import check_group
 from v2f.lab.sampling import draw_fruit, sample_rng
-from v2f.physics.geometry import paper_volume_m3
+from v2f.physics.geometry import paper_volume
 from v2f.sim.config import SceneConfig
 from v2f.sim.render import StereoRenderer, camera_intrinsics
 from v2f.sim.scene import CAMERAS, Twin, place_date_on_stand
@@ -23,12 +23,7 @@ SETTLE_S = 0.3  # let the date come to rest on the stand before the picture
 def make_twin(config: SceneConfig, cultivar: str, hydration: str, seed: int, yaw_jitter_rad: float = 0.0,
               smooth: bool = False) -> Twin:  # fmt: skip
     """The scene for fruit 0 of `seed` in a (cultivar, hydration) group, settled on the pick stand."""
-    import mujoco
-
-    if cultivar not in CULTIVARS:
-        raise InputError(f"--cultivar: unknown cultivar {cultivar!r} (known: {', '.join(CULTIVARS)})")
-    if hydration not in HYDRATION_STATES:
-        raise InputError(f"--hydration: unknown state {hydration!r} (known: {', '.join(HYDRATION_STATES)})")
+    check_group(cultivar, hydration)
     sample = draw_fruit(sample_rng(seed, 0), cultivar, hydration)
     if config.stiffness_scale != 1.0:
         sample = replace(sample, relaxed_modulus_pa=sample.relaxed_modulus_pa * config.stiffness_scale)
@@ -53,7 +48,7 @@ def ground_truth(twin: Twin, seed: int) -> dict:
         "Y0_cm": mesh.width_m * 100,
         "Z0_cm": mesh.length_m * 100,
         "A0_cm2": area * 1e4,
-        "V0_cm3": float(paper_volume_m3(area, mesh.width_m)) * 1e6,
+        "V0_cm3": float(paper_volume(area, mesh.width_m)) * 1e6,
         "thickness_cm": mesh.thickness_m * 100,
         "mesh_volume_cm3": mesh.volume_m3() * 1e6,
         "mass_g": sample.mass_kg * 1e3,
@@ -103,8 +98,6 @@ def render_to_dir(twin: Twin, seed: int, out: Path) -> list[Path]:
 
 def export_scene(twin: Twin, out: Path) -> Path:
     """Write scene.xml and its mesh and texture files; stock MuJoCo opens the result."""
-    import mujoco
-
     out.mkdir(parents=True, exist_ok=True)
     for name, payload in twin.assets.items():
         atomic_write(out / name, lambda tmp, payload=payload: tmp.write_bytes(payload))

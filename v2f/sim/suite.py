@@ -15,13 +15,15 @@ stand.
 from __future__ import annotations
 
 import collections
+import itertools
 from dataclasses import asdict, dataclass, field
 
+import mujoco as mj  # dm_control's `mujoco` below is its bindings module
 import numpy as np
 
 import v2f.sim  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from v2f.errors import InputError
-from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
+from v2f.lab.priors import CULTIVARS, HYDRATION_STATES, check_group
 from v2f.lab.sampling import material_of
 from v2f.physics.fruit import FruitBody
 from v2f.robot.grasp import side_grasp_pose
@@ -66,11 +68,10 @@ class GraspTaskConfig:
     pixel_height: int = 94
 
     def validate(self, source: str = "task") -> None:
-        unknown = [c for c in self.cultivars if c not in CULTIVARS] + [
-            h for h in self.hydrations if h not in HYDRATION_STATES
-        ]
-        if not self.cultivars or not self.hydrations or unknown:
-            raise InputError(f"{source}: cultivars and hydrations must name known groups, got {unknown or 'none'}")
+        if not self.cultivars or not self.hydrations:
+            raise InputError(f"{source}: cultivars and hydrations must name known groups, got none")
+        for c, h in itertools.product(self.cultivars, self.hydrations):
+            check_group(c, h, source)
         if self.control_timestep_s < CONTROL_PERIOD_S or self.time_limit_s <= 0:
             raise InputError(f"{source}: control_timestep_s must be >= {CONTROL_PERIOD_S} s and time_limit_s > 0")
         if self.max_joint_speed_rad_s <= 0 or self.lift_height_m <= 0 or not 0 < self.gentle_fraction < 1:
@@ -162,8 +163,6 @@ class DamageAwareGrasp(base.Task):
 
     def load_twin(self, physics: GraspPhysics, twin: Twin) -> None:
         """Put `twin`'s fruit, calibrated contact and settled state into `physics`."""
-        import mujoco as mj
-
         physics.reload_from_xml_string(twin.spec.to_xml(), twin.assets)
         # The XML keeps six significant digits; the calibrated contact goes in exactly.
         physics.model.pair_solref[:] = twin.model.pair_solref

@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from v2f.errors import InputError
+from v2f.physics.geometry import paper_volume
 from v2f.robot.camera import Intrinsics
 from v2f.vision.contour import fourier_smooth, polygon_area
 
@@ -129,7 +130,7 @@ def measure_contour(contour: np.ndarray, mask: np.ndarray, depth: np.ndarray, in
         Y0_cm=width * 100,
         Z0_cm=length * 100,
         A0_cm2=area * 1e4,
-        V0_cm3=2.0 / 3.0 * area * width * 1e6,
+        V0_cm3=float(paper_volume(area, width)) * 1e6,
         orientation_deg=orientation,
         centre_m=tuple(float(v) for v in centre),
         top_depth_m=top_depth,

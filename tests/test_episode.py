@@ -30,10 +30,10 @@ def test_an_episode_per_cultivar_succeeds(small_model, cultivar):
     result = run_episode(EpisodeConfig(cultivar=cultivar, seed=3), *small_model, rescan_deformed=False)
     c = result.checks
     assert result.log.outcome == "placed", result.log.events
-    assert c["success"] and not c["slip"] and not c["damage"] and c["slip_margin"] > 1.0
+    assert c.success and not c.slip and not c.damage and c.slip_margin > 1.0
     # The closing loop stops near the set-point: within one POS count's force (bounded overshoot).
     assert abs(result.log.hold_force_n - result.log.setpoint.F_set_N) < 0.1
-    assert 0 < c["residual_mm"] < c["bioyield_deformation_mm"]
+    assert 0 < c.residual_mm < c.bioyield_deformation_mm
 
 
 def test_half_the_coulomb_minimum_slips(small_model):
@@ -43,15 +43,15 @@ def test_half_the_coulomb_minimum_slips(small_model):
                                              base.envelope.max_acceleration_m_s2))  # fmt: skip
     config = replace(base, controller=replace(base.controller, force_override_n=0.5 * minimum))
     result = run_episode(config, *small_model, rescan_deformed=False)
-    assert result.checks["slip_margin"] < 1.0 and not result.checks["coulomb_ok"]
-    assert result.checks["slip"] and not result.checks["success"]
+    assert result.checks.slip_margin < 1.0 and not result.checks.coulomb_ok
+    assert result.checks.slip and not result.checks.success
 
 
 def test_far_above_bioyield_fires_the_damage_check(small_model):
     base = EpisodeConfig(cultivar="Barhi", seed=3)
     config = replace(base, controller=replace(base.controller, force_override_n=3.0, hard_force_limit_n=20.0))
     result = run_episode(config, *small_model, rescan_deformed=False)
-    assert result.checks["damage"] and result.checks["bioyield_margin"] < 1.0 and not result.checks["success"]
+    assert result.checks.damage and result.checks.bioyield_margin < 1.0 and not result.checks.success
 
 
 def test_over_force_opens_the_gripper_and_reports(small_model):

@@ -307,7 +307,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     save_run(result, model_dir, out)
     print(json.dumps(result.table_row()))
     print(f"wrote {out}: run.json, result.json, states.npz, episode.rrd")
-    return 0 if result.checks.get("success") else 1
+    return 0 if result.checks.success else 1
 
 
 def _run_hw(args: argparse.Namespace, config, hw_overrides: list[str]) -> int:
@@ -329,10 +329,10 @@ def _run_hw(args: argparse.Namespace, config, hw_overrides: list[str]) -> int:
             # The cell's own safety limits (from --config, else the defaults) apply to the dry run too.
             safety_overrides = [o for o in hw_overrides if o.startswith("safety.")]
             hw = replace(hw, safety=load_hw_config(args.config or generated, safety_overrides).safety)
-            result = run_hw_episode(hw, config, model, metadata)
+            result = run_hw_episode(hw, config, model, metadata).to_json()
             result["emulator"] = emulator_summary(args.emulator_host)
     else:
-        result = run_hw_episode(load_hw_config(args.config, hw_overrides), config, model, metadata)
+        result = run_hw_episode(load_hw_config(args.config, hw_overrides), config, model, metadata).to_json()
     result["model"] = str(model_dir)
     atomic_write_json(out / "result.json", result)
     log = result["log"]
@@ -399,7 +399,7 @@ def cmd_handoff(args: argparse.Namespace) -> int:
     save_run(twin, model_dir, out / "twin")
     report["twin"] = twin.table_row() | {"outcome": twin.log.outcome, "reason": twin.log.reason}
     print(f"twin: {json.dumps(report['twin'])}")
-    ok = bool(twin.checks.get("success"))
+    ok = twin.checks.success
     if ok and args.run_hw:
         hw_args = argparse.Namespace(**(vars(args) | {"out": out / "hw", "backend": "hw"}))
         status = _run_hw(hw_args, config, hw_overrides)
@@ -470,7 +470,6 @@ def cmd_sim_rollout(args: argparse.Namespace) -> int:
     parts = build_sections(defaults, args.config, args.set)
     source = str(args.config) if args.config else "config"
     parts["task"].validate(source)
-    parts["scene"].validate(source)
     out = _run_dir(args.out)
     model = metadata = model_dir = None
     if args.policy == "v2f":

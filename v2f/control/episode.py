@@ -13,11 +13,11 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 import v2f.sim  # noqa: F401  (GL backend first)
+from v2f.control.checks import EpisodeChecks, grip_checks
 from v2f.control.controller import ControllerConfig, EpisodeLog, GraspController
 from v2f.lab.sampling import material_of
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.fruit import FruitBody
-from v2f.physics.slip import slip_margin
 from v2f.sim.backend import SimWorld, sim_robot
 from v2f.sim.config import SceneConfig
 from v2f.sim.scene import DateInstance, Twin
@@ -48,23 +48,24 @@ class EpisodeResult:
     config: EpisodeConfig
     log: EpisodeLog
     world: SimWorld
-    checks: dict
+    checks: EpisodeChecks
 
     def table_row(self) -> dict:
         c, s = self.checks, self.log.setpoint
+        nan = float("nan")
         return {
             "cultivar": self.config.cultivar,
             "hydration": self.config.hydration,
             "area_cm2": round(self.log.measurement.A0_cm2, 3) if self.log.measurement else float("nan"),
             "predicted_force_N": round(s.F_set_N, 3) if s else float("nan"),
-            "residual_mm": round(c.get("residual_mm", float("nan")), 4),
-            "slip_margin": round(c.get("slip_margin", float("nan")), 3),
-            "bioyield_margin": round(c.get("bioyield_margin", float("nan")), 3),
-            "success": bool(c.get("success", False)),
+            "residual_mm": round(nan if c.residual_mm is None else c.residual_mm, 4),
+            "slip_margin": round(nan if c.slip_margin is None else c.slip_margin, 3),
+            "bioyield_margin": round(nan if c.bioyield_margin is None else c.bioyield_margin, 3),
+            "success": c.success,
         }
 
     def to_json(self) -> dict:
-        return {"config": asdict(self.config), "log": self.log.to_json(), "checks": self.checks,
+        return {"config": asdict(self.config), "log": self.log.to_json(), "checks": self.checks.to_json(),
                 "table_row": self.table_row()}  # fmt: skip
 
 
@@ -107,7 +108,7 @@ def residual_deformation_m(world: SimWorld, fruit: FruitBody, release_s: float, 
 
 
 def rescan_residual_mm(world: SimWorld, date: DateInstance, set_per_side_m: float, vision: VisionConfig,
-                       segmenter) -> float | None:  # fmt: skip
+                       segmenter) -> float:  # fmt: skip
     """L0 - L_after across the pinch axis: the intact and the flattened mesh rendered at the fruit's final pose."""
     import mujoco
 
@@ -147,18 +148,13 @@ def run_episode(config: EpisodeConfig, model, metadata: dict, segmenter=None, re
     return EpisodeResult(config, log, world, checks)
 
 
-def judge(log: EpisodeLog, world: SimWorld, twin: Twin, config: EpisodeConfig, segmenter, rescan_deformed: bool):
+def judge(log: EpisodeLog, world: SimWorld, twin: Twin, config: EpisodeConfig, segmenter,
+          rescan_deformed: bool) -> EpisodeChecks:  # fmt: skip
     sample = twin.date.sample
     fruit = FruitBody(sample.width_m, sample.length_m, material_of([sample]))
-    checks: dict = {"outcome": log.outcome, "reason": log.reason}
-    if log.setpoint is None or log.outcome == "refused":
-        checks["success"] = False
-        return checks
-    mass = log.setpoint.mass_g / 1000
-    checks["hold_force_N"] = log.hold_force_n
-    checks["slip_margin"] = float(slip_margin(log.hold_force_n, mass, config.envelope.friction_coefficient,
-                                              config.envelope.max_acceleration_m_s2))  # fmt: skip
-    checks["coulomb_ok"] = checks["slip_margin"] >= 1.0
+    checks = grip_checks(log, config.envelope)
+    if not checks:
+        return EpisodeChecks(log.outcome, log.reason)
     slip_max, slip_end = simulated_slip_m(log, world)
     checks["simulated_slip_mm"] = slip_max * 1e3
     checks["slip"] = slip_max > SLIP_THRESHOLD_M
@@ -179,6 +175,5 @@ def judge(log: EpisodeLog, world: SimWorld, twin: Twin, config: EpisodeConfig, s
         if rescan_deformed and log.outcome == "placed":
             checks["rescan_residual_mm"] = rescan_residual_mm(world, twin.date, residual / 2, config.vision,
                                                               segmenter)  # fmt: skip
-    checks["success"] = bool(log.outcome == "placed" and not checks["slip"] and not checks["drop"]
-                             and not checks["damage"])  # fmt: skip
-    return checks
+    success = bool(log.outcome == "placed" and not checks["slip"] and not checks["drop"] and not checks["damage"])
+    return EpisodeChecks(log.outcome, log.reason, **checks, success=success)

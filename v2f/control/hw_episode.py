@@ -8,22 +8,40 @@ import json
 import subprocess
 import sys
 from contextlib import contextmanager
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from v2f.control.checks import EpisodeChecks, grip_checks
+from v2f.control.controller import EpisodeLog, GraspController
 from v2f.control.episode import EpisodeConfig
 from v2f.errors import InputError
 from v2f.hw.config import HardwareConfig
 from v2f.robot.gripper_2f85 import TCP_OFFSET_M, TOOL_OFFSET_M
+from v2f.vision.segmenters import make_segmenter
 
 
-def run_hw_episode(hw: HardwareConfig, episode: EpisodeConfig, model, metadata: dict) -> dict:
-    """The controller on the hardware backend behind the safety layer; the result as JSON."""
-    from v2f.control.controller import GraspController
+@dataclass(frozen=True)
+class HwEpisodeResult:
+    """One episode on the cell: what the controller did, what the safety layer tripped on, and the checks the cell
+    can make (no twin to measure slip or damage in)."""
+
+    hardware: HardwareConfig
+    episode: EpisodeConfig
+    log: EpisodeLog
+    safety: list[dict]
+    checks: EpisodeChecks
+
+    def to_json(self) -> dict:
+        hardware = dataclasses.asdict(replace(self.hardware, source=None)) | {"source": str(self.hardware.source)}
+        return {"backend": "hw", "hardware": hardware, "episode": dataclasses.asdict(self.episode),
+                "log": self.log.to_json(), "safety": self.safety, "checks": self.checks.to_json()}  # fmt: skip
+
+
+def run_hw_episode(hw: HardwareConfig, episode: EpisodeConfig, model, metadata: dict) -> HwEpisodeResult:
+    """The controller on the hardware backend behind the safety layer."""
     from v2f.hw.backend import hw_robot
-    from v2f.vision.segmenters import make_segmenter
 
     robot, monitor = hw_robot(hw)
     controller = GraspController(robot, model, make_segmenter(episode.vision), episode.vision, episode.envelope,
@@ -36,8 +54,9 @@ def run_hw_episode(hw: HardwareConfig, episode: EpisodeConfig, model, metadata: 
                 device.disconnect()
             except Exception as exc:  # a dead device cannot be closed cleanly; nothing else to do
                 controller.log.events.append(f"disconnect: {exc}")
-    return {"backend": "hw", "hardware": dataclasses.asdict(replace(hw, source=None)) | {"source": str(hw.source)},
-            "episode": dataclasses.asdict(episode), "log": log.to_json(), "safety": monitor.to_json()}  # fmt: skip
+    checks = EpisodeChecks(log.outcome, log.reason, **grip_checks(log, episode.envelope),
+                           success=log.outcome == "placed")  # fmt: skip
+    return HwEpisodeResult(hw, episode, log, monitor.to_json(), checks)
 
 
 @contextmanager

@@ -34,7 +34,6 @@ def episode_config(cultivar: str, hydration: str, seed: int, toml: Path | None =
     defaults = EpisodeConfig()
     parts = build_sections({name: getattr(defaults, name) for name in SECTIONS}, toml, overrides)
     source = str(toml) if toml else "config"
-    parts["scene"].validate(source)
     parts["vision"].validate(source)
     parts["controller"].validate()
     return EpisodeConfig(cultivar=cultivar, hydration=hydration, seed=seed, **parts)

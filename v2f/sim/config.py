@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from v2f.errors import InputError
+
 
 @dataclass(frozen=True)
 class SceneConfig:
@@ -37,9 +39,9 @@ class SceneConfig:
     light_jitter: float = 0.0  # random relative change of the light intensities
     shadows: bool = True
 
-    def validate(self, source: str = "scene") -> None:
-        from v2f.errors import InputError
-
+    def __post_init__(self) -> None:
+        """Every scene is checked once, where it is made (from TOML, --set or code)."""
+        source = "scene"
         if not 1e-4 <= self.timestep_s <= 5e-3:
             raise InputError(f"{source}: timestep_s must lie in [1e-4, 5e-3] s, got {self.timestep_s}")
         if self.camera_width < 16 or self.camera_height < 16 or self.camera_fx <= 0 or self.camera_fy <= 0:

@@ -162,7 +162,6 @@ def add_date(spec, assets: dict[str, bytes], date: DateInstance, config: SceneCo
 
 def build_spec(config: SceneConfig, date: DateInstance | None, rng: np.random.Generator):
     """The assembled scene as (MjSpec, assets)."""
-    config.validate()
     spec = mujoco.MjSpec()
     spec.modelname = "v2f_twin"
     spec.compiler.degree = False

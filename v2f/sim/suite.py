@@ -144,7 +144,6 @@ class DamageAwareGrasp(base.Task):
 
     def __init__(self, config: GraspTaskConfig, scene: SceneConfig, random=None) -> None:
         config.validate()
-        scene.validate()
         super().__init__(random=random)
         self.config, self.scene = config, scene
         self.fruit: EpisodeFruit | None = None

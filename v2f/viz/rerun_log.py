@@ -81,7 +81,7 @@ def log_episode(rec, name: str, result) -> None:
         rec.set_time("sim_time", duration=times.get("rescan", 0.0))
         log_vision(rec, f"{name}/camera/rescan", log.images["rescan"], None, log.rescan_contour, log.rescan)
     rec.set_time("sim_time", duration=world.samples[-1].time_s)
-    rec.log(f"{name}/checks", rr.TextLog(", ".join(f"{k}={v}" for k, v in checks.items()
+    rec.log(f"{name}/checks", rr.TextLog(", ".join(f"{k}={v}" for k, v in checks.to_json().items()
                                                    if isinstance(v, bool | str))))  # fmt: skip
 
 

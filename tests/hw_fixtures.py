@@ -36,8 +36,9 @@ def ur_emulator(host: str | None = None):
 def check_contract(config, check) -> None:
     """One backend-contract check on a fresh hardware backend; no safety trip may happen."""
     from v2f.hw.backend import hw_robot
+    from v2f.vision.measure import stereo_depth
 
-    robot, monitor = hw_robot(config)
+    robot, monitor = hw_robot(config, stereo_depth)
     try:
         robot.connect()
         check(robot)

@@ -13,6 +13,7 @@ from v2f.sim.backend import SimCamera, SimWorld
 from v2f.sim.config import SceneConfig
 from v2f.sim.snapshot import make_twin
 from v2f.vision.config import VisionConfig
+from v2f.vision.measure import stereo_depth
 from v2f.vision.pipeline import measure_frame
 from v2f.vision.segmenters import make_segmenter
 
@@ -35,7 +36,7 @@ def recorded(tmp_path_factory):
 
 def test_zed_depth_and_measurement_match_the_twin(recorded):
     out, truth, mask = recorded
-    zed = ZedCamera(str(out / "frame_%03d.png"), out / "SN1.conf", "VGA", truth.intrinsics.camera_to_world,
+    zed = ZedCamera(str(out / "frame_%03d.png"), out / "SN1.conf", stereo_depth, "VGA", truth.intrinsics.camera_to_world,
                     flush_frames=0)  # fmt: skip
     zed.connect()
     frame = zed.observe()
@@ -61,7 +62,7 @@ def test_zed_depth_and_measurement_match_the_twin(recorded):
 def test_zed_rejects_a_frame_of_the_wrong_size_and_a_bad_calibration(recorded, tmp_path):
     out, _, _ = recorded
     cv2.imwrite(str(tmp_path / "frame_000.png"), np.zeros((376, 672, 3), np.uint8))  # one camera, not two
-    zed = ZedCamera(str(tmp_path / "frame_%03d.png"), out / "SN1.conf", "VGA", flush_frames=0)
+    zed = ZedCamera(str(tmp_path / "frame_%03d.png"), out / "SN1.conf", stereo_depth, "VGA", flush_frames=0)
     zed.connect()
     with pytest.raises(CameraFault, match="expected a side-by-side 1344x376"):
         zed.observe()
@@ -70,7 +71,7 @@ def test_zed_rejects_a_frame_of_the_wrong_size_and_a_bad_calibration(recorded, t
     with pytest.raises(InputError, match=r"bad\.conf: not a ZED calibration file for VGA"):
         StereoCalibration.from_zed_conf(tmp_path / "bad.conf", "VGA")
     with pytest.raises(CameraFault, match="cannot open"):
-        ZedCamera(str(tmp_path / "none_%03d.png"), out / "SN1.conf", "VGA").connect()
+        ZedCamera(str(tmp_path / "none_%03d.png"), out / "SN1.conf", stereo_depth, "VGA").connect()
 
 
 def test_zed_calibration_file_units_and_rotation(tmp_path):

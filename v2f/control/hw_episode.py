@@ -19,6 +19,7 @@ from v2f.control.episode import EpisodeConfig
 from v2f.errors import InputError
 from v2f.hw.config import HardwareConfig
 from v2f.robot.gripper_2f85 import TCP_OFFSET_M, TOOL_OFFSET_M
+from v2f.vision.measure import stereo_depth
 from v2f.vision.segmenters import make_segmenter
 
 
@@ -43,7 +44,7 @@ def run_hw_episode(hw: HardwareConfig, episode: EpisodeConfig, model, metadata: 
     """The controller on the hardware backend behind the safety layer."""
     from v2f.hw.backend import hw_robot
 
-    robot, monitor = hw_robot(hw)
+    robot, monitor = hw_robot(hw, stereo_depth)
     controller = GraspController(robot, model, make_segmenter(episode.vision), episode.vision, episode.envelope,
                                  episode.controller, metadata["eps_y_prior"])  # fmt: skip
     try:

@@ -11,6 +11,7 @@ import numpy as np
 from v2f.errors import InputError
 from v2f.hw.config import HardwareConfig
 from v2f.hw.safety import SafetyMonitor, safe_robot
+from v2f.hw.zed import DepthFromPair, ZedCamera
 from v2f.robot.faults import DeviceFault
 from v2f.robot.interfaces import Robot
 
@@ -36,22 +37,22 @@ def make_gripper(url: str, slave: int = 9):
     raise InputError(f"--gripper {url!r}: expected socket://HOST:PORT or rtu:///dev/PORT")
 
 
-def make_camera(config: HardwareConfig):
-    from v2f.hw.zed import ZedCamera
-
+def make_camera(config: HardwareConfig, depth_from_pair: DepthFromPair):
     c = config.camera
     pose = np.asarray(c.camera_to_base, float).reshape(4, 4) if c.camera_to_base else None
-    return ZedCamera(config.camera_source(), config.calibration_path(), c.resolution, pose, c.flush_frames)
+    return ZedCamera(config.camera_source(), config.calibration_path(), depth_from_pair, c.resolution, pose,
+                     c.flush_frames)  # fmt: skip
 
 
-def hw_robot(config: HardwareConfig) -> tuple[Robot, SafetyMonitor]:
+def hw_robot(config: HardwareConfig, depth_from_pair: DepthFromPair) -> tuple[Robot, SafetyMonitor]:
+    """The cell's devices behind the safety layer; the camera computes depth with `depth_from_pair`."""
     from v2f.hw.loadcell import SerialLoadCell
     from v2f.hw.ur_arm import URArm
 
     r, lc = config.robot, config.loadcell
     arm = URArm(r.host, tuple(r.tcp_offset_m), r.rtde_frequency_hz, r.stale_s, r.watchdog_hz)
     robot = Robot(arm, make_gripper(config.gripper.url, config.gripper.modbus_slave),
-                  SerialLoadCell(lc.url, lc.stale_s, lc.baudrate, lc.scale, lc.rate_hz), make_camera(config), WallClock())  # fmt: skip
+                  SerialLoadCell(lc.url, lc.stale_s, lc.baudrate, lc.scale, lc.rate_hz), make_camera(config, depth_from_pair), WallClock())  # fmt: skip
     return safe_robot(robot, config.safety)
 
 

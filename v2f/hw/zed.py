@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import configparser
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,7 +21,10 @@ from v2f.errors import InputError
 from v2f.robot.camera import Intrinsics
 from v2f.robot.faults import DeviceFault
 from v2f.robot.interfaces import StereoImage
-from v2f.vision.measure import stereo_depth
+
+# Depth (m, NaN where unknown) of a rectified pair: (left, right, intrinsics, max_disparity) -> (h, w). The vision
+# layer's StereoSGBM is passed in from above, so the driver stays below vision.
+DepthFromPair = Callable[[np.ndarray, np.ndarray, Intrinsics, int], np.ndarray]
 
 RESOLUTIONS = {"2K": (2208, 1242), "FHD": (1920, 1080), "HD": (1280, 720), "VGA": (672, 376)}
 
@@ -83,10 +87,11 @@ def write_zed_conf(path: Path, intrinsics: Intrinsics, resolution: str = "VGA") 
 
 
 class ZedCamera:
-    def __init__(self, source: int | str, calibration_file: str | Path, resolution: str = "HD",
-                 camera_to_base: np.ndarray | None = None, flush_frames: int = 2,
+    def __init__(self, source: int | str, calibration_file: str | Path, depth_from_pair: DepthFromPair,
+                 resolution: str = "HD", camera_to_base: np.ndarray | None = None, flush_frames: int = 2,
                  max_disparity: int = 256) -> None:  # fmt: skip
         self.source, self.calibration_file, self.resolution = source, calibration_file, resolution
+        self.depth_from_pair = depth_from_pair
         self.camera_to_base = None if camera_to_base is None else np.asarray(camera_to_base, float)
         self.flush_frames, self.max_disparity = flush_frames, max_disparity
         self.capture = None
@@ -181,7 +186,7 @@ class ZedCamera:
                               f"side-by-side {2 * width}x{height}")  # fmt: skip
         left, right = (cv2.cvtColor(cv2.remap(half, mx, my, cv2.INTER_LINEAR), cv2.COLOR_BGR2RGB)
                        for half, (mx, my) in zip((frame[:, :width], frame[:, width:]), self.maps, strict=True))  # fmt: skip
-        depth = stereo_depth(left, right, self.intrinsics, self.max_disparity)
+        depth = self.depth_from_pair(left, right, self.intrinsics, self.max_disparity)
         return StereoImage(left, right, depth, self.intrinsics, time.monotonic())
 
     def _observe_sdk(self) -> StereoImage:

@@ -206,11 +206,11 @@ def cmd_ablate_alpha(args: argparse.Namespace) -> int:
 
 def _measurement_row(args: argparse.Namespace, metadata: dict) -> dict:
     from v2f.lab.priors import check_group
-    from v2f.model.features import prior_eps_y
+    from v2f.model.features import fruit_row, prior_eps_y
     from v2f.physics.geometry import paper_volume
 
     check_group(args.cultivar, args.hydration)
-    row = {"date_type": args.cultivar, "hydration_state": args.hydration}
+    row = {}
     if args.measurement is not None:
         try:
             measured = json.loads(args.measurement.read_text())
@@ -233,14 +233,14 @@ def _measurement_row(args: argparse.Namespace, metadata: dict) -> dict:
         value = row[key]
         if not isinstance(value, int | float) or not value > 0 or value != value or value == float("inf"):
             raise InputError(f"{key}: must be a positive finite number, got {value!r}")
-    row.setdefault("V0_cm3", float(paper_volume(row["A0_cm2"], row["Y0_cm"])))
+    volume = row.get("V0_cm3", float(paper_volume(row["A0_cm2"], row["Y0_cm"])))
     if args.eps_y is not None:
         if not args.eps_y > 0:
             raise InputError(f"--eps-y: must be a positive percentage, got {args.eps_y}")
-        row["eps_y"] = args.eps_y
+        eps_y = args.eps_y
     else:
-        row["eps_y"] = prior_eps_y(metadata["eps_y_prior"], args.cultivar, args.hydration)
-    return row
+        eps_y = prior_eps_y(metadata["eps_y_prior"], args.cultivar, args.hydration)
+    return fruit_row(args.cultivar, args.hydration, row["Y0_cm"], row["Z0_cm"], row["A0_cm2"], volume, eps_y)
 
 
 def cmd_predict(args: argparse.Namespace) -> int:

@@ -27,6 +27,14 @@ def trapezoid(distance: float, speed: float, accel: float, dt_s: float) -> np.nd
     return np.clip(s / distance, 0.0, 1.0)
 
 
+def joint_trajectory(q0: np.ndarray, q1: np.ndarray, speed: float, accel: float, dt_s: float) -> np.ndarray:
+    """Joint targets (n, 6) of a joint move (movej): all joints start and stop together, the largest move on a
+    trapezoid at `speed` (rad/s) and `accel` (rad/s^2)."""
+    delta = np.asarray(q1, float) - q0
+    fractions = trapezoid(float(np.abs(delta).max()), speed, accel, dt_s)
+    return q0 + fractions[:, None] * delta
+
+
 def ik_knots(n_ticks: int, ik_every: int = IK_EVERY) -> np.ndarray:
     """Tick indices of a linear move at which IK is solved (every `ik_every`-th and the last); joints interpolate
     between them."""

@@ -16,7 +16,7 @@ import numpy as np
 from v2f.robot.camera import Intrinsics
 from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
 from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
-from v2f.robot.planner import ik_knots, linear_waypoint, trapezoid
+from v2f.robot.planner import ik_knots, joint_trajectory, linear_waypoint, trapezoid
 from v2f.robot.so3 import so3_log
 from v2f.robot.ur10e import CONTROL_PERIOD_S, dh_forward_kinematics, solve_ik
 from v2f.sim.gripper import RobotiqFirmware
@@ -163,10 +163,8 @@ class SimArm:
         return False
 
     def move_joints(self, q: np.ndarray, speed_rad_s: float, accel_rad_s2: float) -> bool:
-        start = self._target.copy()
-        delta = np.asarray(q, float) - start
-        for fraction in trapezoid(float(np.abs(delta).max()), speed_rad_s, accel_rad_s2, CONTROL_PERIOD_S):
-            self._servo_to(start + fraction * delta)
+        for target in joint_trajectory(self._target.copy(), q, speed_rad_s, accel_rad_s2, CONTROL_PERIOD_S):
+            self._servo_to(target)
         return self._settle()
 
     def move_linear(self, pose: np.ndarray, speed_m_s: float, accel_m_s2: float) -> bool:

@@ -71,7 +71,7 @@ class GraspTaskConfig:
         if not self.cultivars or not self.hydrations:
             raise InputError(f"{source}: cultivars and hydrations must name known groups, got none")
         for c, h in itertools.product(self.cultivars, self.hydrations):
-            check_group(c, h, source)
+            check_group(c, h, f"{source}: cultivars and hydrations")
         if self.control_timestep_s < CONTROL_PERIOD_S or self.time_limit_s <= 0:
             raise InputError(f"{source}: control_timestep_s must be >= {CONTROL_PERIOD_S} s and time_limit_s > 0")
         if self.max_joint_speed_rad_s <= 0 or self.lift_height_m <= 0 or not 0 < self.gentle_fraction < 1:

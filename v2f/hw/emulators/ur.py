@@ -34,7 +34,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from v2f.hw.emulators.ur_motion import joint_trajectory, linear_trajectory, stop_trajectory, tcp_pose
+from v2f.hw.emulators.ur_motion import linear_trajectory, stop_trajectory, tcp_pose
+from v2f.robot.planner import joint_trajectory
 from v2f.robot.so3 import pose_to_matrix
 from v2f.robot.ur10e import CONTROL_PERIOD_S, HOME_Q, solve_ik
 

@@ -16,13 +16,6 @@ def tcp_pose(q: np.ndarray, tcp_offset: np.ndarray) -> np.ndarray:
     return matrix_to_pose(dh_forward_kinematics(q) @ pose_to_matrix(tcp_offset))
 
 
-def joint_trajectory(q0: np.ndarray, q1: np.ndarray, speed: float, accel: float, dt: float) -> np.ndarray:
-    """movej: all joints start and stop together; the largest move follows a trapezoid at (speed, accel)."""
-    delta = np.asarray(q1, float) - q0
-    fractions = trapezoid(float(np.abs(delta).max()), speed, accel, dt)
-    return q0 + fractions[:, None] * delta
-
-
 def linear_trajectory(q0: np.ndarray, target: np.ndarray, tcp_offset: np.ndarray, speed: float, accel: float,
                       dt: float) -> np.ndarray:  # fmt: skip
     """movel: a straight TCP line with the orientation on the geodesic; ValueError when a waypoint has no IK."""

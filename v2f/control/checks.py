@@ -4,7 +4,7 @@ the JSON, so old result files and new ones read alike."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 
 from v2f.control.controller import EpisodeLog
 from v2f.model.setpoint import GraspEnvelopeConfig
@@ -35,11 +35,6 @@ class EpisodeChecks:
 
     def to_json(self) -> dict:
         return {k: v for k, v in asdict(self).items() if v is not None}
-
-    @classmethod
-    def from_json(cls, data: dict) -> EpisodeChecks:
-        known = {f.name for f in fields(cls)}
-        return cls(**{k: v for k, v in data.items() if k in known})
 
 
 def grip_checks(log: EpisodeLog, envelope: GraspEnvelopeConfig) -> dict:

@@ -25,6 +25,7 @@ from v2f.robot.gripper_2f85 import (
     POS_CLOSED,
     POS_OPEN,
     STA_ACTIVE,
+    STA_RESET,
     STROKE_M,
     STROKE_PER_COUNT_M,
     TCP_OFFSET_M,
@@ -122,7 +123,7 @@ class RobotiqRegisters:
     pos_request: int = 0
     speed: int = 255
     force: int = 0
-    sta: int = 0  # STA_RESET or STA_ACTIVE
+    sta: int = STA_RESET  # or STA_ACTIVE
     obj: int = OBJ_MOVING
     flt: int = 0
     position: int = 0

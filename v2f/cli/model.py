@@ -1,0 +1,204 @@
+"""`v2f train`, `cv`, `ablate-alpha` and `predict`: fit, evaluate and query the V2F model."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from v2f.cli.options import (
+    add_config,
+    add_model,
+    add_out,
+    add_quiet,
+    add_seed,
+    add_table_options,
+    out_dir,
+    table_config,
+)
+
+
+def add_train(sub) -> None:
+    train = sub.add_parser("train", help="fit the V2F model and save its artifacts")
+    _add_fit_options(train, "model directory")
+    train.add_argument("--members", type=int, default=5, help="ensemble size for the uncertainty")
+    train.set_defaults(func=cmd_train)
+
+
+def add_cv(sub) -> None:
+    cv = sub.add_parser("cv", help="Table I: V2F against the 12 baselines under GroupKFold")
+    _add_fit_options(cv, "run directory")
+    add_quiet(cv)
+    cv.set_defaults(func=cmd_cv)
+
+
+def add_ablate_alpha(sub) -> None:
+    ablate = sub.add_parser("ablate-alpha", help="CV R2 against the physics-loss weight alpha")
+    ablate.add_argument("--data", type=Path, required=True)
+    ablate.add_argument("--alphas", help="comma-separated (default 0,0.1,...,1)")
+    ablate.add_argument("--seeds", type=int, help="number of seeds (default 3)")
+    add_seed(ablate, "first seed (default 0)", default=None)
+    ablate.add_argument("--members", type=int, help="ensemble members per fit (default 1)")
+    add_config(ablate, "TOML with an [ablation] table (experiments/alpha_ablation.toml)")
+    add_out(ablate)
+    add_quiet(ablate)
+    ablate.set_defaults(func=cmd_ablate_alpha)
+
+
+def add_predict(sub) -> None:
+    predict = sub.add_parser("predict", help="safe grasp force set-point for one fruit, as JSON")
+    add_model(predict, help=None, required=True)
+    predict.add_argument("--cultivar", required=True)
+    predict.add_argument("--hydration", required=True)
+    predict.add_argument("--y0", type=float, help="width Y0 (cm)")
+    predict.add_argument("--z0", type=float, help="length Z0 (cm)")
+    predict.add_argument("--a0", type=float, help="projected area A0 (cm^2)")
+    predict.add_argument("--eps-y", type=float, help="strain at bioyield (percent); default: the training prior")
+    predict.add_argument("--measurement", type=Path, help="JSON from `v2f vision measure` (Y0_cm, Z0_cm, A0_cm2)")
+    add_table_options(predict, "envelope", "the grasp envelope")
+    predict.set_defaults(func=cmd_predict)
+
+
+def _add_fit_options(p: argparse.ArgumentParser, out_help: str) -> None:
+    p.add_argument("--data", type=Path, required=True, help="dataset CSV")
+    add_out(p, out_help)
+    p.add_argument("--alpha", type=float, default=0.2, help="weight of the physics loss")
+    add_seed(p)
+
+
+def _data_hash(path: Path) -> str:
+    from v2f.model.artifacts import sha256_file
+
+    return sha256_file(path)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from v2f.lab.dataset import load_dataset
+    from v2f.model.artifacts import save_model
+    from v2f.model.query import eps_y_prior
+    from v2f.model.v2f_model import V2FModel
+
+    frame = load_dataset(args.data)
+    model = V2FModel(alpha=args.alpha, seed=args.seed, n_members=args.members).fit(frame)
+    save_model(
+        model,
+        args.out,
+        {
+            "data": {"path": str(args.data), "sha256": _data_hash(args.data), "rows": len(frame)},
+            "eps_y_prior": eps_y_prior(frame),
+        },
+    )
+    print(
+        f"trained V2F (alpha {args.alpha}, seed {args.seed}, {args.members} members) on {len(frame)} samples -> {args.out}"
+    )
+    return 0
+
+
+def write_evaluation(evaluation, out: Path, meta: dict) -> None:
+    from v2f.io import atomic_write_json, atomic_write_text
+    from v2f.model.evaluate import PROPOSED
+    from v2f.plots import plot_fold_summary
+
+    table = evaluation.table
+    atomic_write_text(out / "table1.csv", table.to_csv(index=False, float_format="%.4f"))
+    atomic_write_text(out / "folds.csv", evaluation.folds.to_csv(index=False, float_format="%.4f"))
+    atomic_write_text(out / "table1.md", _markdown(table, evaluation.holdout_groups))
+    atomic_write_json(
+        out / "results.json",
+        {
+            **meta,
+            "holdout_groups": evaluation.holdout_groups,
+            "interval_calibration": evaluation.calibration,
+            "seconds_per_model": evaluation.seconds,
+            "table1": table.to_dict(orient="records"),
+        },
+    )
+    plot_fold_summary(evaluation.folds, PROPOSED, out / "fold_summary.png")
+
+
+def _markdown(table, holdout_groups: list[str]) -> str:
+    lines = [
+        f"Validation split: held-out groups {', '.join(holdout_groups)}. CV: 5-fold GroupKFold.",
+        "",
+        "| Model | Val RMSE (kPa) | Val R2 | Val MAE (kPa) | CV R2 mean | CV R2 std |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in table.itertuples():
+        lines.append(
+            f"| {r.model} | {r.val_rmse_kPa:.3f} | {r.val_r2:.3f} | {r.val_mae_kPa:.3f} | {r.cv_r2_mean:.3f} | {r.cv_r2_std:.3f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def cmd_cv(args: argparse.Namespace) -> int:
+    from v2f.lab.dataset import load_dataset
+    from v2f.model.evaluate import evaluate
+
+    frame = load_dataset(args.data)
+    evaluation = evaluate(frame, alpha=args.alpha, seed=args.seed, progress=not args.quiet)
+    out = out_dir(args.out)
+    write_evaluation(
+        evaluation,
+        out,
+        {"data": str(args.data), "data_sha256": _data_hash(args.data), "alpha": args.alpha, "seed": args.seed},
+    )
+    print(_markdown(evaluation.table, evaluation.holdout_groups))
+    print(f"interval calibration: {evaluation.calibration}")
+    print(f"wrote {out}/table1.csv, table1.md, folds.csv, results.json, fold_summary.png")
+    return 0
+
+
+def cmd_ablate_alpha(args: argparse.Namespace) -> int:
+    from v2f.io import atomic_write_json, atomic_write_text
+    from v2f.lab.dataset import load_dataset
+    from v2f.model.ablation import ablate_alpha, summarise
+    from v2f.model.ablation_plan import ablation_plan
+    from v2f.plots import plot_alpha_ablation
+
+    plan = ablation_plan(args.config, args.alphas, args.seeds, args.members, args.seed)
+    frame = load_dataset(args.data)
+    runs = ablate_alpha(frame, plan.alphas, plan.seeds, n_members=plan.members, progress=not args.quiet)
+    summary = summarise(runs)
+    out = out_dir(args.out)
+    atomic_write_text(out / "ablation_runs.csv", runs.to_csv(index=False, float_format="%.4f"))
+    atomic_write_text(out / "ablation.csv", summary.to_csv(index=False, float_format="%.4f"))
+    atomic_write_json(
+        out / "ablation.json",
+        {
+            "data": str(args.data),
+            "data_sha256": _data_hash(args.data),
+            "seeds": plan.seeds,
+            "members": plan.members,
+            "summary": summary.to_dict(orient="records"),
+        },
+    )
+    plot_alpha_ablation(summary, out / "alpha_ablation.png")
+    print(summary.round(4).to_string(index=False))
+    print(f"wrote {out}/ablation.csv, ablation_runs.csv, ablation.json, alpha_ablation.png")
+    return 0
+
+
+def cmd_predict(args: argparse.Namespace) -> int:
+    from v2f.model.artifacts import load_model
+    from v2f.model.query import query_row
+    from v2f.model.setpoint import GraspEnvelopeConfig, compute_setpoint
+
+    model, metadata = load_model(args.model)
+    row = query_row(
+        args.cultivar,
+        args.hydration,
+        args.measurement,
+        args.y0,
+        args.z0,
+        args.a0,
+        args.eps_y,
+        metadata.get("eps_y_prior"),
+    )
+    envelope = table_config(GraspEnvelopeConfig, args, "envelope")
+    setpoint = compute_setpoint(model, row, envelope)
+    print(json.dumps(setpoint.to_json(), indent=2))
+    if not setpoint.feasible:
+        print(f"v2f: refused: {setpoint.reason}", file=sys.stderr)
+        return 3
+    return 0

@@ -1,0 +1,32 @@
+"""The `v2f` argument parser: each command group adds its own subcommands, in the order `v2f --help` lists them."""
+
+from __future__ import annotations
+
+import argparse
+
+from v2f.cli import campaign, dataset, episodes, hw, model, sim, vision
+
+COMMANDS = (
+    dataset.add_dataset,
+    model.add_train,
+    model.add_cv,
+    model.add_ablate_alpha,
+    model.add_predict,
+    sim.add_sim,
+    vision.add_vision,
+    episodes.add_demo,
+    episodes.add_run,
+    hw.add_hw,
+    hw.add_handoff,
+    campaign.add_campaign,
+    campaign.add_report,
+    episodes.add_replay,
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="v2f", description="V2F: vision-to-force grasping of date fruits")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for add in COMMANDS:
+        add(sub)
+    return parser

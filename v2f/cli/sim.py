@@ -1,0 +1,103 @@
+"""`v2f sim`: render a twin scene, export its MJCF, roll out its dm_control environment."""
+
+from __future__ import annotations
+
+import argparse
+
+from v2f.cli.options import (
+    add_config,
+    add_fruit,
+    add_model,
+    add_out,
+    add_seed,
+    add_set,
+    add_table_options,
+    config_source,
+    out_dir,
+    table_config,
+)
+from v2f.errors import InputError
+
+
+def add_sim(sub) -> None:
+    sim = sub.add_parser("sim", help="the digital twin: render a scene, export its MJCF, roll out its dm_env")
+    ssub = sim.add_subparsers(dest="sim_command", required=True)
+    render = ssub.add_parser("render", help="stereo RGB, depth, mask and ground truth of one settled scene")
+    _add_scene_options(render)
+    render.set_defaults(func=cmd_sim_render)
+    export = ssub.add_parser("export", help="the assembled scene as a self-contained scene.xml with its assets")
+    _add_scene_options(export)
+    export.set_defaults(func=cmd_sim_export)
+    rollout = ssub.add_parser("rollout", help="episodes of the dm_control grasp environment under a reference policy")
+    rollout.add_argument("--policy", default="v2f", help="v2f (hold at the model's F_set), fixed, or random")
+    rollout.add_argument("--hold-force", type=float, help="with --policy fixed: the force (N) held on every fruit")
+    add_model(rollout, "V2F model directory (default: train one into OUT/model)")
+    rollout.add_argument("--episodes", type=int, default=3)
+    add_seed(rollout, "draws the fruits, the noise and random actions")
+    add_out(rollout, "run directory")
+    add_config(rollout, "TOML file with [task], [scene] and [envelope] tables")
+    add_set(rollout, "override one setting, e.g. task.time_limit_s=6", metavar="SECTION.KEY=VALUE")
+    rollout.set_defaults(func=cmd_sim_rollout)
+
+
+def _add_scene_options(p: argparse.ArgumentParser) -> None:
+    add_fruit(p)
+    add_seed(p)
+    add_out(p, "directory to write")
+    add_table_options(p, "scene", "the twin scene")
+
+
+def _scene_config(args: argparse.Namespace):
+    from v2f.sim.config import SceneConfig
+
+    config = table_config(SceneConfig, args, "scene")
+    config.validate(config_source(args))
+    return config
+
+
+def cmd_sim_render(args: argparse.Namespace) -> int:
+    from v2f.sim.snapshot import make_twin, render_to_dir
+
+    twin = make_twin(_scene_config(args), args.cultivar, args.hydration, args.seed)
+    written = render_to_dir(twin, args.seed, args.out)
+    print(f"wrote {', '.join(p.name for p in written)} to {args.out}")
+    return 0
+
+
+def cmd_sim_export(args: argparse.Namespace) -> int:
+    from v2f.sim.snapshot import export_scene, make_twin
+
+    twin = make_twin(_scene_config(args), args.cultivar, args.hydration, args.seed)
+    path = export_scene(twin, args.out)
+    print(f"wrote {path} and {len(twin.assets)} asset files; open it with: python -m mujoco.viewer --mjcf {path}")
+    return 0
+
+
+def cmd_sim_rollout(args: argparse.Namespace) -> int:
+    from v2f.control import env_rollouts as rollouts
+    from v2f.control.rollout_sections import rollout_sections
+    from v2f.control.runs import load_or_train
+    from v2f.io import atomic_write_json, atomic_write_text
+    from v2f.sim.suite import load
+
+    if args.episodes < 1:
+        raise InputError(f"--episodes {args.episodes}: expected at least 1")
+    rollouts.check_policy(args.policy, args.hold_force)
+    parts = rollout_sections(args.config, args.set)
+    out = out_dir(args.out)
+    model = metadata = model_dir = None
+    if args.policy == "v2f":
+        (model, metadata), model_dir = load_or_train(args.model, out)
+    env = load(parts["task"], parts["scene"], seed=args.seed)
+    results = rollouts.run_env_rollouts(
+        env, args.policy, args.episodes, args.seed, args.hold_force, model, metadata, parts["envelope"], progress=True
+    )
+    atomic_write_text(out / "episodes.csv", rollouts.episodes_csv(results))
+    config = rollouts.rollout_config(
+        env, args.policy, args.episodes, args.seed, args.hold_force, model_dir, parts["envelope"]
+    )
+    atomic_write_json(out / "results.json", {"config": config, "summary": rollouts.summary(results)})
+    rollouts.plot_env_rollouts(results, out / "rollouts.png")
+    print(rollouts.episodes_csv(results), end="")
+    print(f"wrote {out}: episodes.csv, results.json, rollouts.png")
+    return 0

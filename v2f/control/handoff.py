@@ -1,0 +1,32 @@
+"""The sim-to-real handoff's verdict: the twin computed the targets, the cell executed them; they agree when the
+outcome is the same and the cell held the fruit within 15 % of the twin's hold force."""
+
+from __future__ import annotations
+
+from v2f.control.episode import EpisodeResult
+
+HOLD_FORCE_TOLERANCE = 0.15  # relative to the twin's hold force
+
+
+def agrees(twin_outcome: str, twin_hold_force_n: float, cell_outcome: str, cell_hold_force_n: float) -> bool:
+    return cell_outcome == twin_outcome and abs(cell_hold_force_n - twin_hold_force_n) <= (
+        HOLD_FORCE_TOLERANCE * twin_hold_force_n
+    )
+
+
+def twin_report(twin: EpisodeResult) -> dict:
+    """The twin episode's entry of handoff.json: its Table III row, outcome and reason."""
+    return twin.table_row() | {"outcome": twin.log.outcome, "reason": twin.log.reason}
+
+
+def cell_report(cell_log: dict, twin: EpisodeResult) -> dict:
+    """The cell episode's entry of handoff.json from its JSON log, with the verdict against the twin's."""
+    hold_twin, hold_cell = twin.log.hold_force_n, cell_log["hold_force_n"]
+    return {
+        "outcome": cell_log["outcome"],
+        "reason": cell_log["reason"],
+        "hold_force_N": hold_cell,
+        "F_set_N": (cell_log["setpoint"] or {}).get("F_set_N"),
+        "twin_hold_force_N": hold_twin,
+        "agrees_with_twin": agrees(twin.log.outcome, hold_twin, cell_log["outcome"], hold_cell),
+    }

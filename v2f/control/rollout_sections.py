@@ -1,0 +1,25 @@
+"""The settings of `v2f sim rollout`: the [task], [scene] and [envelope] sections, validated."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def rollout_sections(toml: Path | None, overrides: list[str]) -> dict:
+    """The sections from their defaults, the TOML file and `section.key=value` overrides. The defaults set a pad
+    friction of 0.5 in the twin and the same coefficient in the envelope's Coulomb minimum, so the two agree."""
+    from v2f.config import build_sections
+    from v2f.model.setpoint import GraspEnvelopeConfig
+    from v2f.sim.config import SceneConfig
+    from v2f.sim.suite import GraspTaskConfig
+
+    defaults = {
+        "task": GraspTaskConfig(),
+        "scene": SceneConfig(pad_friction=0.5),
+        "envelope": GraspEnvelopeConfig(friction_coefficient=0.5),
+    }
+    parts = build_sections(defaults, toml, overrides)
+    source = str(toml) if toml else "config"
+    parts["task"].validate(source)
+    parts["scene"].validate(source)
+    return parts

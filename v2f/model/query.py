@@ -1,0 +1,81 @@
+"""The one-fruit query of `v2f predict`: the input row from a measurement or its sizes, and the eps_y prior that
+fills the strain at bioyield when none was measured."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pandas as pd
+
+from v2f.errors import InputError
+
+SIZES = ("Y0_cm", "Z0_cm", "A0_cm2")
+
+
+def eps_y_prior(frame: pd.DataFrame) -> dict:
+    """Median eps_y (percent) per 'cultivar/hydration' group and per cultivar, saved with a trained model."""
+    by_group = frame.groupby(["date_type", "hydration_state"])["eps_y"].median()
+    by_cultivar = frame.groupby("date_type")["eps_y"].median()
+    return {
+        "by_group": {f"{c}/{h}": float(v) for (c, h), v in by_group.items()},
+        "by_cultivar": {c: float(v) for c, v in by_cultivar.items()},
+    }
+
+
+def query_row(
+    cultivar: str,
+    hydration: str,
+    measurement: Path | None,
+    y0_cm: float | None,
+    z0_cm: float | None,
+    a0_cm2: float | None,
+    eps_y_percent: float | None,
+    prior: dict | None,
+) -> dict:
+    """The model's input row: sizes from the `v2f vision measure` JSON file, else from Y0, Z0, A0 (cm, cm^2);
+    V0 = 2/3 A0 Y0 unless measured; eps_y as given, else the prior's group median, else its cultivar median."""
+    from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
+
+    if cultivar not in CULTIVARS:
+        raise InputError(f"--cultivar: unknown cultivar {cultivar!r} (expected one of {', '.join(CULTIVARS)})")
+    if hydration not in HYDRATION_STATES:
+        raise InputError(f"--hydration: unknown state {hydration!r} (expected one of {', '.join(HYDRATION_STATES)})")
+    row = {"date_type": cultivar, "hydration_state": hydration}
+    if measurement is not None:
+        row |= _read_measurement(measurement)
+    else:
+        flags = (("--y0", y0_cm), ("--z0", z0_cm), ("--a0", a0_cm2))
+        missing = [flag for flag, value in flags if value is None]
+        if missing:
+            raise InputError(f"{', '.join(missing)}: required without --measurement")
+        row |= {"Y0_cm": y0_cm, "Z0_cm": z0_cm, "A0_cm2": a0_cm2}
+    for key in SIZES:
+        value = row[key]
+        if not isinstance(value, int | float) or not value > 0 or not math.isfinite(value):
+            raise InputError(f"{key}: must be a positive finite number, got {value!r}")
+    row.setdefault("V0_cm3", 2.0 / 3.0 * row["A0_cm2"] * row["Y0_cm"])
+    if eps_y_percent is not None:
+        if not eps_y_percent > 0:
+            raise InputError(f"--eps-y: must be a positive percentage, got {eps_y_percent}")
+        row["eps_y"] = eps_y_percent
+    else:
+        row["eps_y"] = prior["by_group"].get(f"{cultivar}/{hydration}", prior["by_cultivar"][cultivar])
+    return row
+
+
+def _read_measurement(path: Path) -> dict:
+    try:
+        measured = json.loads(path.read_text())
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not valid JSON ({exc.msg})") from None
+    for key in SIZES:
+        if key not in measured:
+            raise InputError(f"{path}: missing {key}")
+    sizes = {k: measured[k] for k in SIZES}
+    if "V0_cm3" in measured:
+        sizes["V0_cm3"] = measured["V0_cm3"]
+    return sizes

@@ -84,5 +84,5 @@ def test_bad_ablation_flags(alphas, seeds, message):
 def test_unknown_ablation_keys_name_the_file(tmp_path):
     config = tmp_path / "ablation.toml"
     config.write_text("[ablation]\nalpha = 0.2\n")
-    with pytest.raises(InputError, match=r"ablation.toml: unknown \[ablation\] keys alpha"):
+    with pytest.raises(InputError, match=r"ablation\.toml: unknown \[ablation\] keys alpha"):
         ablation_plan(config, None, None, None, None)

@@ -21,5 +21,5 @@ def test_file_then_overrides(tmp_path):
 def test_invalid_task_names_the_file(tmp_path):
     config = tmp_path / "rollout.toml"
     config.write_text("[task]\ntime_limit_s = -1.0\n")
-    with pytest.raises(InputError, match="rollout.toml"):
+    with pytest.raises(InputError, match=r"rollout\.toml"):
         rollout_sections(config, [])

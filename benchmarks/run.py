@@ -2,6 +2,8 @@
 
 Run: python benchmarks/run.py [--n 500] [--only lab|twin|vision|episode|campaign|hw|env] [--out benchmarks/results.json]
 Targets from the issues: 500 samples in under 30 s; the full cv (13 models x 5 folds) in under 60 s, on 2 cores.
+The hardware figures (the ur_rtde client against the UR emulator, a fault to the safe stop) hold the wall-clock
+bounds that the tests leave out: a loaded machine stretches them, so they are figures, not pass/fail.
 The twin's figures are reported: raw mj_step of the full scene on one core, and RGB, depth and segmentation
 render times at the ZED's VGA resolution (672x376).
 """
@@ -257,6 +259,45 @@ def bench_hw(seed: int) -> dict:
     return results
 
 
+
+def bench_ur_client(seed: int) -> dict:
+    """The real ur_rtde client against the UR emulator, in wall time (the tests check the controller's clock): a
+    blocking 54 mm moveL at 0.1 m/s with 0.5 m/s^2 ramps (0.74 s planned), and a 50 ms RTDE watchdog's stop."""
+    import json
+    import subprocess
+    import sys
+
+    import numpy as np
+    import rtde_control
+    import rtde_receive
+
+    host = f"127.78.{seed % 250}.1"
+    command = [sys.executable, "-m", "v2f.hw.emulators.ur", "--host", host]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+    json.loads(process.stdout.readline())
+    try:
+        receive = rtde_receive.RTDEReceiveInterface(host, 125.0)
+        control = rtde_control.RTDEControlInterface(host, 125.0)
+        goal = np.array(receive.getActualTCPPose()) + np.array([0.03, -0.02, 0.04, 0.0, 0.0, 0.0])
+        start = time.perf_counter()
+        control.moveL(goal.tolist(), 0.1, 0.5)
+        move_s = time.perf_counter() - start
+        control.setWatchdog(20.0)
+        control.kickWatchdog()
+        quiet = time.perf_counter()
+        while control.isProgramRunning() and time.perf_counter() - quiet < 2.0:
+            time.sleep(0.001)
+        watchdog_s = time.perf_counter() - quiet
+        control.disconnect()
+        receive.disconnect()
+    finally:
+        process.kill()
+        process.wait()
+    _row("hw: blocking moveL, 54 mm (s)", move_s, 0.74)
+    _row("hw: watchdog 50 ms, quiet -> program stopped (s)", watchdog_s, 0.05)
+    return {"movel_54mm_seconds": move_s, "watchdog_stop_seconds": watchdog_s}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--n", type=int, default=500)
@@ -278,7 +319,7 @@ def main() -> None:
     if args.only in (None, "campaign"):
         results["campaign"] = bench_campaign(args.seed)
     if args.only in (None, "hw"):
-        results["hw"] = bench_hw(args.seed)
+        results["hw"] = bench_hw(args.seed) | {"ur_client": bench_ur_client(args.seed)}
     if args.only in (None, "env"):
         results["env"] = bench_env(args.seed)
     atomic_write_json(args.out, results)

@@ -227,9 +227,15 @@ class SafeLoadCell(_Guarded):
         self._resets = getattr(self.inner, "resets", 0)
 
     def observe(self) -> ForceReading:
-        reading = self._guard(self.inner.observe)
+        try:
+            reading, fault = self.inner.observe(), None
+        except DeviceFault as exc:
+            reading, fault = None, str(exc)
+        # Checked after the read, failed or not: a reset also clears the reading, and it is the cause to report.
         if getattr(self.inner, "resets", 0) != self._resets:
             raise self.monitor.trip("load cell", "the amplifier reset since the tare: its zero is lost")
+        if fault is not None:
+            raise self.monitor.trip(self.device, fault)
         self.monitor.check_force(reading)
         return reading
 

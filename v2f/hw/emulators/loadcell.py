@@ -5,6 +5,7 @@ runs. `force_n` is the true force; the device reports it less its tare offset.""
 from __future__ import annotations
 
 import os
+import threading
 import time
 from collections import deque
 
@@ -23,11 +24,13 @@ class LoadCellEmulator(PtyDevice):
         self.silent = False
         self._seq = 0
         self._count = 0
+        self._emit = threading.Lock()  # reset() runs on the caller's thread: no line may straddle it
 
     def reset(self) -> None:
         """A watchdog reset: the device announces it and its sequence restarts."""
-        os.write(self._master, frame("LC,RESET"))
-        self._seq, self.offset_n = 0, 0.0
+        with self._emit:
+            os.write(self._master, frame("LC,RESET"))
+            self._seq, self.offset_n = 0, 0.0
 
     def _commands(self, buffer: bytes) -> bytes:
         import select
@@ -51,13 +54,18 @@ class LoadCellEmulator(PtyDevice):
             period = 1.0 / self.rate_hz
             self._recent.append(self.force_n)
             if not self.silent:
-                body = f"LC,{self._seq},{round((self.force_n - self.offset_n) * 1000)},0"
-                self._count += 1
-                if self.corrupt_every and self._count % self.corrupt_every == 0:
-                    wrong = "00" if checksum(body) != "00" else "01"
-                    data = f"${body}*{wrong}\r\n".encode()
-                else:
-                    data = frame(body)
-                os.write(self._master, data)
-                self._seq = (self._seq + 1) % 65536
+                with self._emit:
+                    self._write_line()
             time.sleep(period)
+
+    def _write_line(self) -> None:
+        """One force line (the true force less the tare); every `corrupt_every`-th with a wrong checksum."""
+        body = f"LC,{self._seq},{round((self.force_n - self.offset_n) * 1000)},0"
+        self._count += 1
+        if self.corrupt_every and self._count % self.corrupt_every == 0:
+            wrong = "00" if checksum(body) != "00" else "01"
+            data = f"${body}*{wrong}\r\n".encode()
+        else:
+            data = frame(body)
+        os.write(self._master, data)
+        self._seq = (self._seq + 1) % 65536

@@ -15,8 +15,12 @@ def small_model():
     model = V2FModel(alpha=0.2, seed=0, n_members=2, epochs=400).fit(frame)
     by_group = frame.groupby(["date_type", "hydration_state"])["eps_y"].median()
     eps = frame[frame.hydration_state == "Normal"].groupby("date_type")["eps_y"].median()
-    return model, {"eps_y_prior": {"by_group": {f"{c}/{h}": float(v) for (c, h), v in by_group.items()},
-                                   "by_cultivar": {k: float(v) for k, v in eps.items()}}}  # fmt: skip
+    return model, {
+        "eps_y_prior": {
+            "by_group": {f"{c}/{h}": float(v) for (c, h), v in by_group.items()},
+            "by_cultivar": {k: float(v) for k, v in eps.items()},
+        }
+    }
 
 
 @pytest.fixture(scope="session")

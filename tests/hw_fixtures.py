@@ -22,8 +22,9 @@ def fresh_host() -> str:
 @contextlib.contextmanager
 def ur_emulator(host: str | None = None):
     host = host or fresh_host()
-    process = subprocess.Popen([sys.executable, "-m", "v2f.hw.emulators.ur", "--host", host],
-                               stdout=subprocess.PIPE, text=True)  # fmt: skip
+    process = subprocess.Popen(
+        [sys.executable, "-m", "v2f.hw.emulators.ur", "--host", host], stdout=subprocess.PIPE, text=True
+    )
     try:
         ready = json.loads(process.stdout.readline())
         assert ready["ready"], ready

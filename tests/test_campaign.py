@@ -12,8 +12,9 @@ from v2f.campaign.report import build_report
 from v2f.campaign.runner import RESULTS, read_results, run_campaign
 from v2f.errors import InputError
 
-CAMPAIGN = CampaignConfig(name="test", seed=4, cultivars=("Barhi",), hydrations=("Normal",), fruits_per_cell=2,
-                          safety_factors=(0.6, 0.9))  # fmt: skip
+CAMPAIGN = CampaignConfig(
+    name="test", seed=4, cultivars=("Barhi",), hydrations=("Normal",), fruits_per_cell=2, safety_factors=(0.6, 0.9)
+)
 
 
 def _run_dir(tmp_path, name, small_model_dir):
@@ -97,8 +98,10 @@ def test_shipped_experiment_configs_parse():
     from v2f.config import read_toml_table
 
     root = Path(__file__).resolve().parents[1] / "experiments"
-    sizes = {name: len(plan(CampaignConfig.from_toml(root / name)))
-             for name in ("campaign_smoke.toml", "campaign_cells.toml", "campaign.toml")}  # fmt: skip
+    sizes = {
+        name: len(plan(CampaignConfig.from_toml(root / name)))
+        for name in ("campaign_smoke.toml", "campaign_cells.toml", "campaign.toml")
+    }
     assert sizes == {"campaign_smoke.toml": 8, "campaign_cells.toml": 90, "campaign.toml": 270}
     assert read_toml_table(root / "alpha_ablation.toml", "ablation")["seeds"] == 3
 

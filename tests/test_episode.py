@@ -39,8 +39,9 @@ def test_an_episode_per_cultivar_succeeds(small_model, cultivar):
 def test_half_the_coulomb_minimum_slips(small_model):
     base = EpisodeConfig(cultivar="Ajwa", seed=3)
     twin = make_twin(base.scene, "Ajwa", "Normal", 3)
-    minimum = float(coulomb_min_grip_force_n(twin.date.sample.mass_kg, base.scene.pad_friction,
-                                             base.envelope.max_acceleration_m_s2))  # fmt: skip
+    minimum = float(
+        coulomb_min_grip_force_n(twin.date.sample.mass_kg, base.scene.pad_friction, base.envelope.max_acceleration_m_s2)
+    )
     config = replace(base, controller=replace(base.controller, force_override_n=0.5 * minimum))
     result = run_episode(config, *small_model, rescan_deformed=False)
     assert result.checks["slip_margin"] < 1.0 and not result.checks["coulomb_ok"]

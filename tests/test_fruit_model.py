@@ -7,9 +7,14 @@ from v2f.physics.fruit import FruitBody, FruitMaterial
 from v2f.physics.hertz import effective_modulus_pa, two_plate_force_n
 
 ELASTIC = FruitMaterial(
-    relaxed_modulus_pa=4e5, poisson_ratio=0.4, maxwell_modulus_ratio=0.0, relaxation_time_s=5.0,
-    bioyield_pressure_pa=1e9, skin_stiffness_n_per_m=0.0, flesh_thickness_m=np.inf,
-)  # fmt: skip
+    relaxed_modulus_pa=4e5,
+    poisson_ratio=0.4,
+    maxwell_modulus_ratio=0.0,
+    relaxation_time_s=5.0,
+    bioyield_pressure_pa=1e9,
+    skin_stiffness_n_per_m=0.0,
+    flesh_thickness_m=np.inf,
+)
 
 
 def test_purely_elastic_body_is_two_plate_hertz():

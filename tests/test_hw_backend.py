@@ -16,13 +16,14 @@ from v2f.cli import main
 from v2f.hw.config import load_hw_config
 
 pytest.importorskip("rtde_control")
+DRY_RUN = ["run", "--backend", "hw", "--emulate", "--emulator-host"]  # then the host
+HANDOFF = ["handoff", "--config", "hw/example.toml"]
 
 
 @contextlib.contextmanager
 def workcell(directory, host):
-    process = subprocess.Popen([sys.executable, "-m", "v2f.cli", "hw", "emulate", "--dir", str(directory),
-                                "--host", host, "--cultivar", "Barhi", "--seed", "1"],
-                               stdout=subprocess.PIPE, text=True)  # fmt: skip
+    command = [sys.executable, "-m", "v2f.cli", "hw", "emulate", "--cultivar", "Barhi", "--seed", "1"]
+    process = subprocess.Popen([*command, "--dir", str(directory), "--host", host], stdout=subprocess.PIPE, text=True)
     try:
         ready = json.loads(process.stdout.readline())
         yield ready
@@ -47,8 +48,8 @@ def test_emulated_hw_backend_honours_the_contract(emulated, check):
 def test_probe_reports_each_device_and_names_a_missing_one(emulated, capsys):
     ready, host = emulated
     config = load_hw_config(ready["config"])
-    assert main(["hw", "probe", "--robot-host", host, "--gripper", config.gripper.url,
-                 "--loadcell", config.loadcell.url]) == 0  # fmt: skip
+    devices = ["--robot-host", host, "--gripper", config.gripper.url, "--loadcell", config.loadcell.url]
+    assert main(["hw", "probe", *devices]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["arm"]["ok"] and report["arm"]["dashboard"]["robotmode"] == "Robotmode: RUNNING"
     assert report["gripper"]["ok"] and report["load_cell"]["ok"]
@@ -63,8 +64,8 @@ def test_probe_reports_each_device_and_names_a_missing_one(emulated, capsys):
 
 def test_a_dry_run_against_the_emulators_places_the_date(small_model_dir, tmp_path, capsys):
     out = tmp_path / "dry"
-    assert main(["run", "--backend", "hw", "--emulate", "--emulator-host", fresh_host(), "--cultivar", "Sagai",
-                 "--out", str(out), "--model", str(small_model_dir)]) == 0  # fmt: skip
+    files = ["--out", str(out), "--model", str(small_model_dir)]
+    assert main([*DRY_RUN, fresh_host(), "--cultivar", "Sagai", *files]) == 0
     result = json.loads((out / "result.json").read_text())
     log = result["log"]
     assert log["outcome"] == "placed" and result["safety"] == []
@@ -76,8 +77,8 @@ def test_a_dry_run_against_the_emulators_places_the_date(small_model_dir, tmp_pa
 
 def test_a_dry_run_with_a_low_force_limit_ends_in_a_safe_stop(small_model_dir, tmp_path):
     out = tmp_path / "limit"
-    assert main(["run", "--backend", "hw", "--emulate", "--emulator-host", fresh_host(), "--cultivar", "Ajwa",
-                 "--out", str(out), "--model", str(small_model_dir), "--set", "safety.max_force_n=0.2"]) == 1  # fmt: skip
+    files = ["--out", str(out), "--model", str(small_model_dir)]
+    assert main([*DRY_RUN, fresh_host(), "--cultivar", "Ajwa", *files, "--set", "safety.max_force_n=0.2"]) == 1
     result = json.loads((out / "result.json").read_text())
     assert result["log"]["outcome"] == "aborted"
     assert result["log"]["reason"].startswith("load cell: over-force")
@@ -89,8 +90,9 @@ def test_a_dry_run_with_a_low_force_limit_ends_in_a_safe_stop(small_model_dir, t
 
 def test_handoff_checks_the_example_cell_runs_the_twin_then_the_emulated_cell(small_model_dir, tmp_path, capsys):
     out = tmp_path / "handoff"
-    assert main(["handoff", "--config", "hw/example.toml", "--out", str(out), "--model", str(small_model_dir),
-                 "--cultivar", "Barhi", "--run-hw", "--emulate", "--emulator-host", fresh_host()]) == 0  # fmt: skip
+    files = ["--out", str(out), "--model", str(small_model_dir)]
+    cell = ["--cultivar", "Barhi", "--run-hw", "--emulate", "--emulator-host", fresh_host()]
+    assert main([*HANDOFF, *files, *cell]) == 0
     report = json.loads((out / "handoff.json").read_text())
     assert [r["check"] for r in report["checks"] if not r["ok"]] == []
     assert report["twin"]["success"] and (out / "twin" / "states.npz").is_file()
@@ -98,8 +100,8 @@ def test_handoff_checks_the_example_cell_runs_the_twin_then_the_emulated_cell(sm
 
 
 def test_handoff_names_what_disagrees_and_bad_hw_options_fail_cleanly(tmp_path, capsys):
-    assert main(["handoff", "--config", "hw/example.toml", "--out", str(tmp_path / "h"),
-                 "--set", "robot.tcp_offset_m=0,0,0.2", "--set", "scene.camera_fx=400"]) == 2  # fmt: skip
+    disagreeing = ["--set", "robot.tcp_offset_m=0,0,0.2", "--set", "scene.camera_fx=400"]
+    assert main([*HANDOFF, "--out", str(tmp_path / "h"), *disagreeing]) == 2
     captured = capsys.readouterr()
     assert "FAIL  TCP offset (m)" in captured.out and "FAIL  camera intrinsics" in captured.out
     assert "v2f: error: --config hw/example.toml: the twin and the cell disagree" in captured.err
@@ -107,6 +109,6 @@ def test_handoff_names_what_disagrees_and_bad_hw_options_fail_cleanly(tmp_path, 
     assert "--backend hw: give the cell's --config" in capsys.readouterr().err
     assert main(["hw", "probe"]) == 2
     assert "name at least one device" in capsys.readouterr().err
-    assert main(["run", "--backend", "hw", "--config", "hw/example.toml", "--out", str(tmp_path / "r"),
-                 "--set", "gripper.url=http://x"]) == 2  # fmt: skip
+    run = ["run", "--backend", "hw", "--config", "hw/example.toml", "--out", str(tmp_path / "r")]
+    assert main([*run, "--set", "gripper.url=http://x"]) == 2
     assert "[gripper]: url must be socket://HOST:PORT or rtu:///dev/PORT" in capsys.readouterr().err

@@ -146,7 +146,8 @@ def test_modbus_gripper_fault_codes_bad_crc_and_a_silent_bus():
         request = with_crc(bytes([9, 4, 0x07, 0xD0, 0, 3]))
         os.write(gripper.client.socket.fd, request[:-1] + bytes([request[-1] ^ 0xFF]))
         assert _wait(lambda: emulator.bad_frames == 1)
-        assert decode_status(list(gripper.client.read_input_registers(0x07D0, count=3, device_id=9).registers))["STA"] == 3
+        registers = gripper.client.read_input_registers(0x07D0, count=3, device_id=9).registers
+        assert decode_status(list(registers))["STA"] == 3
         emulator.silent = True
         with pytest.raises(GripperFault, match=r"no answer|refused"):
             gripper.observe()

@@ -13,8 +13,10 @@ from hw_fixtures import check_contract
 from v2f.hw.backend import probe
 from v2f.hw.config import load_hw_config
 
-pytestmark = [pytest.mark.hardware,
-              pytest.mark.skipif("V2F_HW_CONFIG" not in os.environ, reason="V2F_HW_CONFIG names the cell's TOML")]  # fmt: skip
+pytestmark = [
+    pytest.mark.hardware,
+    pytest.mark.skipif("V2F_HW_CONFIG" not in os.environ, reason="V2F_HW_CONFIG names the cell's TOML"),
+]
 
 
 @pytest.fixture(scope="module")

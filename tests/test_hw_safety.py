@@ -43,10 +43,18 @@ class Cell:
 
 @pytest.fixture
 def cell():
-    with ur_emulator() as (process, host), RobotiqSocketEmulator(EmulatedGripper()) as grip, \
-            LoadCellEmulator(rate_hz=200.0) as load:  # fmt: skip
-        inner = Robot(URArm(host, frequency_hz=125.0, stale_s=0.25), SocketGripper("127.0.0.1", grip.port),
-                      SerialLoadCell(load.url, stale_s=0.25), camera=None, clock=WallClock())  # fmt: skip
+    with (
+        ur_emulator() as (process, host),
+        RobotiqSocketEmulator(EmulatedGripper()) as grip,
+        LoadCellEmulator(rate_hz=200.0) as load,
+    ):
+        inner = Robot(
+            URArm(host, frequency_hz=125.0, stale_s=0.25),
+            SocketGripper("127.0.0.1", grip.port),
+            SerialLoadCell(load.url, stale_s=0.25),
+            camera=None,
+            clock=WallClock(),
+        )
         robot, monitor = safe_robot(inner, SafetyLimits(max_force_n=2.0))
         for device in (robot.arm, robot.gripper, robot.load_cell):
             device.connect()
@@ -92,8 +100,10 @@ def test_a_killed_controller_mid_move_ends_in_a_safe_stop(cell):
     _assert_safe_stop(cell, excinfo, "arm", "", arm_action=NOT_SENT)
 
 
-@pytest.mark.parametrize("fault, reason, arm_action", [("freeze", "stale data", NOT_SENT),
-                                                      ("protective_stop", "protective stop", "arm stop sent")])  # fmt: skip
+@pytest.mark.parametrize(
+    "fault, reason, arm_action",
+    [("freeze", "stale data", NOT_SENT), ("protective_stop", "protective stop", "arm stop sent")],
+)
 def test_stale_timestamps_or_a_protective_stop_mid_move_end_in_a_safe_stop(cell, fault, reason, arm_action):
     target = cell.long_move()
     cell.during(0.4, lambda: dashboard(cell.host, f"emulate {fault}"))

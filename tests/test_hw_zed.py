@@ -35,8 +35,9 @@ def recorded(tmp_path_factory):
 
 def test_zed_depth_and_measurement_match_the_twin(recorded):
     out, truth, mask = recorded
-    zed = ZedCamera(str(out / "frame_%03d.png"), out / "SN1.conf", "VGA", truth.intrinsics.camera_to_world,
-                    flush_frames=0)  # fmt: skip
+    zed = ZedCamera(
+        str(out / "frame_%03d.png"), out / "SN1.conf", "VGA", truth.intrinsics.camera_to_world, flush_frames=0
+    )
     zed.connect()
     frame = zed.observe()
     zed.disconnect()
@@ -75,9 +76,11 @@ def test_zed_rejects_a_frame_of_the_wrong_size_and_a_bad_calibration(recorded, t
 
 def test_zed_calibration_file_units_and_rotation(tmp_path):
     conf = tmp_path / "SN2.conf"
-    conf.write_text("[LEFT_CAM_HD]\nfx=700\nfy=701\ncx=640\ncy=360\nk1=-0.17\nk2=0.02\n"
-                    "[RIGHT_CAM_HD]\nfx=699\nfy=700\ncx=641\ncy=359\nk1=-0.17\nk2=0.02\n"
-                    "[STEREO]\nBaseline=119.9\nTY=0.2\nTZ=-0.1\nCV_HD=0.002\nRX_HD=0.001\nRZ_HD=-0.0005\n")  # fmt: skip
+    conf.write_text(
+        "[LEFT_CAM_HD]\nfx=700\nfy=701\ncx=640\ncy=360\nk1=-0.17\nk2=0.02\n"
+        "[RIGHT_CAM_HD]\nfx=699\nfy=700\ncx=641\ncy=359\nk1=-0.17\nk2=0.02\n"
+        "[STEREO]\nBaseline=119.9\nTY=0.2\nTZ=-0.1\nCV_HD=0.002\nRX_HD=0.001\nRZ_HD=-0.0005\n"
+    )
     c = StereoCalibration.from_zed_conf(conf, "HD")
     assert c.size == (1280, 720)
     assert c.translation_m == pytest.approx([-0.1199, 0.0002, -0.0001])

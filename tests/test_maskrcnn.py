@@ -36,8 +36,9 @@ def test_training_lowers_the_loss_and_logs_every_component(trained):
 
 def test_checkpoint_gives_a_segmenter_with_well_formed_outputs(trained):
     out, _ = trained
-    segmenter = MaskRCNNSegmenter.from_checkpoint(VisionConfig(maskrcnn_weights=str(out), score_threshold=0.0,
-                                                               min_area_px=0))  # fmt: skip
+    segmenter = MaskRCNNSegmenter.from_checkpoint(
+        VisionConfig(maskrcnn_weights=str(out), score_threshold=0.0, min_area_px=0)
+    )
     rgb = np.random.default_rng(0).integers(0, 255, (94, 168, 3)).astype(np.uint8)
     instances = segmenter.segment(rgb)
     for inst in instances:

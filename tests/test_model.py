@@ -127,8 +127,8 @@ def test_uncertainty_interval_contains_the_mean(frame, saved):
 
 def test_predict_cli_setpoint_is_safe_by_construction(saved, capsys, tmp_path):
     _, directory = saved
-    argv = ["predict", "--model", str(directory), "--cultivar", "Ajwa", "--hydration", "Normal", "--y0", "2.8",
-            "--z0", "3.5", "--a0", "7.5"]  # fmt: skip
+    fruit = ["predict", "--model", str(directory), "--cultivar", "Ajwa", "--hydration", "Normal"]
+    argv = [*fruit, "--y0", "2.8", "--z0", "3.5", "--a0", "7.5"]
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["F_slip_N"] * out["envelope"]["slip_margin_required"] <= out["F_set_N"] <= out["F_y_N"]
@@ -136,8 +136,7 @@ def test_predict_cli_setpoint_is_safe_by_construction(saved, capsys, tmp_path):
     assert out["inputs"]["eps_y"] == 4.0  # the cultivar prior of the training data
     measurement = tmp_path / "m.json"
     measurement.write_text(json.dumps({"Y0_cm": 2.8, "Z0_cm": 3.5, "A0_cm2": 7.5}))
-    assert main(["predict", "--model", str(directory), "--cultivar", "Ajwa", "--hydration", "Normal",
-                 "--measurement", str(measurement)]) == 0  # fmt: skip
+    assert main([*fruit, "--measurement", str(measurement)]) == 0
     assert json.loads(capsys.readouterr().out)["F_set_N"] == pytest.approx(out["F_set_N"])
     # A heavy, slippery load makes the envelope infeasible: refused with a reason and a non-zero exit.
     code = main([*argv, "--set", "friction_coefficient=0.02", "--set", "max_acceleration_m_s2=20"])

@@ -24,7 +24,7 @@ def test_shipped_scene_matches_the_factories():
     assert _names(shipped, obj.mjOBJ_BODY, shipped.nbody) == _names(built, obj.mjOBJ_BODY, built.nbody)
     assert _names(shipped, obj.mjOBJ_JOINT, shipped.njnt) == _names(built, obj.mjOBJ_JOINT, built.njnt)
     assert _names(shipped, obj.mjOBJ_GEOM, shipped.ngeom) == _names(built, obj.mjOBJ_GEOM, built.ngeom)
-    for field in ("body_pos", "body_mass", "jnt_range", "geom_size", "actuator_gainprm", "pair_solref",
-                  "pair_solimp", "cam_intrinsic"):  # fmt: skip
+    arrays = ["body_pos", "body_mass", "jnt_range", "geom_size", "actuator_gainprm", "pair_solref", "pair_solimp"]
+    for field in [*arrays, "cam_intrinsic"]:
         assert np.allclose(getattr(shipped, field), getattr(built, field), rtol=1e-5, atol=1e-7), field
     assert shipped.mesh_vertnum[0] == built.mesh_vertnum[0]

@@ -35,7 +35,7 @@ def test_scene_compiles_and_steps_stably(name, factory):
     home = d.ctrl.copy()
     for step in range(round(2.0 / m.opt.timestep)):
         if step % 100 == 0:
-            d.ctrl[: 6] = home[:6] + rng.normal(0.0, 0.02, 6)
+            d.ctrl[:6] = home[:6] + rng.normal(0.0, 0.02, 6)
             d.ctrl[6] = rng.uniform(0, 255)
         mujoco.mj_step(m, d)
     assert np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))

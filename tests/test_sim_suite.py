@@ -165,8 +165,8 @@ def test_a_bad_task_config_is_a_clear_error():
 
 def test_rollout_command_writes_its_run_directory(tmp_path, capsys):
     out = tmp_path / "rollouts"
-    argv = ["sim", "rollout", "--policy", "fixed", "--hold-force", "0.3", "--episodes", "2", "--seed", "1",
-            "--out", str(out), "--set", "task.time_limit_s=0.5"]  # fmt: skip
+    argv = ["sim", "rollout", "--policy", "fixed", "--hold-force", "0.3", "--episodes", "2", "--seed", "1"]
+    argv += ["--out", str(out), "--set", "task.time_limit_s=0.5"]
     assert main(argv) == 0
     rows = list(csv.DictReader((out / "episodes.csv").open()))
     results = json.loads((out / "results.json").read_text())

@@ -49,4 +49,3 @@ def test_ik_refuses_an_unreachable_pose():
     target[:3, 3] = [3.0, 0.0, 0.5]
     with pytest.raises(ValueError, match="did not converge"):
         solve_ik(target, np.zeros(6))
-

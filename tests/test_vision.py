@@ -37,8 +37,8 @@ def test_classical_segmentation_and_measurement_against_the_renderer():
             (detection,) = measure_frame(rgb, depth, intrinsics, CONFIG, ClassicalSegmenter(CONFIG))
             assert mask_iou(contour_mask(detection.contour, truth.shape), truth) > 0.97
             mesh, m = twin.date.mesh, detection.measurement
-            errors.append([abs(m.Y0_cm - mesh.width_m * 100) * 10, abs(m.Z0_cm - mesh.length_m * 100) * 10,
-                           abs(m.A0_cm2 / (mesh.projected_area_m2() * 1e4) - 1) * 100])  # fmt: skip
+            y0_mm, z0_mm = abs(m.Y0_cm - mesh.width_m * 100) * 10, abs(m.Z0_cm - mesh.length_m * 100) * 10
+            errors.append([y0_mm, z0_mm, abs(m.A0_cm2 / (mesh.projected_area_m2() * 1e4) - 1) * 100])
             assert np.allclose(m.centre_m[:2], twin.data.xpos[twin.ids.date_body][:2], atol=1e-3)
     y0, z0, a0 = np.median(errors, axis=0)
     assert y0 <= 0.3 and z0 <= 0.3 and a0 <= 2.0, errors
@@ -93,8 +93,9 @@ def _ellipsoid_silhouette(k: Intrinsics, centre_world, semi_axes, rot_fruit, n: 
 
 # On the optical axis the method is exact to the pixel grid; 0.05 m off axis (13 deg) the tips' rays, tangent above
 # the axis, lengthen Z0 by up to 0.3 mm.
-@pytest.mark.parametrize("yaw_deg,offset_m,tolerance_cm", [(0.0, 0.0, 0.01), (30.0, 0.0, 0.01), (-60.0, 0.01, 0.015),
-                                                           (25.0, -0.05, 0.04)])  # fmt: skip
+@pytest.mark.parametrize(
+    "yaw_deg,offset_m,tolerance_cm", [(0.0, 0.0, 0.01), (30.0, 0.0, 0.01), (-60.0, 0.01, 0.015), (25.0, -0.05, 0.04)]
+)
 def test_measurement_of_an_exact_ellipsoid_silhouette(yaw_deg, offset_m, tolerance_cm):
     pose = np.eye(4)
     pose[:3, :3] = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # looking straight down
@@ -141,8 +142,8 @@ def rendered_dir(tmp_path_factory):
 
 def test_vision_measure_cli_writes_the_dataset_names(rendered_dir, capsys):
     d = rendered_dir
-    assert main(["vision", "measure", "--left", str(d / "rgb_left.png"), "--depth", str(d / "depth.npy"),
-                 "--intrinsics", str(d / "intrinsics.json")]) == 0  # fmt: skip
+    images = ["--left", str(d / "rgb_left.png"), "--depth", str(d / "depth.npy")]
+    assert main(["vision", "measure", *images, "--intrinsics", str(d / "intrinsics.json")]) == 0
     measured = json.loads(capsys.readouterr().out)
     truth = json.loads((d / "truth.json").read_text())
     for key, tol in (("Y0_cm", 0.06), ("Z0_cm", 0.06), ("A0_cm2", 0.2), ("V0_cm3", 0.6)):
@@ -168,6 +169,7 @@ def test_vision_measure_cli_refuses_bad_input(rendered_dir, tmp_path, capsys):
     two[rows - 100, cols] = rgb[rows, cols]
     cv2.imwrite(str(tmp_path / "two.png"), two)
     np.save(tmp_path / "nan.npy", np.full(mask.shape, np.nan, np.float32))
+    good = ["--left", str(d / "rgb_left.png"), "--intrinsics", str(d / "intrinsics.json")]
     cases = [
         (["--left", str(tmp_path / "junk.png"), *args], "not a readable image"),
         (["--left", str(d / "mask.png"), *args], "expected a colour image"),
@@ -175,9 +177,8 @@ def test_vision_measure_cli_refuses_bad_input(rendered_dir, tmp_path, capsys):
         (["--left", str(tmp_path / "empty.png"), *args], "empty"),
         (["--left", str(tmp_path / "table.png"), *args], "no date found"),
         (["--left", str(tmp_path / "two.png"), *args], "2 dates in view"),
-        (["--left", str(d / "rgb_left.png"), "--intrinsics", str(d / "intrinsics.json"), "--depth",
-          str(tmp_path / "nan.npy")], "depth: missing or invalid"),
-        (["--left", str(d / "rgb_left.png"), "--intrinsics", str(d / "intrinsics.json")], "--right or --depth"),
+        ([*good, "--depth", str(tmp_path / "nan.npy")], "depth: missing or invalid"),
+        (good, "--right or --depth"),
     ]
     for argv, message in cases:
         assert main(["vision", "measure", *argv]) == 2

@@ -1,4 +1,5 @@
 # The two commands of the README: `make demo` and `make test`. Both create or reuse .venv and install the project.
+# `make check` is the edit loop's fast tier: lint and the tests not marked slow (emulators, Ray, campaigns, Mask R-CNN).
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
@@ -7,7 +8,7 @@ BIN := $(VENV)/bin
 TORCH_SPEC ?= torch==2.14.1 torchvision==0.29.1
 OUT ?= runs/demo
 
-.PHONY: demo test setup lint bench
+.PHONY: demo test check setup lint bench
 
 $(VENV)/.installed: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -22,9 +23,14 @@ setup: $(VENV)/.installed
 demo: setup
 	$(BIN)/v2f demo --out $(OUT)
 
+check: setup
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest -q -m "not slow and not hardware"
+
 test: setup
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q
+	$(BIN)/ruff format --check .
+	$(BIN)/python -m pytest -q -m "not hardware"
 
 bench: setup
 	$(BIN)/python benchmarks/run.py

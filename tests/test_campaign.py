@@ -39,6 +39,7 @@ def test_plan_is_deterministic_with_a_seed_per_rollout():
     assert len({r.rollout_id for r in first}) == 4 and len({r.seed for r in first}) == 4
 
 
+@pytest.mark.slow  # runs a campaign
 def test_resumed_campaign_equals_the_uninterrupted_one(uninterrupted, small_model_dir, tmp_path):
     _, full = uninterrupted
     out = _run_dir(tmp_path, "run", small_model_dir)
@@ -53,6 +54,7 @@ def test_resumed_campaign_equals_the_uninterrupted_one(uninterrupted, small_mode
     assert len(again) == 4 and len((out / RESULTS).read_text().splitlines()) == 4
 
 
+@pytest.mark.slow  # runs a campaign
 def test_local_ray_equals_the_process_pool(uninterrupted, small_model_dir, tmp_path):
     ray = pytest.importorskip("ray")
     _, full = uninterrupted
@@ -64,6 +66,7 @@ def test_local_ray_equals_the_process_pool(uninterrupted, small_model_dir, tmp_p
     assert _comparable(rows) == _comparable(full)
 
 
+@pytest.mark.slow  # runs a campaign
 def test_report_builds_from_a_small_run(uninterrupted):
     out, _ = uninterrupted
     html_path, md_path = build_report(out)
@@ -72,6 +75,7 @@ def test_report_builds_from_a_small_run(uninterrupted):
     assert "envelope.png" in md and "| Barhi | Normal |" in md
 
 
+@pytest.mark.slow  # runs a campaign
 def test_a_different_campaign_in_the_same_directory_is_refused(uninterrupted):
     from v2f.errors import InputError
 

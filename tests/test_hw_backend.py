@@ -16,6 +16,7 @@ from v2f.cli import main
 from v2f.hw.config import load_hw_config
 
 pytest.importorskip("rtde_control")
+pytestmark = pytest.mark.slow  # the twin-backed workcell emulator in a subprocess
 DRY_RUN = ["run", "--backend", "hw", "--emulate", "--emulator-host"]  # then the host
 HANDOFF = ["handoff", "--config", "hw/example.toml"]
 

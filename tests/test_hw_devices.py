@@ -22,6 +22,7 @@ def _wait(predicate, timeout=2.0):
     return False
 
 
+@pytest.mark.slow  # an emulator on its own thread
 def test_socket_gripper_activates_moves_and_reports_contact():
     with RobotiqSocketEmulator(EmulatedGripper(object_width_m=0.03)) as emulator:
         gripper = SocketGripper("127.0.0.1", emulator.port)
@@ -36,6 +37,7 @@ def test_socket_gripper_activates_moves_and_reports_contact():
         gripper.disconnect()
 
 
+@pytest.mark.slow  # an emulator on its own thread
 def test_socket_gripper_reports_faults_and_bad_answers():
     emulated = EmulatedGripper()
     with RobotiqSocketEmulator(emulated) as emulator:
@@ -59,6 +61,7 @@ def test_line_protocol_checksums():
     assert parse_line("garbage") is None and parse_line(f"$LC,RESET*{checksum('LC,RESET')}").kind == "reset"
 
 
+@pytest.mark.slow  # an emulator on its own thread
 def test_serial_load_cell_reads_tares_and_drops_bad_lines():
     with LoadCellEmulator(rate_hz=200) as emulator:
         emulator.force_n = 0.42
@@ -75,6 +78,7 @@ def test_serial_load_cell_reads_tares_and_drops_bad_lines():
         cell.disconnect()
 
 
+@pytest.mark.slow  # an emulator on its own thread
 def test_serial_load_cell_sets_the_rate_and_needs_a_tare_answer():
     with LoadCellEmulator(rate_hz=200) as emulator:
         cell = SerialLoadCell(emulator.url, rate_hz=50)
@@ -88,6 +92,7 @@ def test_serial_load_cell_sets_the_rate_and_needs_a_tare_answer():
         cell.disconnect()
 
 
+@pytest.mark.slow  # an emulator on its own thread
 def test_serial_load_cell_detects_resets_and_stale_data():
     with LoadCellEmulator(rate_hz=200) as emulator:
         cell = SerialLoadCell(emulator.url, stale_s=0.1)
@@ -107,6 +112,7 @@ def test_serial_load_cell_detects_resets_and_stale_data():
 # --- Modbus RTU, driven by pymodbus ----------------------------------------------------------------------------
 
 
+@pytest.mark.slow  # an emulator on its own thread
 def test_modbus_gripper_activates_moves_and_reports_contact():
     from v2f.hw.emulators.robotiq_modbus import RobotiqModbusEmulator
     from v2f.hw.robotiq_modbus import ModbusGripper
@@ -126,6 +132,7 @@ def test_modbus_gripper_activates_moves_and_reports_contact():
         gripper.disconnect()
 
 
+@pytest.mark.slow  # an emulator on its own thread
 def test_modbus_gripper_fault_codes_bad_crc_and_a_silent_bus():
     from v2f.hw.emulators.robotiq_modbus import RobotiqModbusEmulator, crc16, with_crc
     from v2f.hw.robotiq_modbus import ModbusGripper, decode_status

@@ -21,6 +21,7 @@ from v2f.hw.ur_arm import URArm
 from v2f.robot.interfaces import Robot
 
 pytest.importorskip("rtde_control")
+pytestmark = pytest.mark.slow  # the UR, gripper and load-cell emulators
 
 
 class Cell:

@@ -15,6 +15,7 @@ from v2f.hw.ur_arm import ArmFault, URArm
 
 rtde_control = pytest.importorskip("rtde_control")
 rtde_receive = pytest.importorskip("rtde_receive")
+pytestmark = pytest.mark.slow  # the UR emulator in a subprocess
 TCP = [0.0, 0.0, 0.156, 0.0, 0.0, 0.0]
 
 

@@ -13,6 +13,8 @@ from v2f.vision.config import VisionConfig
 from v2f.vision.maskrcnn import LOSS_NAMES, MaskRCNNSegmenter, TrainConfig, train
 from v2f.vision.segment import Instance
 
+pytestmark = pytest.mark.slow  # trains a Mask R-CNN
+
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):

@@ -10,6 +10,8 @@ from v2f.hw.emulators.loadcell import LoadCellEmulator
 from v2f.hw.emulators.robotiq_socket import EmulatedGripper, RobotiqSocketEmulator
 from v2f.hw.loadcell import LoadCellFault, SerialLoadCell, checksum, parse_line
 from v2f.hw.robotiq_socket import GripperFault, SocketGripper
+from v2f.hw.safety import SafetyLimits, SafetyStop, safe_robot
+from v2f.robot.interfaces import ForceReading, Robot
 from v2f.sim.gripper import pos_of_width
 
 
@@ -107,6 +109,36 @@ def test_serial_load_cell_detects_resets_and_stale_data():
         cell.disconnect()
     with pytest.raises(LoadCellFault, match="cannot open"):
         SerialLoadCell("/dev/does-not-exist").connect()
+
+
+def test_the_safety_layer_names_a_reset_that_left_no_reading():
+    """Right after a $LC,RESET line the driver has counted the reset and holds no reading: the trip names the reset."""
+
+    class JustReset:
+        resets = 0
+
+        def tare(self) -> None:
+            pass
+
+        def observe(self) -> ForceReading:
+            if self.resets:
+                raise LoadCellFault("load cell /dev/pts/9: no data")
+            return ForceReading(0.0, 0.0)
+
+    class Stub:
+        def stop(self) -> bool:
+            return True
+
+        def move(self, position: int, speed: int, force: int) -> None:
+            pass
+
+    cell = JustReset()
+    robot, monitor = safe_robot(Robot(Stub(), Stub(), cell, None, None), SafetyLimits())
+    robot.load_cell.tare()
+    cell.resets = 1
+    with pytest.raises(SafetyStop, match="the amplifier reset since the tare"):
+        robot.load_cell.observe()
+    assert monitor.records[0].actions == ["arm stop sent", "gripper open sent"]
 
 
 # --- Modbus RTU, driven by pymodbus ----------------------------------------------------------------------------

@@ -30,6 +30,7 @@ def test_stage2_equals_the_papers_closed_form(frame):
     np.testing.assert_allclose(hertz_stress_kpa(e, nu, x), expected, rtol=1e-12)
 
 
+@pytest.mark.slow  # full-size fits
 def test_alpha_one_predicts_the_hertz_stress(frame):
     model = V2FModel(alpha=1.0, learn_hertz_scale=False, **FAST).fit(frame)
     details = model.predict_details(frame)
@@ -51,6 +52,7 @@ def test_group_kfold_never_shares_a_group(frame):
     assert set(groups[train]).isdisjoint(groups[val])
 
 
+@pytest.mark.slow  # full-size fits
 def test_v2f_beats_the_mean_baseline(frame):
     from v2f.model.baselines import BASELINES
 
@@ -63,6 +65,7 @@ def test_v2f_beats_the_mean_baseline(frame):
     assert np.mean([r["val_r2"] for r in v2f]) > np.mean([r["val_r2"] for r in mean]) + 0.3
 
 
+@pytest.mark.slow  # full-size fits
 def test_training_is_deterministic_for_a_seed(frame):
     a = V2FModel(seed=3, **FAST).fit(frame).predict(frame)
     b = V2FModel(seed=3, **FAST).fit(frame).predict(frame)
@@ -155,6 +158,7 @@ def test_predict_cli_bad_input(saved, capsys):
     assert code == 2 and "--z0, --a0: required" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # the cv of every model and the ablation
 def test_cv_and_ablation_commands_write_their_outputs(tmp_path, capsys):
     data = tmp_path / "d.csv"
     make_dataset(180, seed=2).to_csv(data, index=False)

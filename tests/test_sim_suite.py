@@ -120,6 +120,7 @@ def test_observations_agree_with_the_controllers_kinematics_and_the_sensors():
     assert obs["fruit_size_m"][0] == pytest.approx(env.task.fruit.width_m)
 
 
+@pytest.mark.slow  # several whole episodes
 def test_the_seed_fixes_every_fruit_and_every_observation():
     def rollout(seed, time_limit_s=0.1):
         env = load(GraspTaskConfig(time_limit_s=time_limit_s), seed=seed)
@@ -163,6 +164,7 @@ def test_a_bad_task_config_is_a_clear_error():
         load(GraspTaskConfig(control_timestep_s=0.0001))
 
 
+@pytest.mark.slow  # several whole episodes
 def test_rollout_command_writes_its_run_directory(tmp_path, capsys):
     out = tmp_path / "rollouts"
     argv = ["sim", "rollout", "--policy", "fixed", "--hold-force", "0.3", "--episodes", "2", "--seed", "1"]

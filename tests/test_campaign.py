@@ -12,8 +12,9 @@ from v2f.campaign.report import build_report
 from v2f.campaign.runner import RESULTS, read_results, run_campaign
 from v2f.errors import InputError
 
-CAMPAIGN = CampaignConfig(name="test", seed=4, cultivars=("Barhi",), hydrations=("Normal",), fruits_per_cell=2,
-                          safety_factors=(0.6, 0.9))  # fmt: skip
+CAMPAIGN = CampaignConfig(
+    name="test", seed=4, cultivars=("Barhi",), hydrations=("Normal",), fruits_per_cell=2, safety_factors=(0.6, 0.9)
+)
 
 
 def _run_dir(tmp_path, name, small_model_dir):
@@ -38,6 +39,7 @@ def test_plan_is_deterministic_with_a_seed_per_rollout():
     assert len({r.rollout_id for r in first}) == 4 and len({r.seed for r in first}) == 4
 
 
+@pytest.mark.slow  # runs a campaign
 def test_resumed_campaign_equals_the_uninterrupted_one(uninterrupted, small_model_dir, tmp_path):
     _, full = uninterrupted
     out = _run_dir(tmp_path, "run", small_model_dir)
@@ -52,6 +54,7 @@ def test_resumed_campaign_equals_the_uninterrupted_one(uninterrupted, small_mode
     assert len(again) == 4 and len((out / RESULTS).read_text().splitlines()) == 4
 
 
+@pytest.mark.slow  # runs a campaign
 def test_local_ray_equals_the_process_pool(uninterrupted, small_model_dir, tmp_path):
     ray = pytest.importorskip("ray")
     _, full = uninterrupted
@@ -63,6 +66,7 @@ def test_local_ray_equals_the_process_pool(uninterrupted, small_model_dir, tmp_p
     assert _comparable(rows) == _comparable(full)
 
 
+@pytest.mark.slow  # runs a campaign
 def test_report_builds_from_a_small_run(uninterrupted):
     out, _ = uninterrupted
     html_path, md_path = build_report(out)
@@ -71,6 +75,7 @@ def test_report_builds_from_a_small_run(uninterrupted):
     assert "envelope.png" in md and "| Barhi | Normal |" in md
 
 
+@pytest.mark.slow  # runs a campaign
 def test_a_different_campaign_in_the_same_directory_is_refused(uninterrupted):
     from v2f.errors import InputError
 
@@ -97,8 +102,10 @@ def test_shipped_experiment_configs_parse():
     from v2f.config import read_toml_table
 
     root = Path(__file__).resolve().parents[1] / "experiments"
-    sizes = {name: len(plan(CampaignConfig.from_toml(root / name)))
-             for name in ("campaign_smoke.toml", "campaign_cells.toml", "campaign.toml")}  # fmt: skip
+    sizes = {
+        name: len(plan(CampaignConfig.from_toml(root / name)))
+        for name in ("campaign_smoke.toml", "campaign_cells.toml", "campaign.toml")
+    }
     assert sizes == {"campaign_smoke.toml": 8, "campaign_cells.toml": 90, "campaign.toml": 270}
     assert read_toml_table(root / "alpha_ablation.toml", "ablation")["seeds"] == 3
 

@@ -10,7 +10,9 @@ from v2f.hw.emulators.loadcell import LoadCellEmulator
 from v2f.hw.emulators.robotiq_socket import EmulatedGripper, RobotiqSocketEmulator
 from v2f.hw.loadcell import LoadCellFault, SerialLoadCell, checksum, parse_line
 from v2f.hw.robotiq_socket import GripperFault, SocketGripper
+from v2f.hw.safety import SafetyLimits, SafetyStop, safe_robot
 from v2f.robot.gripper_2f85 import pos_of_width
+from v2f.robot.interfaces import ForceReading, Robot
 
 
 def _wait(predicate, timeout=2.0):
@@ -22,6 +24,7 @@ def _wait(predicate, timeout=2.0):
     return False
 
 
+@pytest.mark.slow  # an emulator on its own thread
 def test_socket_gripper_activates_moves_and_reports_contact():
     with RobotiqSocketEmulator(EmulatedGripper(object_width_m=0.03)) as emulator:
         gripper = SocketGripper("127.0.0.1", emulator.port)
@@ -36,6 +39,7 @@ def test_socket_gripper_activates_moves_and_reports_contact():
         gripper.disconnect()
 
 
+@pytest.mark.slow  # an emulator on its own thread
 def test_socket_gripper_reports_faults_and_bad_answers():
     emulated = EmulatedGripper()
     with RobotiqSocketEmulator(emulated) as emulator:
@@ -59,6 +63,7 @@ def test_line_protocol_checksums():
     assert parse_line("garbage") is None and parse_line(f"$LC,RESET*{checksum('LC,RESET')}").kind == "reset"
 
 
+@pytest.mark.slow  # an emulator on its own thread
 def test_serial_load_cell_reads_tares_and_drops_bad_lines():
     with LoadCellEmulator(rate_hz=200) as emulator:
         emulator.force_n = 0.42
@@ -75,6 +80,7 @@ def test_serial_load_cell_reads_tares_and_drops_bad_lines():
         cell.disconnect()
 
 
+@pytest.mark.slow  # an emulator on its own thread
 def test_serial_load_cell_sets_the_rate_and_needs_a_tare_answer():
     with LoadCellEmulator(rate_hz=200) as emulator:
         cell = SerialLoadCell(emulator.url, rate_hz=50)
@@ -88,6 +94,7 @@ def test_serial_load_cell_sets_the_rate_and_needs_a_tare_answer():
         cell.disconnect()
 
 
+@pytest.mark.slow  # an emulator on its own thread
 def test_serial_load_cell_detects_resets_and_stale_data():
     with LoadCellEmulator(rate_hz=200) as emulator:
         cell = SerialLoadCell(emulator.url, stale_s=0.1)
@@ -104,9 +111,40 @@ def test_serial_load_cell_detects_resets_and_stale_data():
         SerialLoadCell("/dev/does-not-exist").connect()
 
 
+def test_the_safety_layer_names_a_reset_that_left_no_reading():
+    """Right after a $LC,RESET line the driver has counted the reset and holds no reading: the trip names the reset."""
+
+    class JustReset:
+        resets = 0
+
+        def tare(self) -> None:
+            pass
+
+        def observe(self) -> ForceReading:
+            if self.resets:
+                raise LoadCellFault("load cell /dev/pts/9: no data")
+            return ForceReading(0.0, 0.0)
+
+    class Stub:
+        def stop(self) -> bool:
+            return True
+
+        def move(self, position: int, speed: int, force: int) -> None:
+            pass
+
+    cell = JustReset()
+    robot, monitor = safe_robot(Robot(Stub(), Stub(), cell, None, None), SafetyLimits())
+    robot.load_cell.tare()
+    cell.resets = 1
+    with pytest.raises(SafetyStop, match="the amplifier reset since the tare"):
+        robot.load_cell.observe()
+    assert monitor.records[0].actions == ["arm stop sent", "gripper open sent"]
+
+
 # --- Modbus RTU, driven by pymodbus ----------------------------------------------------------------------------
 
 
+@pytest.mark.slow  # an emulator on its own thread
 def test_modbus_gripper_activates_moves_and_reports_contact():
     from v2f.hw.emulators.robotiq_modbus import RobotiqModbusEmulator
     from v2f.hw.robotiq_modbus import ModbusGripper
@@ -126,6 +164,7 @@ def test_modbus_gripper_activates_moves_and_reports_contact():
         gripper.disconnect()
 
 
+@pytest.mark.slow  # an emulator on its own thread
 def test_modbus_gripper_fault_codes_bad_crc_and_a_silent_bus():
     from v2f.hw.emulators.robotiq_modbus import RobotiqModbusEmulator, crc16, with_crc
     from v2f.hw.robotiq_modbus import ModbusGripper, decode_status
@@ -146,7 +185,8 @@ def test_modbus_gripper_fault_codes_bad_crc_and_a_silent_bus():
         request = with_crc(bytes([9, 4, 0x07, 0xD0, 0, 3]))
         os.write(gripper.client.socket.fd, request[:-1] + bytes([request[-1] ^ 0xFF]))
         assert _wait(lambda: emulator.bad_frames == 1)
-        assert decode_status(list(gripper.client.read_input_registers(0x07D0, count=3, device_id=9).registers))["STA"] == 3
+        registers = gripper.client.read_input_registers(0x07D0, count=3, device_id=9).registers
+        assert decode_status(list(registers))["STA"] == 3
         emulator.silent = True
         with pytest.raises(GripperFault, match=r"no answer|refused"):
             gripper.observe()

@@ -30,6 +30,7 @@ def test_stage2_equals_the_papers_closed_form(frame):
     np.testing.assert_allclose(hertz_stress_kpa(e, nu, x), expected, rtol=1e-12)
 
 
+@pytest.mark.slow  # full-size fits
 def test_alpha_one_predicts_the_hertz_stress(frame):
     model = V2FModel(alpha=1.0, learn_hertz_scale=False, **FAST).fit(frame)
     details = model.predict_details(frame)
@@ -51,6 +52,7 @@ def test_group_kfold_never_shares_a_group(frame):
     assert set(groups[train]).isdisjoint(groups[val])
 
 
+@pytest.mark.slow  # full-size fits
 def test_v2f_beats_the_mean_baseline(frame):
     from v2f.model.baselines import BASELINES
 
@@ -63,6 +65,7 @@ def test_v2f_beats_the_mean_baseline(frame):
     assert np.mean([r["val_r2"] for r in v2f]) > np.mean([r["val_r2"] for r in mean]) + 0.3
 
 
+@pytest.mark.slow  # full-size fits
 def test_training_is_deterministic_for_a_seed(frame):
     a = V2FModel(seed=3, **FAST).fit(frame).predict(frame)
     b = V2FModel(seed=3, **FAST).fit(frame).predict(frame)
@@ -127,8 +130,8 @@ def test_uncertainty_interval_contains_the_mean(frame, saved):
 
 def test_predict_cli_setpoint_is_safe_by_construction(saved, capsys, tmp_path):
     _, directory = saved
-    argv = ["predict", "--model", str(directory), "--cultivar", "Ajwa", "--hydration", "Normal", "--y0", "2.8",
-            "--z0", "3.5", "--a0", "7.5"]  # fmt: skip
+    fruit = ["predict", "--model", str(directory), "--cultivar", "Ajwa", "--hydration", "Normal"]
+    argv = [*fruit, "--y0", "2.8", "--z0", "3.5", "--a0", "7.5"]
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["F_slip_N"] * out["envelope"]["slip_margin_required"] <= out["F_set_N"] <= out["F_y_N"]
@@ -136,8 +139,7 @@ def test_predict_cli_setpoint_is_safe_by_construction(saved, capsys, tmp_path):
     assert out["inputs"]["eps_y"] == 4.0  # the cultivar prior of the training data
     measurement = tmp_path / "m.json"
     measurement.write_text(json.dumps({"Y0_cm": 2.8, "Z0_cm": 3.5, "A0_cm2": 7.5}))
-    assert main(["predict", "--model", str(directory), "--cultivar", "Ajwa", "--hydration", "Normal",
-                 "--measurement", str(measurement)]) == 0  # fmt: skip
+    assert main([*fruit, "--measurement", str(measurement)]) == 0
     assert json.loads(capsys.readouterr().out)["F_set_N"] == pytest.approx(out["F_set_N"])
     # A heavy, slippery load makes the envelope infeasible: refused with a reason and a non-zero exit.
     code = main([*argv, "--set", "friction_coefficient=0.02", "--set", "max_acceleration_m_s2=20"])
@@ -156,6 +158,7 @@ def test_predict_cli_bad_input(saved, capsys):
     assert code == 2 and "--z0, --a0: required" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # the cv of every model and the ablation
 def test_cv_and_ablation_commands_write_their_outputs(tmp_path, capsys):
     data = tmp_path / "d.csv"
     make_dataset(180, seed=2).to_csv(data, index=False)

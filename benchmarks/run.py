@@ -108,12 +108,10 @@ def bench_episode(seed: int) -> dict:
 
     from v2f.control.episode import EpisodeConfig, run_episode
     from v2f.lab.dataset import make_dataset
-    from v2f.model.v2f_model import V2FModel
+    from v2f.model.proposed import V2FProposed
 
-    frame = make_dataset(300, seed, progress=False)
-    model = V2FModel(alpha=0.2, seed=seed, n_members=2, epochs=400).fit(frame)
-    eps = frame[frame.hydration_state == "Normal"].groupby("date_type")["eps_y"].median()
-    metadata = {"eps_y_prior": {"by_group": {}, "by_cultivar": {k: float(v) for k, v in eps.items()}}}
+    model = V2FProposed(seed=seed).fit(make_dataset(300, seed, progress=False))
+    metadata = {"eps_y_prior": model.eps_y_prior_}
     start = time.perf_counter()
     result = run_episode(EpisodeConfig(cultivar="Barhi", seed=seed), model, metadata, rescan_deformed=False)
     wall = time.perf_counter() - start

@@ -7,16 +7,12 @@ import v2f.sim  # noqa: F401  (chooses the headless GL backend, loads triton bef
 
 @pytest.fixture(scope="session")
 def small_model():
-    """(model, metadata): a quick V2F fit on 300 lab fruits with its eps_y priors, the tests' stand-in for the demo's."""
+    """(model, metadata): V2F (proposed) fitted on 300 lab fruits with its eps_y prior, the stand-in for the demo's."""
     from v2f.lab.dataset import make_dataset
-    from v2f.model.v2f_model import V2FModel
+    from v2f.model.proposed import V2FProposed
 
-    frame = make_dataset(300, 0, progress=False)
-    model = V2FModel(alpha=0.2, seed=0, n_members=2, epochs=400).fit(frame)
-    by_group = frame.groupby(["date_type", "hydration_state"])["eps_y"].median()
-    eps = frame[frame.hydration_state == "Normal"].groupby("date_type")["eps_y"].median()
-    return model, {"eps_y_prior": {"by_group": {f"{c}/{h}": float(v) for (c, h), v in by_group.items()},
-                                   "by_cultivar": {k: float(v) for k, v in eps.items()}}}  # fmt: skip
+    model = V2FProposed(seed=0).fit(make_dataset(300, 0, progress=False))
+    return model, {"eps_y_prior": model.eps_y_prior_}
 
 
 @pytest.fixture(scope="session")

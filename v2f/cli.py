@@ -100,19 +100,20 @@ def _run_dir(path: Path) -> Path:
 def cmd_train(args: argparse.Namespace) -> int:
     from v2f.lab.dataset import load_dataset
     from v2f.model.artifacts import save_model
+    from v2f.model.evaluate import check_groups
+    from v2f.model.proposed import V2FProposed
     from v2f.model.v2f_model import V2FModel
 
     frame = load_dataset(args.data)
-    model = V2FModel(alpha=args.alpha, seed=args.seed, n_members=args.members).fit(frame)
-    eps_prior = {
-        "by_group": {f"{c}/{h}": float(v) for (c, h), v in frame.groupby(["date_type", "hydration_state"])["eps_y"].median().items()},
-        "by_cultivar": {c: float(v) for c, v in frame.groupby("date_type")["eps_y"].median().items()},
-    }  # fmt: skip
-    save_model(model, args.out, {"data": {"path": str(args.data), "sha256": _data_hash(args.data), "rows": len(frame)},
-                                 "eps_y_prior": eps_prior})  # fmt: skip
-    print(
-        f"trained V2F (alpha {args.alpha}, seed {args.seed}, {args.members} members) on {len(frame)} samples -> {args.out}"
-    )
+    check_groups(frame)
+    if args.kind == "paper":
+        model = V2FModel(alpha=args.alpha, seed=args.seed, n_members=args.members).fit(frame)
+        what = f"V2F (paper; alpha {args.alpha}, {args.members} members)"
+    else:
+        model = V2FProposed(seed=args.seed).fit(frame)
+        what = f"V2F (proposed; chosen alpha {model.alpha_:.2f}, Stage 3 {list(model.hidden_) or 'off'})"
+    save_model(model, args.out, {"data": {"path": str(args.data), "sha256": _data_hash(args.data), "rows": len(frame)}})
+    print(f"trained {what}, seed {args.seed}, on {len(frame)} samples -> {args.out}")
     return 0
 
 
@@ -206,6 +207,7 @@ def cmd_ablate_alpha(args: argparse.Namespace) -> int:
 
 def _measurement_row(args: argparse.Namespace, metadata: dict) -> dict:
     from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
+    from v2f.model.eps_prior import prior_eps_y
 
     if args.cultivar not in CULTIVARS:
         raise InputError(f"--cultivar: unknown cultivar {args.cultivar!r} (expected one of {', '.join(CULTIVARS)})")
@@ -242,8 +244,7 @@ def _measurement_row(args: argparse.Namespace, metadata: dict) -> dict:
             raise InputError(f"--eps-y: must be a positive percentage, got {args.eps_y}")
         row["eps_y"] = args.eps_y
     else:
-        prior = metadata["eps_y_prior"]
-        row["eps_y"] = prior["by_group"].get(f"{args.cultivar}/{args.hydration}", prior["by_cultivar"][args.cultivar])
+        row["eps_y"] = prior_eps_y(metadata["eps_y_prior"], args.cultivar, args.hydration)
     return row
 
 
@@ -648,7 +649,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = sub.add_parser("train", help="fit the V2F model and save its artifacts")
     _add_fit_options(train, "model directory")
-    train.add_argument("--members", type=int, default=5, help="ensemble size for the uncertainty")
+    train.add_argument("--members", type=int, default=5, help="ensemble size of the paper model's uncertainty")
+    train.add_argument("--kind", choices=("proposed", "paper"), default="proposed",
+                       help="V2F (proposed, default) or V2F as published (paper)")  # fmt: skip
     train.set_defaults(func=cmd_train)
 
     cv = sub.add_parser("cv", help="Table I: V2F against the 12 baselines under GroupKFold")

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from v2f.errors import InputError
+from v2f.model.eps_prior import prior_eps_y
 from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint
 from v2f.robot.interfaces import Robot
 from v2f.sim.gripper import POS_CLOSED, TCP_OFFSET_M, pos_of_width, side_grasp_pose
@@ -155,7 +156,7 @@ class GraspController:
 
     def predict(self, m: Measurement, cultivar: str, hydration: str) -> SetPoint:
         self._mark("predict")
-        eps = self.eps_y_prior["by_group"].get(f"{cultivar}/{hydration}", self.eps_y_prior["by_cultivar"][cultivar])
+        eps = prior_eps_y(self.eps_y_prior, cultivar, hydration)
         row = {"date_type": cultivar, "hydration_state": hydration, "Y0_cm": m.Y0_cm, "Z0_cm": m.Z0_cm,
                "A0_cm2": m.A0_cm2, "V0_cm3": m.V0_cm3, "eps_y": eps}  # fmt: skip
         setpoint = compute_setpoint(self.model, row, self.envelope)

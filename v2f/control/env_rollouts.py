@@ -15,6 +15,7 @@ from functools import partial
 import numpy as np
 
 from v2f.errors import InputError
+from v2f.model.eps_prior import prior_eps_y
 from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint
 from v2f.physics.geometry import projected_area_m2
 from v2f.sim.suite import ARM_JOINTS, EpisodeFruit, ScriptedGrasp, gripper_action
@@ -54,11 +55,9 @@ def v2f_setpoint(model, metadata: dict, envelope: GraspEnvelopeConfig, fruit: Ep
     """F_set for the fruit from its size (what the vision pipeline measures on the cell) and its group."""
     width_cm, length_cm = fruit.width_m * 100, fruit.length_m * 100
     area_cm2 = float(projected_area_m2(fruit.width_m, fruit.length_m)) * 1e4
-    prior = metadata["eps_y_prior"]
-    group = f"{fruit.cultivar}/{fruit.hydration}"
     row = {"date_type": fruit.cultivar, "hydration_state": fruit.hydration, "Y0_cm": width_cm, "Z0_cm": length_cm,
            "A0_cm2": area_cm2, "V0_cm3": 2.0 / 3.0 * area_cm2 * width_cm,
-           "eps_y": prior["by_group"].get(group, prior["by_cultivar"][fruit.cultivar])}  # fmt: skip
+           "eps_y": prior_eps_y(metadata["eps_y_prior"], fruit.cultivar, fruit.hydration)}  # fmt: skip
     return compute_setpoint(model, row, envelope)
 
 

@@ -54,26 +54,21 @@ def config_from_json(data: dict) -> EpisodeConfig:
                          **{name: section(cls, data[name]) for name, cls in SECTIONS.items()})  # fmt: skip
 
 
-def train_default_model(directory: Path, n: int = 500, seed: int = 0, alpha: float = 0.2):
-    """The demo's model: the lab's dataset of `n` fruits, V2F fitted on it, saved with its eps_y prior."""
+def train_default_model(directory: Path, n: int = 500, seed: int = 0, alpha: float | None = None):
+    """The demo's model: the lab's dataset of `n` fruits, V2F (proposed; the paper's with an `alpha`) fitted on it."""
     from v2f.io import atomic_write_text
     from v2f.lab.compression import CompressionTestConfig
     from v2f.lab.dataset import dataset_metadata, make_dataset, to_csv_text
     from v2f.model.artifacts import load_model, save_model, sha256_file
+    from v2f.model.proposed import V2FProposed
     from v2f.model.v2f_model import V2FModel
 
     frame = make_dataset(n, seed, CompressionTestConfig(), progress=True)
     data = directory.parent / "dataset.csv"
     atomic_write_text(data, to_csv_text(frame))
     atomic_write_json(data.with_suffix(".csv.meta.json"), dataset_metadata(n, seed, CompressionTestConfig()))
-    model = V2FModel(alpha=alpha, seed=seed).fit(frame)
-    eps = frame[frame.hydration_state == "Normal"].groupby("date_type")["eps_y"].median()
-    by_group = frame.groupby(["date_type", "hydration_state"])["eps_y"].median()
-    save_model(model, directory, {
-        "data": {"path": str(data), "sha256": sha256_file(data), "rows": len(frame)},
-        "eps_y_prior": {"by_group": {f"{c}/{h}": float(v) for (c, h), v in by_group.items()},
-                        "by_cultivar": {k: float(v) for k, v in eps.items()}},
-    })  # fmt: skip
+    model = V2FProposed(seed=seed) if alpha is None else V2FModel(alpha=alpha, seed=seed)
+    save_model(model.fit(frame), directory, {"data": {"path": str(data), "sha256": sha256_file(data), "rows": len(frame)}})
     return load_model(directory)
 
 

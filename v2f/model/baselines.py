@@ -49,3 +49,23 @@ BASELINES: dict[str, Callable[[int], FrameRegressor]] = {
     "SVR (Linear)": _scaled(lambda s: SVR(kernel="linear")),
     "KNN": _scaled(lambda s: KNeighborsRegressor(n_neighbors=5)),
 }
+
+
+class LogLinear(BaseEstimator, RegressorMixin):
+    """Least squares of log stress on [log Y0, log Z0, log A0, log eps_y, one-hot cultivar and hydration]: the
+    multiplicative structure of Hertz with free exponents and nothing else (issue 13's five-line reference)."""
+
+    def fit(self, frame, y=None):
+        self.model_ = LinearRegression().fit(self._x(frame), np.log(frame[TARGET].to_numpy(float)))
+        return self
+
+    @staticmethod
+    def _x(frame) -> np.ndarray:
+        x = feature_matrix(frame)
+        return np.column_stack([np.log(x[:, [0, 1, 2, 8]]), x[:, 4:8]])
+
+    def predict(self, frame) -> np.ndarray:
+        return np.exp(self.model_.predict(self._x(frame)))
+
+
+BASELINES["Log-linear (least squares)"] = lambda seed: LogLinear()

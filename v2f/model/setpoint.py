@@ -1,8 +1,9 @@
 """From a predicted yield stress to a grasp force set-point that is safe by construction.
 
 F_y = sigma A0 with A0 the projected area (the paper's sigma = F / A0). The set-point F_set = safety_factor * F_y
-at the lower confidence bound of sigma; it must clear the Coulomb minimum F_slip = m (g + a_max) / (2 mu) by the
-required margin, else the grasp is refused.
+at the one-sided 95 % lower bound of sigma; it must clear the Coulomb minimum F_slip = m (g + a_max) / (2 mu) by the
+required margin, else the grasp is refused. A fruit outside the model's training domain (a group it never saw, a size
+far beyond its data) is refused before any force is set.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from dataclasses import asdict, dataclass
 
 import pandas as pd
 
+from v2f.model.proposed import V2FProposed
 from v2f.model.v2f_model import V2FModel
 from v2f.physics.slip import coulomb_min_grip_force_n
 
@@ -34,7 +36,8 @@ class SetPoint:
     sigma_H_kPa: float
     r_hat_kPa: float
     sigma_hat_kPa: float
-    sigma_interval_kPa: tuple[float, float]
+    sigma_interval_kPa: tuple[float, float]  # two-sided 90 %
+    sigma_lower_bound_kPa: float  # one-sided 95 %: the set-point's basis
     area_cm2: float
     mass_g: float
     F_y_N: float
@@ -51,18 +54,19 @@ class SetPoint:
         return asdict(self)
 
 
-def compute_setpoint(model: V2FModel, row: dict, config: GraspEnvelopeConfig) -> SetPoint:
-    """Set-point for one fruit described by the dataset's feature columns."""
+def compute_setpoint(model: V2FModel | V2FProposed, row: dict, config: GraspEnvelopeConfig) -> SetPoint:
+    """Set-point for one fruit described by the dataset's feature columns; infeasible (F_set 0) out of the domain."""
     detail = model.predict_details(pd.DataFrame([row]), source="measurement").iloc[0]
+    out_of_domain = model.domain_.reason(row)
     area_cm2 = float(row["A0_cm2"])
     mass_kg = config.density_g_cm3 * float(row["V0_cm3"]) / 1000.0
     f_y = float(detail["sigma_hat_kPa"]) * area_cm2 * 0.1  # kPa x cm^2 = 0.1 N
-    f_y_lower = max(float(detail["sigma_lower_kPa"]), 0.0) * area_cm2 * 0.1
-    f_set = config.safety_factor * f_y_lower
+    f_y_lower = max(float(detail["sigma_lower_bound_kPa"]), 0.0) * area_cm2 * 0.1
+    f_set = 0.0 if out_of_domain else config.safety_factor * f_y_lower
     f_slip = float(coulomb_min_grip_force_n(mass_kg, config.friction_coefficient, config.max_acceleration_m_s2))
     slip_margin = f_set / f_slip
-    feasible = f_slip * config.slip_margin_required <= f_set
-    reason = (
+    feasible = out_of_domain is None and f_slip * config.slip_margin_required <= f_set
+    reason = out_of_domain or (
         "ok"
         if feasible
         else (
@@ -72,10 +76,11 @@ def compute_setpoint(model: V2FModel, row: dict, config: GraspEnvelopeConfig) ->
     )
     return SetPoint(
         inputs=dict(row), E_kPa=float(detail["E_kPa"]), nu=float(detail["nu"]),
-        sigma_H_raw_kPa=float(detail["sigma_H_raw_kPa"]), hertz_scale=model.hertz_scale_,
+        sigma_H_raw_kPa=float(detail["sigma_H_raw_kPa"]), hertz_scale=float(detail["hertz_scale"]),
         sigma_H_kPa=float(detail["sigma_H_kPa"]), r_hat_kPa=float(detail["r_hat_kPa"]),
         sigma_hat_kPa=float(detail["sigma_hat_kPa"]),
         sigma_interval_kPa=(float(detail["sigma_lower_kPa"]), float(detail["sigma_upper_kPa"])),
+        sigma_lower_bound_kPa=float(detail["sigma_lower_bound_kPa"]),
         area_cm2=area_cm2, mass_g=mass_kg * 1000.0, F_y_N=f_y, F_y_lower_N=f_y_lower, F_set_N=f_set,
         F_slip_N=f_slip, slip_margin=float(slip_margin), bioyield_margin=float(f_y / f_set) if f_set > 0 else None,
         feasible=bool(feasible), reason=reason, envelope=asdict(config),

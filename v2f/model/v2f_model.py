@@ -20,7 +20,10 @@ from sklearn.model_selection import KFold, cross_val_predict
 from torch import nn
 
 from v2f.errors import InputError
+from v2f.model.domain import TrainingDomain
+from v2f.model.eps_prior import eps_y_prior
 from v2f.model.features import TARGET, feature_matrix
+from v2f.model.threads import single_thread
 from v2f.physics.hertz import paper_hertz_stress_pa
 
 Z_90 = 1.6448536269514722  # two-sided 90 % normal quantile
@@ -103,6 +106,10 @@ class V2FModel(BaseEstimator, RegressorMixin):
     # --- fitting ---------------------------------------------------------------------------------------------------
 
     def fit(self, frame: pd.DataFrame, y: object = None) -> V2FModel:
+        with single_thread():
+            return self._fit(frame)
+
+    def _fit(self, frame: pd.DataFrame) -> V2FModel:
         if not 0.0 <= self.alpha <= 1.0:
             raise InputError(f"alpha must lie in [0, 1], got {self.alpha}")
         x = feature_matrix(frame, "training data")
@@ -111,6 +118,7 @@ class V2FModel(BaseEstimator, RegressorMixin):
                 raise InputError(f"training data: missing column {column}")
         e_kpa, nu = frame["E_kPa"].to_numpy(float), frame["nu"].to_numpy(float)
         target = frame[TARGET].to_numpy(float)
+        self.domain_, self.eps_y_prior_ = TrainingDomain.of(frame), eps_y_prior(frame)
         self.modulus_model_, self.poisson_model_ = self._stage1_models()
         # Out-of-fold Stage-1 estimates on the training rows, so Stage 3 learns from the errors it will meet in use.
         folds = KFold(5, shuffle=True, random_state=self.seed)
@@ -189,7 +197,7 @@ class V2FModel(BaseEstimator, RegressorMixin):
         if not self.members_:
             return np.zeros((1, len(x)))
         xs = torch.tensor((x - self.x_mean_) / self.x_scale_, dtype=torch.float32)
-        with torch.no_grad():
+        with torch.no_grad(), single_thread():
             return np.stack([net(xs).numpy().astype(float) for net in self.members_]) * self.residual_scale_
 
     def predict_details(self, frame: pd.DataFrame, source: str = "data") -> pd.DataFrame:
@@ -202,10 +210,12 @@ class V2FModel(BaseEstimator, RegressorMixin):
         r_hat = members.mean(axis=0)
         sigma_hat = sigma_h + r_hat
         spread = np.sqrt(members.var(axis=0) + (self.aleatoric_relative_ * np.abs(sigma_hat)) ** 2)
+        # The normal interval is symmetric: its two-sided 90 % lower end is the one-sided 95 % lower bound.
         return pd.DataFrame({
-            "E_kPa": e_kpa, "nu": nu, "sigma_H_raw_kPa": sigma_h_raw, "sigma_H_kPa": sigma_h, "r_hat_kPa": r_hat, "sigma_hat_kPa": sigma_hat,
-            "sigma_std_kPa": spread, "sigma_lower_kPa": sigma_hat - Z_90 * spread,
-            "sigma_upper_kPa": sigma_hat + Z_90 * spread,
+            "E_kPa": e_kpa, "nu": nu, "sigma_H_raw_kPa": sigma_h_raw, "hertz_scale": self.hertz_scale_,
+            "sigma_H_kPa": sigma_h, "r_hat_kPa": r_hat, "sigma_hat_kPa": sigma_hat, "sigma_std_kPa": spread,
+            "sigma_lower_kPa": sigma_hat - Z_90 * spread, "sigma_upper_kPa": sigma_hat + Z_90 * spread,
+            "sigma_lower_bound_kPa": sigma_hat - Z_90 * spread,
         })  # fmt: skip
 
     def predict(self, frame: pd.DataFrame) -> np.ndarray:

@@ -1,0 +1,251 @@
+"""V2F (proposed): the three stages in log space, chosen and calibrated on groups the fit never saw.
+
+Stage 1: log E (kPa) and nu by ridge regression on [log Y0, log Z0, log A0, log eps_y], additive one-hot cultivar and
+hydration effects and their interactions (penalised harder, so a (cultivar, hydration) pair never seen in training
+gets the sum of its levels' effects). Stage 2: the effective Hertz law in log space,
+log sigma = c + w . [log E*, log Y0, log eps_y, log A0, log Z0] + group effects, with w shrunk towards the paper's
+exponents (1, 2, 1.5, -1, 0) (sigma_H = 4/3 E* sqrt(Y0) (eps_y Y0)^1.5 / A0). Stage 3: an MLP on the log inputs and
+the main effects predicts the log residual. It is trained with alpha = 0 and scaled by (1 - alpha): for a network
+whose last layer is linear that is the minimiser of the paper's L = (1 - alpha) MSE(r_hat, r) + alpha MSE(r_hat, 0)
+(the physics term, in log space, is the mean square of the residual). Capacity, alpha and the Stage-2 penalty are
+chosen on inner group-held-out predictions (GroupKFold inside the training groups); alpha = 1 (Stage 2 alone) is a candidate, so Stage 3 falls back when
+it does not help. The same held-out-group residuals calibrate the conformal intervals (`v2f.model.conformal`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+import torch
+from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.model_selection import GroupKFold
+from torch import nn
+
+from v2f.errors import InputError
+from v2f.model.conformal import LogConformal
+from v2f.model.domain import TrainingDomain
+from v2f.model.eps_prior import eps_y_prior
+from v2f.model.features import TARGET, groups_of
+from v2f.model.logspace import level_codes, log_inputs, ridge
+from v2f.model.threads import single_thread
+
+HERTZ_EXPONENTS = np.array([1.0, 2.0, 1.5, -1.0, 0.0])  # on log E*, log Y0, log eps_y, log A0, log Z0
+LOG_HERTZ_CONSTANT = float(np.log(4.0 / 3.0 / 100.0**1.5))  # eps_y in percent
+
+
+@dataclass
+class LinearStage:
+    """A fitted ridge: intercept and weights (plain numbers, so artifacts store them as JSON)."""
+
+    intercept: float
+    weights: np.ndarray
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return self.intercept + x @ self.weights
+
+
+class ResidualMLP(nn.Module):
+    def __init__(self, n_inputs: int, hidden: tuple[int, ...]):
+        super().__init__()
+        layers: list[nn.Module] = []
+        width = n_inputs
+        for h in hidden:
+            layers += [nn.Linear(width, h), nn.SiLU()]
+            width = h
+        layers.append(nn.Linear(width, 1))
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x).squeeze(-1)
+
+
+@dataclass
+class Design:
+    """Every input block of one frame."""
+
+    logs: np.ndarray  # standardised log inputs
+    main: np.ndarray
+    inter: np.ndarray
+
+    @property
+    def stage1(self) -> np.ndarray:
+        return np.hstack([self.logs, self.main, self.inter])
+
+    @property
+    def stage3(self) -> np.ndarray:
+        return np.hstack([self.logs, self.main])
+
+
+class V2FProposed(BaseEstimator, RegressorMixin):
+    """sklearn-style estimator on the dataset frame (fit also needs E_kPa, nu and stress_y_kPa)."""
+
+    def __init__(
+        self,
+        capacities: tuple[tuple[int, ...], ...] = ((16,), (64, 64)),
+        stage2_penalties: tuple[float, ...] = (1.0, 30.0, 1000.0),
+        main_penalty: float = 1.0,
+        interaction_penalty: float = 30.0,
+        inner_folds: int = 4,
+        epochs: int = 300,
+        learning_rate: float = 1e-2,
+        weight_decay: float = 1e-3,
+        seed: int = 0,
+    ):
+        self.capacities = capacities
+        self.stage2_penalties = stage2_penalties
+        self.main_penalty = main_penalty
+        self.interaction_penalty = interaction_penalty
+        self.inner_folds = inner_folds
+        self.epochs = epochs
+        self.learning_rate = learning_rate
+        self.weight_decay = weight_decay
+        self.seed = seed
+
+    # --- design ----------------------------------------------------------------------------------------------------
+
+    def _design(self, frame: pd.DataFrame, source: str) -> Design:
+        main, inter = level_codes(frame)
+        return Design((log_inputs(frame, source) - self.log_mean_) / self.log_scale_, main, inter)
+
+    def _stage1_penalty(self, n_logs: int) -> np.ndarray:
+        return np.concatenate([np.full(n_logs, 1e-3), np.full(6, self.main_penalty),
+                               np.full(9, self.interaction_penalty)])  # fmt: skip
+
+    # --- the stages as pure steps on a design ----------------------------------------------------------------------
+
+    def _fit_linear(self, d: Design, log_e: np.ndarray, nu: np.ndarray, log_y: np.ndarray, stage2_penalty: float):
+        penalty = self._stage1_penalty(d.logs.shape[1])
+        modulus = LinearStage(*ridge(d.stage1, log_e, penalty))
+        poisson = LinearStage(*ridge(d.stage1, nu, penalty))
+        z = self._stage2_inputs(d, modulus, poisson)
+        prior = np.concatenate([HERTZ_EXPONENTS, np.zeros(d.main.shape[1] + d.inter.shape[1])])
+        penalty2 = np.concatenate([np.full(5, stage2_penalty), penalty[-15:]])
+        hertz = LinearStage(*ridge(z, log_y - LOG_HERTZ_CONSTANT, penalty2, prior))
+        return modulus, poisson, hertz
+
+    def _stage2_inputs(self, d: Design, modulus: LinearStage, poisson: LinearStage) -> np.ndarray:
+        logs = d.logs * self.log_scale_ + self.log_mean_  # back to raw logs: the exponents are physical
+        log_e_star = modulus(d.stage1) - np.log1p(-np.clip(poisson(d.stage1), 0.0, 0.499) ** 2)
+        return np.column_stack([log_e_star, logs[:, 0], logs[:, 3], logs[:, 2], logs[:, 1], d.main, d.inter])
+
+    def _train_mlp(self, x: np.ndarray, residual: np.ndarray, hidden: tuple[int, ...], seed: int) -> ResidualMLP:
+        torch.manual_seed(seed)
+        net = ResidualMLP(x.shape[1], hidden)
+        xs, rs = torch.tensor(x, dtype=torch.float32), torch.tensor(residual, dtype=torch.float32)
+        optimiser = torch.optim.Adam(net.parameters(), lr=self.learning_rate, weight_decay=self.weight_decay)
+        for _ in range(self.epochs):
+            optimiser.zero_grad()
+            loss = torch.mean((net(xs) - rs) ** 2)
+            loss.backward()
+            optimiser.step()
+        net.eval()
+        return net
+
+    @staticmethod
+    def _mlp_predict(net: ResidualMLP, x: np.ndarray) -> np.ndarray:
+        with torch.no_grad(), single_thread():
+            return net(torch.tensor(x, dtype=torch.float32)).numpy().astype(float)
+
+    # --- fitting ---------------------------------------------------------------------------------------------------
+
+    def fit(self, frame: pd.DataFrame, y: object = None) -> V2FProposed:
+        with single_thread():
+            return self._fit(frame)
+
+    def _fit(self, frame: pd.DataFrame) -> V2FProposed:
+        for column in ("E_kPa", "nu", TARGET):
+            if column not in frame.columns:
+                raise InputError(f"training data: missing column {column}")
+        logs = log_inputs(frame, "training data")
+        self.domain_, self.eps_y_prior_ = TrainingDomain.of(frame), eps_y_prior(frame)
+        self.log_mean_, self.log_scale_ = logs.mean(axis=0), logs.std(axis=0) + 1e-12
+        d = self._design(frame, "training data")
+        log_e, nu = np.log(frame["E_kPa"].to_numpy(float)), frame["nu"].to_numpy(float)
+        log_y = np.log(frame[TARGET].to_numpy(float))
+        groups = groups_of(frame)
+        self.selection_, oof = self._select(d, log_e, nu, log_y, groups)
+        best = self.selection_["chosen"]
+        self.stage2_penalty_ = best["stage2_penalty"]
+        self.hidden_ = tuple(best["hidden"])
+        self.alpha_ = best["alpha"]
+        self.modulus_, self.poisson_, self.hertz_ = self._fit_linear(d, log_e, nu, log_y, self.stage2_penalty_)
+        stage2 = self.hertz_(self._stage2_inputs(d, self.modulus_, self.poisson_)) + LOG_HERTZ_CONSTANT
+        self.residual_net_ = (
+            self._train_mlp(d.stage3, log_y - stage2, self.hidden_, self.seed) if self.alpha_ < 1.0 else None
+        )
+        self.conformal_ = LogConformal.fit(log_y - oof)
+        return self
+
+    def _select(self, d: Design, log_e, nu, log_y, groups) -> tuple[dict, np.ndarray]:
+        """Inner group folds: the Stage-2 penalty first (cheap), then Stage 3's capacity and alpha.
+
+        Returns the candidates with their out-of-group mean square log error, the chosen one, and the chosen model's
+        out-of-group log predictions (the conformal calibration set).
+        """
+        n_groups = len(set(groups))
+        if n_groups < 2:
+            raise InputError("training data: needs at least 2 (date_type, hydration_state) groups")
+        splits = list(GroupKFold(min(self.inner_folds, n_groups)).split(d.logs, groups=groups))
+        stage2 = {p: np.zeros(len(log_y)) for p in self.stage2_penalties}
+        fits = []
+        for train, val in splits:
+            dt, dv = _rows(d, train), _rows(d, val)
+            for p in self.stage2_penalties:
+                modulus, poisson, hertz = self._fit_linear(dt, log_e[train], nu[train], log_y[train], p)
+                stage2[p][val] = hertz(self._stage2_inputs(dv, modulus, poisson)) + LOG_HERTZ_CONSTANT
+                if p == self.stage2_penalties[0]:
+                    fits.append([])
+                fits[-1].append(hertz(self._stage2_inputs(dt, modulus, poisson)) + LOG_HERTZ_CONSTANT)
+        mse = {p: float(np.mean((log_y - stage2[p]) ** 2)) for p in self.stage2_penalties}
+        penalty = min(mse, key=mse.get)
+        column = self.stage2_penalties.index(penalty)
+        residual = log_y - stage2[penalty]
+        candidates = [{"stage2_penalty": p, "hidden": [], "alpha": 1.0, "mse": m} for p, m in mse.items()]
+        best_oof, chosen = stage2[penalty], candidates[column]
+        for hidden in self.capacities:
+            g = np.zeros(len(log_y))
+            for (train, val), s2 in zip(splits, fits, strict=True):
+                net = self._train_mlp(d.stage3[train], log_y[train] - s2[column], hidden, self.seed)
+                g[val] = self._mlp_predict(net, d.stage3[val])
+            scale = float(np.clip(np.dot(residual, g) / max(float(np.dot(g, g)), 1e-12), 0.0, 1.0))  # 1 - alpha
+            candidate = {"stage2_penalty": penalty, "hidden": list(hidden), "alpha": 1.0 - scale,
+                         "mse": float(np.mean((residual - scale * g) ** 2))}  # fmt: skip
+            candidates.append(candidate)
+            if candidate["mse"] < chosen["mse"]:
+                best_oof, chosen = stage2[penalty] + scale * g, candidate
+        return {"candidates": candidates, "chosen": chosen, "inner_groups": len(splits)}, best_oof
+
+    # --- prediction ------------------------------------------------------------------------------------------------
+
+    def predict_log(self, frame: pd.DataFrame, source: str = "data") -> tuple[np.ndarray, np.ndarray, Design]:
+        """(log Stage-2 stress, log sigma_hat) in log kPa, and the design."""
+        d = self._design(frame, source)
+        stage2 = self.hertz_(self._stage2_inputs(d, self.modulus_, self.poisson_)) + LOG_HERTZ_CONSTANT
+        r_hat = np.zeros(len(stage2))
+        if self.residual_net_ is not None:
+            r_hat = (1.0 - self.alpha_) * self._mlp_predict(self.residual_net_, d.stage3)
+        return stage2, stage2 + r_hat, d
+
+    def predict_details(self, frame: pd.DataFrame, source: str = "data") -> pd.DataFrame:
+        """Every intermediate in kPa: E, nu, sigma_H (raw Hertz and effective), r_hat, sigma_hat and its bounds."""
+        stage2, log_hat, d = self.predict_log(frame, source)
+        e_kpa, nu = np.exp(self.modulus_(d.stage1)), np.clip(self.poisson_(d.stage1), 0.0, 0.499)
+        logs = d.logs * self.log_scale_ + self.log_mean_
+        raw = np.exp(np.log(e_kpa) - np.log1p(-(nu**2)) + 2.0 * logs[:, 0] + 1.5 * logs[:, 3] - logs[:, 2]
+                     + LOG_HERTZ_CONSTANT)  # fmt: skip
+        sigma_h, sigma_hat = np.exp(stage2), np.exp(log_hat)
+        lower, upper = self.conformal_.interval(log_hat)
+        return pd.DataFrame({
+            "E_kPa": e_kpa, "nu": nu, "sigma_H_raw_kPa": raw, "hertz_scale": sigma_h / raw, "sigma_H_kPa": sigma_h,
+            "r_hat_kPa": sigma_hat - sigma_h, "sigma_hat_kPa": sigma_hat, "sigma_lower_kPa": lower,
+            "sigma_upper_kPa": upper, "sigma_lower_bound_kPa": self.conformal_.lower_bound(log_hat),
+        })  # fmt: skip
+
+    def predict(self, frame: pd.DataFrame) -> np.ndarray:
+        return np.exp(self.predict_log(frame)[1])
+
+
+def _rows(d: Design, index: np.ndarray) -> Design:
+    return Design(d.logs[index], d.main[index], d.inter[index])

@@ -58,9 +58,10 @@ def save_model(model: V2FModel | V2FProposed, directory: Path, extra: dict) -> N
             _write(directory, _STAGE3, lambda tmp: torch.save(model.residual_net_.state_dict(), tmp), files)
         params["capacities"] = [list(c) for c in model.capacities]
         params["stage2_penalties"] = list(model.stage2_penalties)
+        params["interaction_penalties"] = list(model.interaction_penalties)
         state = {"kind": "proposed", "log_mean": model.log_mean_.tolist(), "log_scale": model.log_scale_.tolist(),
                  "modulus": _linear(model.modulus_), "poisson": _linear(model.poisson_), "hertz": _linear(model.hertz_),
-                 "stage2_penalty": model.stage2_penalty_, "hidden": list(model.hidden_), "alpha": model.alpha_,
+                 "penalties": list(model.penalties_), "hidden": list(model.hidden_), "alpha": model.alpha_,
                  "selection": model.selection_, "conformal_residuals": model.conformal_.residuals.tolist()}  # fmt: skip
     else:
         for attribute, name in _STAGE1.items():
@@ -127,11 +128,12 @@ def _load_proposed(directory: Path, metadata: dict) -> V2FProposed:
     params = dict(metadata["params"])
     params["capacities"] = tuple(tuple(c) for c in params["capacities"])
     params["stage2_penalties"] = tuple(params["stage2_penalties"])
+    params["interaction_penalties"] = tuple(params["interaction_penalties"])
     model = V2FProposed(**params)
     model.log_mean_, model.log_scale_ = np.array(metadata["log_mean"]), np.array(metadata["log_scale"])
     model.modulus_, model.poisson_ = _stage(metadata["modulus"]), _stage(metadata["poisson"])
     model.hertz_ = _stage(metadata["hertz"])
-    model.stage2_penalty_, model.alpha_ = float(metadata["stage2_penalty"]), float(metadata["alpha"])
+    model.penalties_, model.alpha_ = tuple(metadata["penalties"]), float(metadata["alpha"])
     model.hidden_ = tuple(metadata["hidden"])
     model.selection_ = metadata["selection"]
     model.conformal_ = LogConformal(np.array(metadata["conformal_residuals"], float))

@@ -32,6 +32,7 @@ from v2f.model.logspace import level_codes, log_inputs, ridge
 from v2f.model.threads import single_thread
 
 HERTZ_EXPONENTS = np.array([1.0, 2.0, 1.5, -1.0, 0.0])  # on log E*, log Y0, log eps_y, log A0, log Z0
+STAGE3_GAIN = 0.05  # Stage 3 must cut the inner out-of-group error by this share, else Stage 2 stands alone
 LOG_HERTZ_CONSTANT = float(np.log(4.0 / 3.0 / 100.0**1.5))  # eps_y in percent
 
 
@@ -83,20 +84,20 @@ class V2FProposed(BaseEstimator, RegressorMixin):
 
     def __init__(
         self,
-        capacities: tuple[tuple[int, ...], ...] = ((16,), (64, 64)),
-        stage2_penalties: tuple[float, ...] = (1.0, 30.0, 1000.0),
+        capacities: tuple[tuple[int, ...], ...] = ((16,),),
+        stage2_penalties: tuple[float, ...] = (1e-4,),
+        interaction_penalties: tuple[float, ...] = (1e6,),
         main_penalty: float = 1.0,
-        interaction_penalty: float = 30.0,
         inner_folds: int = 4,
-        epochs: int = 300,
+        epochs: int = 200,
         learning_rate: float = 1e-2,
         weight_decay: float = 1e-3,
         seed: int = 0,
     ):
         self.capacities = capacities
         self.stage2_penalties = stage2_penalties
+        self.interaction_penalties = interaction_penalties
         self.main_penalty = main_penalty
-        self.interaction_penalty = interaction_penalty
         self.inner_folds = inner_folds
         self.epochs = epochs
         self.learning_rate = learning_rate
@@ -109,14 +110,16 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         main, inter = level_codes(frame)
         return Design((log_inputs(frame, source) - self.log_mean_) / self.log_scale_, main, inter)
 
-    def _stage1_penalty(self, n_logs: int) -> np.ndarray:
+    def _stage1_penalty(self, n_logs: int, interaction_penalty: float) -> np.ndarray:
         return np.concatenate([np.full(n_logs, 1e-3), np.full(6, self.main_penalty),
-                               np.full(9, self.interaction_penalty)])  # fmt: skip
+                               np.full(9, interaction_penalty)])  # fmt: skip
 
     # --- the stages as pure steps on a design ----------------------------------------------------------------------
 
-    def _fit_linear(self, d: Design, log_e: np.ndarray, nu: np.ndarray, log_y: np.ndarray, stage2_penalty: float):
-        penalty = self._stage1_penalty(d.logs.shape[1])
+    def _fit_linear(self, d: Design, log_e: np.ndarray, nu: np.ndarray, log_y: np.ndarray, penalties: tuple):
+        """Stages 1 and 2 for (Stage-2 exponent penalty, interaction penalty)."""
+        stage2_penalty, interaction_penalty = penalties
+        penalty = self._stage1_penalty(d.logs.shape[1], interaction_penalty)
         modulus = LinearStage(*ridge(d.stage1, log_e, penalty))
         poisson = LinearStage(*ridge(d.stage1, nu, penalty))
         z = self._stage2_inputs(d, modulus, poisson)
@@ -167,10 +170,10 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         groups = groups_of(frame)
         self.selection_, oof = self._select(d, log_e, nu, log_y, groups)
         best = self.selection_["chosen"]
-        self.stage2_penalty_ = best["stage2_penalty"]
+        self.penalties_ = tuple(best["penalties"])
         self.hidden_ = tuple(best["hidden"])
         self.alpha_ = best["alpha"]
-        self.modulus_, self.poisson_, self.hertz_ = self._fit_linear(d, log_e, nu, log_y, self.stage2_penalty_)
+        self.modulus_, self.poisson_, self.hertz_ = self._fit_linear(d, log_e, nu, log_y, self.penalties_)
         stage2 = self.hertz_(self._stage2_inputs(d, self.modulus_, self.poisson_)) + LOG_HERTZ_CONSTANT
         self.residual_net_ = (
             self._train_mlp(d.stage3, log_y - stage2, self.hidden_, self.seed) if self.alpha_ < 1.0 else None
@@ -179,7 +182,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         return self
 
     def _select(self, d: Design, log_e, nu, log_y, groups) -> tuple[dict, np.ndarray]:
-        """Inner group folds: the Stage-2 penalty first (cheap), then Stage 3's capacity and alpha.
+        """Inner group folds: the linear stages' penalties first (cheap), then Stage 3's capacity and alpha.
 
         Returns the candidates with their out-of-group mean square log error, the chosen one, and the chosen model's
         out-of-group log predictions (the conformal calibration set).
@@ -188,34 +191,32 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         if n_groups < 2:
             raise InputError("training data: needs at least 2 (date_type, hydration_state) groups")
         splits = list(GroupKFold(min(self.inner_folds, n_groups)).split(d.logs, groups=groups))
-        stage2 = {p: np.zeros(len(log_y)) for p in self.stage2_penalties}
-        fits = []
+        grid = [(p, q) for p in self.stage2_penalties for q in self.interaction_penalties]
+        stage2 = {g: np.zeros(len(log_y)) for g in grid}
+        fitted = {g: [] for g in grid}  # per split: Stage 2 on its own training rows
         for train, val in splits:
             dt, dv = _rows(d, train), _rows(d, val)
-            for p in self.stage2_penalties:
-                modulus, poisson, hertz = self._fit_linear(dt, log_e[train], nu[train], log_y[train], p)
-                stage2[p][val] = hertz(self._stage2_inputs(dv, modulus, poisson)) + LOG_HERTZ_CONSTANT
-                if p == self.stage2_penalties[0]:
-                    fits.append([])
-                fits[-1].append(hertz(self._stage2_inputs(dt, modulus, poisson)) + LOG_HERTZ_CONSTANT)
-        mse = {p: float(np.mean((log_y - stage2[p]) ** 2)) for p in self.stage2_penalties}
-        penalty = min(mse, key=mse.get)
-        column = self.stage2_penalties.index(penalty)
-        residual = log_y - stage2[penalty]
-        candidates = [{"stage2_penalty": p, "hidden": [], "alpha": 1.0, "mse": m} for p, m in mse.items()]
-        best_oof, chosen = stage2[penalty], candidates[column]
+            for g in grid:
+                modulus, poisson, hertz = self._fit_linear(dt, log_e[train], nu[train], log_y[train], g)
+                stage2[g][val] = hertz(self._stage2_inputs(dv, modulus, poisson)) + LOG_HERTZ_CONSTANT
+                fitted[g].append(hertz(self._stage2_inputs(dt, modulus, poisson)) + LOG_HERTZ_CONSTANT)
+        mse = {g: float(np.mean((log_y - stage2[g]) ** 2)) for g in grid}
+        linear = min(mse, key=mse.get)
+        residual = log_y - stage2[linear]
+        candidates = [{"penalties": list(g), "hidden": [], "alpha": 1.0, "mse": m} for g, m in mse.items()]
+        best_oof, chosen = stage2[linear], candidates[grid.index(linear)]
         for hidden in self.capacities:
             g = np.zeros(len(log_y))
-            for (train, val), s2 in zip(splits, fits, strict=True):
-                net = self._train_mlp(d.stage3[train], log_y[train] - s2[column], hidden, self.seed)
+            for (train, val), s2 in zip(splits, fitted[linear], strict=True):
+                net = self._train_mlp(d.stage3[train], log_y[train] - s2, hidden, self.seed)
                 g[val] = self._mlp_predict(net, d.stage3[val])
             scale = float(np.clip(np.dot(residual, g) / max(float(np.dot(g, g)), 1e-12), 0.0, 1.0))  # 1 - alpha
-            candidate = {"stage2_penalty": penalty, "hidden": list(hidden), "alpha": 1.0 - scale,
+            candidate = {"penalties": list(linear), "hidden": list(hidden), "alpha": 1.0 - scale,
                          "mse": float(np.mean((residual - scale * g) ** 2))}  # fmt: skip
             candidates.append(candidate)
-            if candidate["mse"] < chosen["mse"]:
-                best_oof, chosen = stage2[penalty] + scale * g, candidate
-        return {"candidates": candidates, "chosen": chosen, "inner_groups": len(splits)}, best_oof
+            if candidate["mse"] < (1.0 - STAGE3_GAIN) * chosen["mse"]:
+                best_oof, chosen = stage2[linear] + scale * g, candidate
+        return {"candidates": candidates, "chosen": chosen, "inner_folds": len(splits)}, best_oof
 
     # --- prediction ------------------------------------------------------------------------------------------------
 

@@ -1,0 +1,103 @@
+"""V2F (proposed) against independent truth: a known log-linear law, foreign labs, refusals and one-line errors."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from labs import LOGLINEAR_COEFFICIENTS, loglinear_lab, six_group_lab, skin_lab
+
+from v2f.cli import main
+from v2f.errors import InputError
+from v2f.model.artifacts import load_model, save_model
+from v2f.model.eps_prior import eps_y_prior
+from v2f.model.evaluate import cross_validate, group_folds, interval_calibration
+from v2f.model.proposed import V2FProposed
+from v2f.model.setpoint import GraspEnvelopeConfig, compute_setpoint
+
+LINEAR = {"capacities": ()}  # Stage 2 alone: seconds, not tens of seconds
+
+
+def test_a_known_log_linear_law_is_recovered():
+    frame = loglinear_lab(seed=5, noise=0.02)
+    model = V2FProposed(**LINEAR).fit(frame)
+    # The Stage-2 weights on the raw logs of Y0, eps_y, A0, Z0 (Stage 1's E* enters too, but it is itself a linear
+    # function of the same logs); recover the law through its predictions on a fresh lab of the same law instead.
+    fresh = loglinear_lab(seed=6, noise=0.0)
+    truth = fresh["stress_y_kPa"].to_numpy()
+    np.testing.assert_allclose(model.predict(fresh), truth, rtol=0.03)
+    # Elasticity of the prediction in eps_y: the law's exponent.
+    bumped = fresh.assign(eps_y=fresh["eps_y"] * 1.01)
+    elasticity = np.log(model.predict(bumped) / model.predict(fresh)) / np.log(1.01)
+    np.testing.assert_allclose(elasticity, LOGLINEAR_COEFFICIENTS["eps_y"], atol=0.05)
+
+
+@pytest.mark.parametrize("lab", [skin_lab, six_group_lab])
+def test_intervals_hold_on_held_out_groups_of_a_foreign_lab(lab):
+    frame = lab(0)
+    _, details = cross_validate(frame, lambda: V2FProposed(**LINEAR), group_folds(frame))
+    calibration = interval_calibration(pd.concat(details))
+    assert 0.85 <= calibration["coverage"] <= 0.97
+    assert calibration["above_lower_bound"] >= 0.90
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    frame = skin_lab(1)
+    model = V2FProposed(**LINEAR).fit(frame)
+    directory = tmp_path_factory.mktemp("proposed")
+    save_model(model, directory, {})
+    return frame, model, directory
+
+
+def test_saved_proposed_model_reproduces_predictions_and_prior(trained):
+    frame, model, directory = trained
+    loaded, metadata = load_model(directory)
+    np.testing.assert_array_equal(loaded.predict_details(frame).to_numpy(), model.predict_details(frame).to_numpy())
+    assert metadata["kind"] == "proposed"
+    assert metadata["eps_y_prior"] == eps_y_prior(frame)
+    median = float(frame[(frame.date_type == "Barhi") & (frame.hydration_state == "Dried")]["eps_y"].median())
+    assert metadata["eps_y_prior"]["by_group"]["Barhi/Dried"] == pytest.approx(median)
+
+
+def test_lower_bound_below_interval_mean(trained):
+    frame, model, _ = trained
+    d = model.predict_details(frame.head(20))
+    assert (d["sigma_lower_bound_kPa"] < d["sigma_hat_kPa"]).all()
+    assert (d["sigma_lower_kPa"] < d["sigma_hat_kPa"]).all() and (d["sigma_hat_kPa"] < d["sigma_upper_kPa"]).all()
+
+
+def test_out_of_domain_fruit_is_refused(trained):
+    frame, model, _ = trained
+    row = frame.iloc[0][["date_type", "hydration_state", "Y0_cm", "Z0_cm", "A0_cm2", "V0_cm3", "eps_y"]].to_dict()
+    assert compute_setpoint(model, row, GraspEnvelopeConfig()).reason.startswith(("ok", "infeasible"))
+    huge = compute_setpoint(model, row | {"Y0_cm": 1e6}, GraspEnvelopeConfig())
+    assert not huge.feasible and huge.F_set_N == 0.0 and "Y0_cm 1e+06 lies outside" in huge.reason
+    six = V2FProposed(**LINEAR).fit(six_group_lab(0))  # never saw a Moistened date
+    unseen = compute_setpoint(six, row | {"hydration_state": "Moistened"}, GraspEnvelopeConfig())
+    assert not unseen.feasible and "was never seen in training" in unseen.reason
+
+
+def test_predict_cli_refuses_out_of_domain_with_exit_3(trained, capsys):
+    _, _, directory = trained
+    argv = ["predict", "--model", str(directory), "--cultivar", "Ajwa", "--hydration", "Normal", "--y0", "1e6",
+            "--z0", "3.5", "--a0", "7.5"]  # fmt: skip
+    assert main(argv) == 3
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["feasible"] is False
+    assert "out of the training domain" in captured.err
+
+
+def test_too_few_groups_or_rows_get_one_line_errors(tmp_path, capsys):
+    frame = skin_lab(0)
+    few = frame[frame.date_type == "Ajwa"]  # 3 groups
+    with pytest.raises(InputError, match=r"3 \(date_type, hydration_state\) group\(s\)"):
+        group_folds(few)
+    with pytest.raises(InputError, match="fewer than the 5 folds"):
+        group_folds(frame.head(4))
+    data = tmp_path / "few.csv"
+    few.to_csv(data, index=False)
+    for command in ("cv", "train"):
+        assert main([command, "--data", str(data), "--out", str(tmp_path / command)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "group(s)" in err

@@ -1,7 +1,7 @@
 """Benchmarks (not timed tests): dataset generation, the whole `v2f cv`, the twin's step rate and render times.
 
 Run: python benchmarks/run.py [--n 500] [--only lab|twin|vision|episode|campaign|hw|env] [--out benchmarks/results.json]
-Targets from the issues: 500 samples in under 30 s; the full cv (13 models x 5 folds) in under 60 s, on 2 cores.
+Targets from the issues: 500 samples in under 30 s; the full cv (16 models x 5 folds) in under 60 s, on 2 cores.
 The twin's figures are reported: raw mj_step of the full scene on one core, and RGB, depth and segmentation
 render times at the ZED's VGA resolution (672x376).
 """
@@ -35,7 +35,7 @@ def bench_lab(n: int, seed: int) -> dict:
     cv = time.perf_counter() - start
     _row(f"dataset: {n} samples (s)", generation, 30.0)
     _row("dataset: samples per second", n / generation)
-    _row("cv: 13 models x 5 folds + holdout (s)", cv, 60.0)
+    _row(f"cv: {len(evaluation.seconds)} models x 5 folds + holdout (s)", cv, 60.0)
     for name, seconds in sorted(evaluation.seconds.items(), key=lambda kv: -kv[1]):
         _row(f"  cv: {name} (s)", seconds)
     return {"n": n, "seed": seed, "dataset_seconds": generation, "samples_per_second": n / generation,

@@ -125,21 +125,28 @@ def write_evaluation(evaluation, out: Path, meta: dict) -> None:
     table = evaluation.table
     atomic_write_text(out / "table1.csv", table.to_csv(index=False, float_format="%.4f"))
     atomic_write_text(out / "folds.csv", evaluation.folds.to_csv(index=False, float_format="%.4f"))
-    atomic_write_text(out / "table1.md", _markdown(table, evaluation.holdout_groups))
+    atomic_write_text(out / "table1.md", _markdown(table, evaluation.holdout_groups, evaluation.folds, evaluation.warnings))
     atomic_write_json(out / "results.json", {**meta, "holdout_groups": evaluation.holdout_groups,
                                              "interval_calibration": evaluation.calibration,
+                                             "warnings": evaluation.warnings,
                                              "seconds_per_model": evaluation.seconds,
                                              "table1": table.to_dict(orient="records")})  # fmt: skip
     plot_fold_summary(evaluation.folds, PROPOSED, out / "fold_summary.png")
 
 
-def _markdown(table, holdout_groups: list[str]) -> str:
+def _markdown(table, holdout_groups: list[str], folds=None, warnings: list[str] = ()) -> str:
     lines = [f"Validation split: held-out groups {', '.join(holdout_groups)}. CV: 5-fold GroupKFold.", "",
-             "| Model | Val RMSE (kPa) | Val R2 | Val MAE (kPa) | CV R2 mean | CV R2 std |", "|---|---|---|---|---|---|"]  # fmt: skip
+             "| Model | Val RMSE (kPa) | Val R2 | CV R2 mean | CV R2 std | CV RMSE (kPa) | 90 % coverage | lower-bound coverage | mean width (kPa) |",
+             "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in table.itertuples():
-        lines.append(
-            f"| {r.model} | {r.val_rmse_kPa:.3f} | {r.val_r2:.3f} | {r.val_mae_kPa:.3f} | {r.cv_r2_mean:.3f} | {r.cv_r2_std:.3f} |"
-        )
+        extra = "| | |" if r.coverage_90 != r.coverage_90 else (
+            f"| {r.coverage_90:.3f} | {r.lower_bound_coverage:.3f} | {r.interval_width_kPa:.3f}")  # fmt: skip
+        lines.append(f"| {r.model} | {r.val_rmse_kPa:.3f} | {r.val_r2:.3f} | {r.cv_r2_mean:.3f} | {r.cv_r2_std:.3f} "
+                     f"| {r.cv_rmse_mean_kPa:.3f} {extra} |")  # fmt: skip
+    if folds is not None:
+        held = folds.drop_duplicates("fold")[["fold", "val_groups"]]
+        lines += ["", *[f"Fold {f.fold} holds out {f.val_groups}." for f in held.itertuples()]]
+    lines += ["", *warnings] if warnings else []
     return "\n".join(lines) + "\n"
 
 
@@ -153,7 +160,7 @@ def cmd_cv(args: argparse.Namespace) -> int:
     write_evaluation(evaluation, out, {"data": str(args.data), "data_sha256": _data_hash(args.data),
                                        "alpha": args.alpha, "seed": args.seed})  # fmt: skip
     print(_markdown(evaluation.table, evaluation.holdout_groups))
-    print(f"interval calibration: {evaluation.calibration}")
+    print("\n".join(evaluation.warnings))
     print(f"wrote {out}/table1.csv, table1.md, folds.csv, results.json, fold_summary.png")
     return 0
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-import numpy as np
 import pandas as pd
 
 from v2f.model.features import groups_of
@@ -51,7 +50,3 @@ class TrainingDomain:
                 )
         return None
 
-
-def in_domain(domain: TrainingDomain, frame: pd.DataFrame) -> np.ndarray:
-    """Per row: True where the domain has no objection."""
-    return np.array([domain.reason(r) is None for r in frame.to_dict("records")])

@@ -73,9 +73,7 @@ def test_training_is_deterministic_for_a_seed(frame):
 def saved(frame, tmp_path_factory):
     directory = tmp_path_factory.mktemp("model")
     model = V2FModel(seed=1, **FAST).fit(frame)
-    save_model(
-        model, directory, {"eps_y_prior": {"by_group": {}, "by_cultivar": {"Ajwa": 4.0, "Barhi": 3.0, "Sagai": 2.0}}}
-    )
+    save_model(model, directory, {})
     return model, directory
 
 
@@ -125,7 +123,7 @@ def test_uncertainty_interval_contains_the_mean(frame, saved):
     assert (d["sigma_lower_kPa"] < d["sigma_hat_kPa"]).all() and (d["sigma_hat_kPa"] < d["sigma_upper_kPa"]).all()
 
 
-def test_predict_cli_setpoint_is_safe_by_construction(saved, capsys, tmp_path):
+def test_predict_cli_setpoint_is_safe_by_construction(frame, saved, capsys, tmp_path):
     _, directory = saved
     argv = ["predict", "--model", str(directory), "--cultivar", "Ajwa", "--hydration", "Normal", "--y0", "2.8",
             "--z0", "3.5", "--a0", "7.5"]  # fmt: skip
@@ -133,7 +131,8 @@ def test_predict_cli_setpoint_is_safe_by_construction(saved, capsys, tmp_path):
     out = json.loads(capsys.readouterr().out)
     assert out["F_slip_N"] * out["envelope"]["slip_margin_required"] <= out["F_set_N"] <= out["F_y_N"]
     assert out["F_y_N"] == pytest.approx(out["sigma_hat_kPa"] * 7.5 * 0.1)
-    assert out["inputs"]["eps_y"] == 4.0  # the cultivar prior of the training data
+    normal_ajwa = frame[(frame.date_type == "Ajwa") & (frame.hydration_state == "Normal")]
+    assert out["inputs"]["eps_y"] == pytest.approx(normal_ajwa["eps_y"].median())  # the group's training prior
     measurement = tmp_path / "m.json"
     measurement.write_text(json.dumps({"Y0_cm": 2.8, "Z0_cm": 3.5, "A0_cm2": 7.5}))
     assert main(["predict", "--model", str(directory), "--cultivar", "Ajwa", "--hydration", "Normal",

@@ -1,7 +1,7 @@
 """Benchmarks (not timed tests): dataset generation, the whole `v2f cv`, the twin's step rate and render times.
 
 Run: python benchmarks/run.py [--n 500] [--only lab|twin|vision|episode|campaign|hw|env] [--out benchmarks/results.json]
-Targets from the issues: 500 samples in under 30 s; the full cv (13 models x 5 folds) in under 60 s, on 2 cores.
+Targets from the issues: 500 samples in under 30 s; the full cv (16 models x 5 folds) in under 60 s, on 2 cores.
 The hardware figures (the ur_rtde client against the UR emulator, a fault to the safe stop) hold the wall-clock
 bounds that the tests leave out: a loaded machine stretches them, so they are figures, not pass/fail.
 The twin's figures are reported: raw mj_step of the full scene on one core, and RGB, depth and segmentation
@@ -37,7 +37,7 @@ def bench_lab(n: int, seed: int) -> dict:
     cv = time.perf_counter() - start
     _row(f"dataset: {n} samples (s)", generation, 30.0)
     _row("dataset: samples per second", n / generation)
-    _row("cv: 13 models x 5 folds + holdout (s)", cv, 60.0)
+    _row(f"cv: {len(evaluation.seconds)} models x 5 folds + holdout (s)", cv, 60.0)
     for name, seconds in sorted(evaluation.seconds.items(), key=lambda kv: -kv[1]):
         _row(f"  cv: {name} (s)", seconds)
     return {"n": n, "seed": seed, "dataset_seconds": generation, "samples_per_second": n / generation,
@@ -110,12 +110,10 @@ def bench_episode(seed: int) -> dict:
 
     from v2f.control.episode import EpisodeConfig, run_episode
     from v2f.lab.dataset import make_dataset
-    from v2f.model.v2f_model import V2FModel
+    from v2f.model.proposed import V2FProposed
 
-    frame = make_dataset(300, seed, progress=False)
-    model = V2FModel(alpha=0.2, seed=seed, n_members=2, epochs=400).fit(frame)
-    eps = frame[frame.hydration_state == "Normal"].groupby("date_type")["eps_y"].median()
-    metadata = {"eps_y_prior": {"by_group": {}, "by_cultivar": {k: float(v) for k, v in eps.items()}}}
+    model = V2FProposed(seed=seed).fit(make_dataset(300, seed, progress=False))
+    metadata = {"eps_y_prior": model.eps_y_prior_}
     start = time.perf_counter()
     result = run_episode(EpisodeConfig(cultivar="Barhi", seed=seed), model, metadata, rescan_deformed=False)
     wall = time.perf_counter() - start

@@ -7,7 +7,8 @@ import pytest
 
 from v2f.errors import InputError
 from v2f.model.ablation_plan import ablation_plan
-from v2f.model.query import eps_y_prior, query_row
+from v2f.model.eps_prior import eps_y_prior
+from v2f.model.query import query_row
 
 PRIOR = {"by_group": {"Ajwa/Normal": 7.5}, "by_cultivar": {"Ajwa": 8.0, "Barhi": 9.0}}
 
@@ -17,7 +18,7 @@ def test_eps_y_prior_is_the_median_per_group_and_per_cultivar():
                           "hydration_state": ["Normal", "Normal", "Dried", "Normal"],
                           "eps_y": [1.0, 3.0, 10.0, 5.0]})  # fmt: skip
     assert eps_y_prior(frame) == {"by_group": {"Ajwa/Dried": 10.0, "Ajwa/Normal": 2.0, "Barhi/Normal": 5.0},
-                                  "by_cultivar": {"Ajwa": 3.0, "Barhi": 5.0}}  # fmt: skip
+                                  "by_cultivar": {"Ajwa": 3.0, "Barhi": 5.0}, "all": 4.0}  # fmt: skip
 
 
 def test_row_from_sizes_gets_the_paper_volume_and_the_group_prior():

@@ -22,7 +22,10 @@ from v2f.cli.options import (
 def add_train(sub) -> None:
     train = sub.add_parser("train", help="fit the V2F model and save its artifacts")
     _add_fit_options(train, "model directory")
-    train.add_argument("--members", type=int, default=5, help="ensemble size for the uncertainty")
+    train.add_argument("--members", type=int, default=5, help="ensemble size of the paper model's uncertainty")
+    train.add_argument(
+        "--kind", choices=("proposed", "paper"), default="proposed", help="V2F (proposed, default) or V2F as published (paper)"
+    )
     train.set_defaults(func=cmd_train)
 
 
@@ -76,40 +79,39 @@ def _data_hash(path: Path) -> str:
 def cmd_train(args: argparse.Namespace) -> int:
     from v2f.lab.dataset import load_dataset
     from v2f.model.artifacts import save_model
-    from v2f.model.query import eps_y_prior
+    from v2f.model.evaluate import check_groups
+    from v2f.model.proposed import V2FProposed
     from v2f.model.v2f_model import V2FModel
 
     frame = load_dataset(args.data)
-    model = V2FModel(alpha=args.alpha, seed=args.seed, n_members=args.members).fit(frame)
-    save_model(
-        model,
-        args.out,
-        {
-            "data": {"path": str(args.data), "sha256": _data_hash(args.data), "rows": len(frame)},
-            "eps_y_prior": eps_y_prior(frame),
-        },
-    )
-    print(
-        f"trained V2F (alpha {args.alpha}, seed {args.seed}, {args.members} members) on {len(frame)} samples -> {args.out}"
-    )
+    check_groups(frame)
+    if args.kind == "paper":
+        model = V2FModel(alpha=args.alpha, seed=args.seed, n_members=args.members).fit(frame)
+        what = f"V2F (paper; alpha {args.alpha}, {args.members} members)"
+    else:
+        model = V2FProposed(seed=args.seed).fit(frame)
+        what = f"V2F (proposed; chosen alpha {model.alpha_:.2f}, Stage 3 {list(model.hidden_) or 'off'})"
+    save_model(model, args.out, {"data": {"path": str(args.data), "sha256": _data_hash(args.data), "rows": len(frame)}})
+    print(f"trained {what}, seed {args.seed}, on {len(frame)} samples -> {args.out}")
     return 0
 
 
 def write_evaluation(evaluation, out: Path, meta: dict) -> None:
     from v2f.io import atomic_write_json, atomic_write_text
-    from v2f.model.evaluate import PROPOSED
+    from v2f.model.evaluate import PROPOSED, table1_markdown
     from v2f.plots import plot_fold_summary
 
     table = evaluation.table
     atomic_write_text(out / "table1.csv", table.to_csv(index=False, float_format="%.4f"))
     atomic_write_text(out / "folds.csv", evaluation.folds.to_csv(index=False, float_format="%.4f"))
-    atomic_write_text(out / "table1.md", _markdown(table, evaluation.holdout_groups))
+    atomic_write_text(out / "table1.md", table1_markdown(evaluation))
     atomic_write_json(
         out / "results.json",
         {
             **meta,
             "holdout_groups": evaluation.holdout_groups,
             "interval_calibration": evaluation.calibration,
+            "warnings": evaluation.warnings,
             "seconds_per_model": evaluation.seconds,
             "table1": table.to_dict(orient="records"),
         },
@@ -117,23 +119,9 @@ def write_evaluation(evaluation, out: Path, meta: dict) -> None:
     plot_fold_summary(evaluation.folds, PROPOSED, out / "fold_summary.png")
 
 
-def _markdown(table, holdout_groups: list[str]) -> str:
-    lines = [
-        f"Validation split: held-out groups {', '.join(holdout_groups)}. CV: 5-fold GroupKFold.",
-        "",
-        "| Model | Val RMSE (kPa) | Val R2 | Val MAE (kPa) | CV R2 mean | CV R2 std |",
-        "|---|---|---|---|---|---|",
-    ]
-    for r in table.itertuples():
-        lines.append(
-            f"| {r.model} | {r.val_rmse_kPa:.3f} | {r.val_r2:.3f} | {r.val_mae_kPa:.3f} | {r.cv_r2_mean:.3f} | {r.cv_r2_std:.3f} |"
-        )
-    return "\n".join(lines) + "\n"
-
-
 def cmd_cv(args: argparse.Namespace) -> int:
     from v2f.lab.dataset import load_dataset
-    from v2f.model.evaluate import evaluate
+    from v2f.model.evaluate import evaluate, table1_markdown
 
     frame = load_dataset(args.data)
     evaluation = evaluate(frame, alpha=args.alpha, seed=args.seed, progress=not args.quiet)
@@ -143,8 +131,7 @@ def cmd_cv(args: argparse.Namespace) -> int:
         out,
         {"data": str(args.data), "data_sha256": _data_hash(args.data), "alpha": args.alpha, "seed": args.seed},
     )
-    print(_markdown(evaluation.table, evaluation.holdout_groups))
-    print(f"interval calibration: {evaluation.calibration}")
+    print(table1_markdown(evaluation, with_folds=False), end="")
     print(f"wrote {out}/table1.csv, table1.md, folds.csv, results.json, fold_summary.png")
     return 0
 

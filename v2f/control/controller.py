@@ -14,7 +14,8 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from v2f.errors import InputError
-from v2f.model.features import fruit_row, prior_eps_y
+from v2f.model.eps_prior import prior_eps_y
+from v2f.model.features import fruit_row
 from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint
 from v2f.robot.faults import Abort
 from v2f.robot.grasp import side_grasp_pose

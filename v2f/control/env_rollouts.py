@@ -15,7 +15,8 @@ from functools import partial
 import numpy as np
 
 from v2f.errors import InputError
-from v2f.model.features import fruit_row, prior_eps_y
+from v2f.model.eps_prior import prior_eps_y
+from v2f.model.features import fruit_row
 from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint
 from v2f.physics.geometry import paper_volume, projected_area_m2
 from v2f.sim.suite import ARM_JOINTS, EpisodeFruit, ScriptedGrasp, gripper_action

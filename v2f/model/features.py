@@ -14,12 +14,6 @@ INPUT_COLUMNS = ("date_type", "hydration_state", *GEOMETRY, "eps_y")
 TARGET = "stress_y_kPa"
 
 
-def prior_eps_y(eps_y_prior: dict, cultivar: str, hydration: str) -> float:
-    """eps_y (%) of a fruit that was not compressed: the training data's median for its group, else its cultivar's
-    (`eps_y_prior` as the model's metadata holds it)."""
-    return eps_y_prior["by_group"].get(f"{cultivar}/{hydration}", eps_y_prior["by_cultivar"][cultivar])
-
-
 def fruit_row(cultivar: str, hydration: str, y0_cm: float, z0_cm: float, a0_cm2: float, v0_cm3: float,
               eps_y: float) -> dict:  # fmt: skip
     """The model's input for one fruit, keyed by INPUT_COLUMNS."""

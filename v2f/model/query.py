@@ -7,24 +7,13 @@ import json
 import math
 from pathlib import Path
 
-import pandas as pd
-
 from v2f.errors import InputError
 from v2f.lab.priors import check_group
-from v2f.model.features import fruit_row, prior_eps_y
+from v2f.model.eps_prior import prior_eps_y
+from v2f.model.features import fruit_row
 from v2f.physics.geometry import paper_volume
 
 SIZES = ("Y0_cm", "Z0_cm", "A0_cm2")
-
-
-def eps_y_prior(frame: pd.DataFrame) -> dict:
-    """Median eps_y (percent) per 'cultivar/hydration' group and per cultivar, saved with a trained model."""
-    by_group = frame.groupby(["date_type", "hydration_state"])["eps_y"].median()
-    by_cultivar = frame.groupby("date_type")["eps_y"].median()
-    return {
-        "by_group": {f"{c}/{h}": float(v) for (c, h), v in by_group.items()},
-        "by_cultivar": {c: float(v) for c, v in by_cultivar.items()},
-    }
 
 
 def query_row(

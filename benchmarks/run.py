@@ -40,8 +40,14 @@ def bench_lab(n: int, seed: int) -> dict:
     _row(f"cv: {len(evaluation.seconds)} models x 5 folds + holdout (s)", cv, 60.0)
     for name, seconds in sorted(evaluation.seconds.items(), key=lambda kv: -kv[1]):
         _row(f"  cv: {name} (s)", seconds)
-    return {"n": n, "seed": seed, "dataset_seconds": generation, "samples_per_second": n / generation,
-            "cv_seconds": cv, "cv_seconds_per_model": evaluation.seconds}  # fmt: skip
+    return {
+        "n": n,
+        "seed": seed,
+        "dataset_seconds": generation,
+        "samples_per_second": n / generation,
+        "cv_seconds": cv,
+        "cv_seconds_per_model": evaluation.seconds,
+    }
 
 
 def bench_twin(seed: int) -> dict:
@@ -78,8 +84,12 @@ def bench_twin(seed: int) -> dict:
             _row("twin: simulated seconds per wall second", rate * m.opt.timestep)
         for kind, seconds in times.items():
             _row(f"twin: {kind} 672x376, {tag} (ms)", seconds * 1e3)
-        results[tag] = {"build_seconds": build, "steps_per_second": rate, "timestep_s": m.opt.timestep,
-                        "render_ms": {k: v * 1e3 for k, v in times.items()}}  # fmt: skip
+        results[tag] = {
+            "build_seconds": build,
+            "steps_per_second": rate,
+            "timestep_s": m.opt.timestep,
+            "render_ms": {k: v * 1e3 for k, v in times.items()},
+        }
     return results
 
 
@@ -132,8 +142,13 @@ def bench_episode(seed: int) -> dict:
     _row("episode: simulated time (s)", world.samples[-1].time_s)
     _row("episode: controller loop (steps/s)", loop_rate)
     _row("episode: loop / raw mj_step", loop_rate / raw_rate, 0.5)
-    return {"wall_seconds": wall, "sim_seconds": world.samples[-1].time_s, "loop_steps_per_second": loop_rate,
-            "raw_steps_per_second": raw_rate, "ratio": loop_rate / raw_rate}  # fmt: skip
+    return {
+        "wall_seconds": wall,
+        "sim_seconds": world.samples[-1].time_s,
+        "loop_steps_per_second": loop_rate,
+        "raw_steps_per_second": raw_rate,
+        "ratio": loop_rate / raw_rate,
+    }
 
 
 def bench_env(seed: int) -> dict:
@@ -172,8 +187,12 @@ def bench_env(seed: int) -> dict:
     _row("env: control steps/s, random actions", rates["random"])
     _row("env: control steps/s, scripted grasp", rates["scripted"])
     _row("env: random / raw mj_step per control step", rates["random"] * sub_steps / raw, 0.8)
-    return {"reset_seconds": reset_s, "steps_per_second": rates, "raw_steps_per_second": raw,
-            "ratio_random": rates["random"] * sub_steps / raw}  # fmt: skip
+    return {
+        "reset_seconds": reset_s,
+        "steps_per_second": rates,
+        "raw_steps_per_second": raw,
+        "ratio_random": rates["random"] * sub_steps / raw,
+    }
 
 
 def bench_campaign(seed: int) -> dict:
@@ -216,8 +235,9 @@ def bench_hw(seed: int) -> dict:
     results = {}
     for fault in ("none", "kill", "freeze"):
         host = f"127.77.{seed % 250}.{len(results) + 1}"
-        process = subprocess.Popen([sys.executable, "-m", "v2f.hw.emulators.ur", "--host", host],
-                                   stdout=subprocess.PIPE, text=True)  # fmt: skip
+        process = subprocess.Popen(
+            [sys.executable, "-m", "v2f.hw.emulators.ur", "--host", host], stdout=subprocess.PIPE, text=True
+        )
         json.loads(process.stdout.readline())
         arm = URArm(host, frequency_hz=125.0)
         start = time.perf_counter()
@@ -255,7 +275,6 @@ def bench_hw(seed: int) -> dict:
         process.kill()
         process.wait()
     return results
-
 
 
 def bench_ur_client(seed: int) -> dict:

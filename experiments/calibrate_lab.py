@@ -19,20 +19,36 @@ from v2f.lab.sampling import FruitSample, material_of
 from v2f.physics.fruit import FruitBody
 
 TARGET_STRESS_KPA = {
-    ("Ajwa", "Dried"): 3.6, ("Ajwa", "Moistened"): 1.1, ("Ajwa", "Normal"): 1.67,
-    ("Barhi", "Dried"): 2.8, ("Barhi", "Moistened"): 0.55, ("Barhi", "Normal"): 0.84,
-    ("Sagai", "Dried"): 2.3, ("Sagai", "Moistened"): 0.35, ("Sagai", "Normal"): 0.42,
-}  # fmt: skip
+    ("Ajwa", "Dried"): 3.6,
+    ("Ajwa", "Moistened"): 1.1,
+    ("Ajwa", "Normal"): 1.67,
+    ("Barhi", "Dried"): 2.8,
+    ("Barhi", "Moistened"): 0.55,
+    ("Barhi", "Normal"): 0.84,
+    ("Sagai", "Dried"): 2.3,
+    ("Sagai", "Moistened"): 0.35,
+    ("Sagai", "Normal"): 0.42,
+}
 
 
 def mean_fruit(cultivar: str, hydration: str, bioyield_pressure_pa: float) -> FruitSample:
     shape, mech = SHAPES[cultivar], MECHANICS[(cultivar, hydration)]
     width = shape.width_cm * SIZE_SCALE[hydration] / 100.0
     return FruitSample(
-        cultivar, hydration, width, width * shape.aspect_ratio, shape.area_factor, 0.0,
-        mech.modulus_kpa * 1e3, mech.poisson, mech.maxwell_ratio, mech.relaxation_time_s,
-        bioyield_pressure_pa, mech.skin_stiffness_n_per_m, width * (1 - shape.pit_width_fraction) / 2,
-    )  # fmt: skip
+        cultivar,
+        hydration,
+        width,
+        width * shape.aspect_ratio,
+        shape.area_factor,
+        0.0,
+        mech.modulus_kpa * 1e3,
+        mech.poisson,
+        mech.maxwell_ratio,
+        mech.relaxation_time_s,
+        bioyield_pressure_pa,
+        mech.skin_stiffness_n_per_m,
+        width * (1 - shape.pit_width_fraction) / 2,
+    )
 
 
 def yield_stress_kpa(fruit: FruitSample, config: CompressionTestConfig) -> float:
@@ -51,8 +67,10 @@ def main() -> None:
 
         p = brentq(residual, 1e4, 4e5, rtol=1e-4)
         fruit = mean_fruit(cultivar, hydration, p)
-        print(f"{cultivar:6s} {hydration:10s} target {target:5.2f} kPa  bioyield pressure {p / 1e3:8.2f} kPa  "
-              f"F_y {target * fruit.projected_area_m2 * 1e3:5.3f} N")  # fmt: skip
+        print(
+            f"{cultivar:6s} {hydration:10s} target {target:5.2f} kPa  bioyield pressure {p / 1e3:8.2f} kPa  "
+            f"F_y {target * fruit.projected_area_m2 * 1e3:5.3f} N"
+        )
 
 
 if __name__ == "__main__":

@@ -37,7 +37,11 @@ def recorded(tmp_path_factory):
 def test_zed_depth_and_measurement_match_the_twin(recorded):
     out, truth, mask = recorded
     zed = ZedCamera(
-        str(out / "frame_%03d.png"), out / "SN1.conf", stereo_depth, "VGA", truth.intrinsics.camera_to_world,
+        str(out / "frame_%03d.png"),
+        out / "SN1.conf",
+        stereo_depth,
+        "VGA",
+        truth.intrinsics.camera_to_world,
         flush_frames=0,
     )
     zed.connect()

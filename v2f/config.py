@@ -36,8 +36,9 @@ def _coerce(value: Any, kind: Any, where: str) -> Any:
     return value
 
 
-def build_config(cls: type[T], table: dict[str, Any] | None = None, overrides: list[str] | None = None,
-                 source: str = "config") -> T:  # fmt: skip
+def build_config(
+    cls: type[T], table: dict[str, Any] | None = None, overrides: list[str] | None = None, source: str = "config"
+) -> T:
     """Build `cls` from a TOML table and `key=value` overrides; unknown keys and bad values raise InputError."""
     hints = typing.get_type_hints(cls)
     fields = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
@@ -83,5 +84,9 @@ def build_sections(defaults: dict[str, Any], path: Path | None, overrides: list[
             raise InputError(f"--set {item!r}: expected SECTION.KEY=VALUE with SECTION one of {', '.join(defaults)}")
         per_section[section].append(rest)
     source = str(path) if path else "config"
-    return {name: build_config(type(value), dataclasses.asdict(value) | read_toml_table(path, name),
-                               per_section[name], source) for name, value in defaults.items()}  # fmt: skip
+    return {
+        name: build_config(
+            type(value), dataclasses.asdict(value) | read_toml_table(path, name), per_section[name], source
+        )
+        for name, value in defaults.items()
+    }

@@ -31,8 +31,15 @@ def plot_force_deformation(curve: Curve, points: CurvePoints, path: Path, title:
     for label, point, color in marks:
         d, f = point.deformation_m * 1e3, point.force_n
         ax.plot([d], [f], "o", color=color, ms=7, zorder=3)
-        ax.annotate(f"{label}\n(D={d:.2f} mm, F={f:.2f} N)", (d, f), textcoords="offset points", xytext=(-10, 12),
-                    ha="right", fontsize=8, color=color)  # fmt: skip
+        ax.annotate(
+            f"{label}\n(D={d:.2f} mm, F={f:.2f} N)",
+            (d, f),
+            textcoords="offset points",
+            xytext=(-10, 12),
+            ha="right",
+            fontsize=8,
+            color=color,
+        )
         ax.plot([d, d], [0, f], ls=":", color=color, lw=0.8)
     ax.set_xlabel("deformation D (mm)")
     ax.set_ylabel("force F (N)")
@@ -65,8 +72,9 @@ def plot_alpha_ablation(summary: pd.DataFrame, path: Path) -> None:
     """CV R2 against alpha, with the Stage-2-alone and Stage-3-alone references as horizontal lines."""
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     sweep = summary[summary["variant"] == "V2F"].sort_values("alpha")
-    ax.errorbar(sweep["alpha"], sweep["cv_r2_mean"], yerr=sweep["cv_r2_seed_std"].fillna(0), marker="o", capsize=3,
-                label="V2F")  # fmt: skip
+    ax.errorbar(
+        sweep["alpha"], sweep["cv_r2_mean"], yerr=sweep["cv_r2_seed_std"].fillna(0), marker="o", capsize=3, label="V2F"
+    )
     for (variant, row), style in zip(
         summary[summary["variant"] != "V2F"].set_index("variant").iterrows(), (":", "-."), strict=False
     ):

@@ -79,12 +79,17 @@ def plan(campaign: CampaignConfig) -> list[Rollout]:
                 for k in range(campaign.fruits_per_cell):
                     rng = np.random.default_rng(np.random.SeedSequence(entropy=campaign.seed, spawn_key=(index,)))
                     seed = int(rng.integers(0, 2**31 - 1))
-                    rollouts.append(Rollout(
-                        rollout_id=f"{cultivar}-{hydration}-sf{safety:g}-{k:03d}", seed=seed, cultivar=cultivar,
-                        hydration=hydration, safety_factor=float(safety),
-                        friction=round(float(rng.uniform(*campaign.friction_range)), 4),
-                        mass_scale=round(float(rng.uniform(*campaign.mass_scale_range)), 4),
-                        stiffness_scale=round(float(rng.uniform(*campaign.stiffness_scale_range)), 4),
-                    ))  # fmt: skip
+                    rollouts.append(
+                        Rollout(
+                            rollout_id=f"{cultivar}-{hydration}-sf{safety:g}-{k:03d}",
+                            seed=seed,
+                            cultivar=cultivar,
+                            hydration=hydration,
+                            safety_factor=float(safety),
+                            friction=round(float(rng.uniform(*campaign.friction_range)), 4),
+                            mass_scale=round(float(rng.uniform(*campaign.mass_scale_range)), 4),
+                            stiffness_scale=round(float(rng.uniform(*campaign.stiffness_scale_range)), 4),
+                        )
+                    )
                     index += 1
     return rollouts

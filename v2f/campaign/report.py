@@ -44,8 +44,7 @@ def campaign_figures(rows: pd.DataFrame, out: Path) -> list[tuple[str, Path]]:
     fig, ax = plt.subplots(figsize=(5, 4))
     markers = {"Dried": "s", "Moistened": "^", "Normal": "o"}
     for (cultivar, hydration), row in medians.iterrows():
-        ax.scatter(row.F_slip_N, row.F_y_N, marker=markers.get(hydration, "o"), s=40,
-                   label=f"{cultivar} / {hydration}")  # fmt: skip
+        ax.scatter(row.F_slip_N, row.F_y_N, marker=markers.get(hydration, "o"), s=40, label=f"{cultivar} / {hydration}")
     top = float(max(medians.max().max(), 0.1)) * 1.2
     ax.plot([0, top], [0, top], "k:", lw=0.8, label="F_y = F_slip")
     ax.set_xlabel("Coulomb minimum F_slip (N)")
@@ -60,11 +59,21 @@ def campaign_figures(rows: pd.DataFrame, out: Path) -> list[tuple[str, Path]]:
 
 def _cell_table(rows: pd.DataFrame) -> pd.DataFrame:
     g = rows.groupby(["cultivar", "hydration"])
-    return pd.DataFrame({
-        "n": g.size(), "success": g.success.mean(), "refused": g.outcome.apply(lambda o: (o == "refused").mean()),
-        "damage": g.damage.mean(), "slip": g.slip.mean(),
-        "residual_mm": g.residual_mm.median(), "force_error_N": g.force_error_N.median(),
-    }).round(3).reset_index()  # fmt: skip
+    return (
+        pd.DataFrame(
+            {
+                "n": g.size(),
+                "success": g.success.mean(),
+                "refused": g.outcome.apply(lambda o: (o == "refused").mean()),
+                "damage": g.damage.mean(),
+                "slip": g.slip.mean(),
+                "residual_mm": g.residual_mm.median(),
+                "force_error_N": g.force_error_N.median(),
+            }
+        )
+        .round(3)
+        .reset_index()
+    )
 
 
 def build_report(run_dir: Path) -> tuple[Path, Path]:
@@ -90,8 +99,10 @@ def build_report(run_dir: Path) -> tuple[Path, Path]:
         rows = pd.DataFrame(read_results(results))
         if len(rows):
             figs = campaign_figures(rows, results.parent)
-            text = (f"{len(rows)} rollouts; success {rows.success.mean():.3f}, damage {rows.damage.mean():.3f}, "
-                    f"slip {rows.slip.mean():.3f}.\n\n" + markdown_table(_cell_table(rows)))  # fmt: skip
+            text = (
+                f"{len(rows)} rollouts; success {rows.success.mean():.3f}, damage {rows.damage.mean():.3f}, "
+                f"slip {rows.slip.mean():.3f}.\n\n" + markdown_table(_cell_table(rows))
+            )
             sections.append(("Campaign", text, figs))
     recordings = sorted(run_dir.rglob("*.rrd"))
     if not sections and not recordings:
@@ -105,18 +116,32 @@ def build_report(run_dir: Path) -> tuple[Path, Path]:
             rel = path.relative_to(run_dir)
             md += [f"![{caption}]({rel})", ""]
             data = base64.b64encode(path.read_bytes()).decode()
-            body.append(f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(caption)}">'
-                        f"<figcaption>{html.escape(caption)}</figcaption></figure>")  # fmt: skip
+            body.append(
+                f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(caption)}">'
+                f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+            )
     if recordings:
-        md += ["## Recordings", ""] + [f"- [{p.relative_to(run_dir)}]({p.relative_to(run_dir)}) "
-                                       f"(open with `rerun {p.relative_to(run_dir)}`)" for p in recordings]  # fmt: skip
-        body.append("<h2>Recordings</h2><ul>" + "".join(
-            f'<li><a href="{html.escape(str(p.relative_to(run_dir)))}">{html.escape(str(p.relative_to(run_dir)))}'
-            "</a></li>" for p in recordings) + "</ul>")  # fmt: skip
-    style = "body{font-family:sans-serif;max-width:60em;margin:2em auto}table{border-collapse:collapse}" \
-            "td,th{border:1px solid #ccc;padding:2px 6px;font-size:90%}img{max-width:100%}"
-    page = f"<!doctype html><html><head><meta charset='utf-8'><title>V2F report</title><style>{style}</style>" \
-           f"</head><body>{''.join(body)}</body></html>\n"
+        md += ["## Recordings", ""] + [
+            f"- [{p.relative_to(run_dir)}]({p.relative_to(run_dir)}) (open with `rerun {p.relative_to(run_dir)}`)"
+            for p in recordings
+        ]
+        body.append(
+            "<h2>Recordings</h2><ul>"
+            + "".join(
+                f'<li><a href="{html.escape(str(p.relative_to(run_dir)))}">{html.escape(str(p.relative_to(run_dir)))}'
+                "</a></li>"
+                for p in recordings
+            )
+            + "</ul>"
+        )
+    style = (
+        "body{font-family:sans-serif;max-width:60em;margin:2em auto}table{border-collapse:collapse}"
+        "td,th{border:1px solid #ccc;padding:2px 6px;font-size:90%}img{max-width:100%}"
+    )
+    page = (
+        f"<!doctype html><html><head><meta charset='utf-8'><title>V2F report</title><style>{style}</style>"
+        f"</head><body>{''.join(body)}</body></html>\n"
+    )
     md_path, html_path = run_dir / "report.md", run_dir / "report.html"
     atomic_write_text(md_path, "\n".join(md) + "\n")
     atomic_write_text(html_path, page)
@@ -134,9 +159,13 @@ def _markdown_table_to_html(text: str) -> str:
             continue
         if table:
             head, *rest = table
-            out.append("<table><tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in head) + "</tr>"
-                       + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rest)
-                       + "</table>")  # fmt: skip
+            out.append(
+                "<table><tr>"
+                + "".join(f"<th>{html.escape(c)}</th>" for c in head)
+                + "</tr>"
+                + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rest)
+                + "</table>"
+            )
             table = []
         if line.strip():
             out.append(f"<p>{html.escape(line)}</p>")

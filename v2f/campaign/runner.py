@@ -101,8 +101,9 @@ def _local(todo: list[Rollout], campaign: CampaignConfig, model_dir: str, out: s
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _ray(todo: list[Rollout], campaign: CampaignConfig, model_dir: str, out: str, workers: int,
-         address: str) -> Iterator[dict]:  # fmt: skip
+def _ray(
+    todo: list[Rollout], campaign: CampaignConfig, model_dir: str, out: str, workers: int, address: str
+) -> Iterator[dict]:
     try:
         import ray
     except ImportError:
@@ -119,8 +120,14 @@ def _ray(todo: list[Rollout], campaign: CampaignConfig, model_dir: str, out: str
         yield ray.get(done[0])
 
 
-def run_campaign(campaign: CampaignConfig, out: Path, workers: int = 1, ray_address: str | None = None,
-                 limit: int | None = None, progress: bool = True) -> list[dict]:  # fmt: skip
+def run_campaign(
+    campaign: CampaignConfig,
+    out: Path,
+    workers: int = 1,
+    ray_address: str | None = None,
+    limit: int | None = None,
+    progress: bool = True,
+) -> list[dict]:
     """Run what is left of the campaign; returns all its rows. `limit` stops after that many new rollouts."""
     from tqdm import tqdm
 

@@ -24,7 +24,10 @@ def add_train(sub) -> None:
     _add_fit_options(train, "model directory")
     train.add_argument("--members", type=int, default=5, help="ensemble size of the paper model's uncertainty")
     train.add_argument(
-        "--kind", choices=("proposed", "paper"), default="proposed", help="V2F (proposed, default) or V2F as published (paper)"
+        "--kind",
+        choices=("proposed", "paper"),
+        default="proposed",
+        help="V2F (proposed, default) or V2F as published (paper)",
     )
     train.set_defaults(func=cmd_train)
 

@@ -42,6 +42,9 @@ def grip_checks(log: EpisodeLog, envelope: GraspEnvelopeConfig) -> dict:
     without a set-point or when the controller refused)."""
     if log.setpoint is None or log.outcome == "refused":
         return {}
-    margin = float(slip_margin(log.hold_force_n, log.setpoint.mass_g / 1000, envelope.friction_coefficient,
-                               envelope.max_acceleration_m_s2))  # fmt: skip
+    margin = float(
+        slip_margin(
+            log.hold_force_n, log.setpoint.mass_g / 1000, envelope.friction_coefficient, envelope.max_acceleration_m_s2
+        )
+    )
     return {"hold_force_N": log.hold_force_n, "slip_margin": margin, "coulomb_ok": margin >= 1.0}

@@ -94,8 +94,16 @@ def _shifted(pose: np.ndarray, offset: np.ndarray) -> np.ndarray:
 
 
 class GraspController:
-    def __init__(self, robot: Robot, model, segmenter: Segmenter, vision: VisionConfig,
-                 envelope: GraspEnvelopeConfig, config: ControllerConfig, eps_y_prior: dict) -> None:  # fmt: skip
+    def __init__(
+        self,
+        robot: Robot,
+        model,
+        segmenter: Segmenter,
+        vision: VisionConfig,
+        envelope: GraspEnvelopeConfig,
+        config: ControllerConfig,
+        eps_y_prior: dict,
+    ) -> None:
         config.validate()
         self.robot, self.model, self.segmenter = robot, model, segmenter
         self.vision, self.envelope, self.config = vision, envelope, config
@@ -141,24 +149,38 @@ class GraspController:
         frame = self.robot.camera.observe()
         self.log.images["perceive"] = frame.left
         try:
-            (detection, *_) = measure_frame(frame.left, frame.depth, frame.intrinsics, self.vision, self.segmenter,
-                                            source="camera")  # fmt: skip
+            (detection, *_) = measure_frame(
+                frame.left, frame.depth, frame.intrinsics, self.vision, self.segmenter, source="camera"
+            )
         except InputError as exc:
             raise Abort(f"perception: {exc}") from None
         self.log.contour = detection.contour.tolist()
         self.log.images["perceive_mask"] = detection.mask
-        self._event(f"measured Y0 {detection.measurement.Y0_cm:.3f} cm, Z0 {detection.measurement.Z0_cm:.3f} cm, "
-                    f"A0 {detection.measurement.A0_cm2:.3f} cm2")  # fmt: skip
+        self._event(
+            f"measured Y0 {detection.measurement.Y0_cm:.3f} cm, Z0 {detection.measurement.Z0_cm:.3f} cm, "
+            f"A0 {detection.measurement.A0_cm2:.3f} cm2"
+        )
         return detection.measurement
 
     def predict(self, m: Measurement, cultivar: str, hydration: str) -> SetPoint:
         self._mark("predict")
-        row = fruit_row(cultivar, hydration, m.Y0_cm, m.Z0_cm, m.A0_cm2, m.V0_cm3,
-                        prior_eps_y(self.eps_y_prior, cultivar, hydration))  # fmt: skip
+        row = fruit_row(
+            cultivar,
+            hydration,
+            m.Y0_cm,
+            m.Z0_cm,
+            m.A0_cm2,
+            m.V0_cm3,
+            prior_eps_y(self.eps_y_prior, cultivar, hydration),
+        )
         setpoint = compute_setpoint(self.model, row, self.envelope)
         if self.config.force_override_n > 0:
-            setpoint = replace(setpoint, F_set_N=self.config.force_override_n, feasible=True,
-                               reason=f"override: F_set {self.config.force_override_n} N, envelope bypassed")  # fmt: skip
+            setpoint = replace(
+                setpoint,
+                F_set_N=self.config.force_override_n,
+                feasible=True,
+                reason=f"override: F_set {self.config.force_override_n} N, envelope bypassed",
+            )
         self._event(f"F_set {setpoint.F_set_N:.3f} N, F_slip {setpoint.F_slip_N:.3f} N, F_y {setpoint.F_y_N:.3f} N")
         return setpoint
 
@@ -231,8 +253,14 @@ class GraspController:
         frame = self.robot.camera.observe()
         self.log.images["rescan"] = frame.left
         try:
-            detections = measure_frame(frame.left, frame.depth, frame.intrinsics, replace(self.vision, multiple="measure"),
-                                       self.segmenter, source="re-scan")  # fmt: skip
+            detections = measure_frame(
+                frame.left,
+                frame.depth,
+                frame.intrinsics,
+                replace(self.vision, multiple="measure"),
+                self.segmenter,
+                source="re-scan",
+            )
         except InputError as exc:
             self._event(f"re-scan: {exc}")
             return

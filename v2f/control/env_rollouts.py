@@ -42,23 +42,34 @@ class EnvEpisode:
 
     def row(self) -> dict:
         return {
-            "episode": self.episode, "cultivar": self.fruit.cultivar, "hydration": self.fruit.hydration,
-            "fruit_seed": self.fruit.fruit_seed, "policy": self.policy,
+            "episode": self.episode,
+            "cultivar": self.fruit.cultivar,
+            "hydration": self.fruit.hydration,
+            "fruit_seed": self.fruit.fruit_seed,
+            "policy": self.policy,
             "hold_force_N": "" if self.hold_force_n is None else round(self.hold_force_n, 4),
-            "bioyield_force_N": round(self.fruit.bioyield_force_n, 4), "end": self.end, "steps": self.steps,
+            "bioyield_force_N": round(self.fruit.bioyield_force_n, 4),
+            "end": self.end,
+            "steps": self.steps,
             "return": round(self.episode_return, 3),
             "peak_deformation_over_bioyield": round(max(self.deformation_fraction, default=0.0), 3),
             "final_height_mm": round(self.height_m[-1] * 1e3, 2) if self.height_m else 0.0,
-        }  # fmt: skip
+        }
 
 
 def v2f_setpoint(model, metadata: dict, envelope: GraspEnvelopeConfig, fruit: EpisodeFruit) -> SetPoint:
     """F_set for the fruit from its size (what the vision pipeline measures on the cell) and its group."""
     width_cm, length_cm = fruit.width_m * 100, fruit.length_m * 100
     area_cm2 = float(projected_area_m2(fruit.width_m, fruit.length_m)) * 1e4
-    row = fruit_row(fruit.cultivar, fruit.hydration, width_cm, length_cm, area_cm2,
-                    float(paper_volume(area_cm2, width_cm)),
-                    prior_eps_y(metadata["eps_y_prior"], fruit.cultivar, fruit.hydration))  # fmt: skip
+    row = fruit_row(
+        fruit.cultivar,
+        fruit.hydration,
+        width_cm,
+        length_cm,
+        area_cm2,
+        float(paper_volume(area_cm2, width_cm)),
+        prior_eps_y(metadata["eps_y_prior"], fruit.cultivar, fruit.hydration),
+    )
     return compute_setpoint(model, row, envelope)
 
 
@@ -80,9 +91,17 @@ def _stay_open(_step) -> np.ndarray:
     return np.append(np.zeros(ARM_JOINTS), gripper_action(0.0))
 
 
-def run_env_rollouts(env, policy: str, episodes: int, seed: int, hold_force_n: float | None = None,
-                     model=None, metadata: dict | None = None, envelope: GraspEnvelopeConfig | None = None,
-                     progress: bool = False) -> list[EnvEpisode]:  # fmt: skip
+def run_env_rollouts(
+    env,
+    policy: str,
+    episodes: int,
+    seed: int,
+    hold_force_n: float | None = None,
+    model=None,
+    metadata: dict | None = None,
+    envelope: GraspEnvelopeConfig | None = None,
+    progress: bool = False,
+) -> list[EnvEpisode]:
     """`episodes` episodes of `env` under `policy`; `seed` (the env's own) also draws the random policy's actions."""
     from tqdm import tqdm
 
@@ -162,6 +181,13 @@ def plot_env_rollouts(results: list[EnvEpisode], path) -> None:
 
 def rollout_config(env, policy: str, episodes: int, seed: int, hold_force_n, model_dir, envelope) -> dict:
     """Everything that fixes the rollouts: one seed draws the fruits, the observation noise and random actions."""
-    return {"policy": policy, "episodes": episodes, "seed": seed, "hold_force_n": hold_force_n,
-            "model": str(model_dir) if model_dir else None, "task": asdict(env.task.config),
-            "scene": asdict(env.task.scene), "envelope": asdict(envelope) if envelope else None}  # fmt: skip
+    return {
+        "policy": policy,
+        "episodes": episodes,
+        "seed": seed,
+        "hold_force_n": hold_force_n,
+        "model": str(model_dir) if model_dir else None,
+        "task": asdict(env.task.config),
+        "scene": asdict(env.task.scene),
+        "envelope": asdict(envelope) if envelope else None,
+    }

@@ -65,8 +65,12 @@ class EpisodeResult:
         }
 
     def to_json(self) -> dict:
-        return {"config": asdict(self.config), "log": self.log.to_json(), "checks": self.checks.to_json(),
-                "table_row": self.table_row()}  # fmt: skip
+        return {
+            "config": asdict(self.config),
+            "log": self.log.to_json(),
+            "checks": self.checks.to_json(),
+            "table_row": self.table_row(),
+        }
 
 
 def _phase_window(log: EpisodeLog, world: SimWorld, start: str, end: str):
@@ -107,8 +111,9 @@ def residual_deformation_m(world: SimWorld, fruit: FruitBody, release_s: float, 
     return float(fruit.residual_deformation_m(max(rescan_s - release_s, 0.0))[0])
 
 
-def rescan_residual_mm(world: SimWorld, date: DateInstance, set_per_side_m: float, vision: VisionConfig,
-                       segmenter) -> float:  # fmt: skip
+def rescan_residual_mm(
+    world: SimWorld, date: DateInstance, set_per_side_m: float, vision: VisionConfig, segmenter
+) -> float:
     """L0 - L_after across the pinch axis: the intact and the flattened mesh rendered at the fruit's final pose."""
     import mujoco
 
@@ -125,8 +130,7 @@ def rescan_residual_mm(world: SimWorld, date: DateInstance, set_per_side_m: floa
         with StereoRenderer(twin) as renderer:
             rgb, depth = renderer.rgb(), renderer.depth()
         vision_all = replace(vision, multiple="measure")
-        detections = measure_frame(rgb, depth, Intrinsics.from_json(camera_intrinsics(twin)), vision_all,
-                                   segmenter)  # fmt: skip
+        detections = measure_frame(rgb, depth, Intrinsics.from_json(camera_intrinsics(twin)), vision_all, segmenter)
         place = twin.data.xpos[twin.ids.date_body]
         nearest = min(detections, key=lambda d: np.linalg.norm(np.asarray(d.measurement.centre_m)[:2] - place[:2]))
         widths.append(nearest.measurement.Y0_cm * 10)
@@ -140,16 +144,18 @@ def run_episode(config: EpisodeConfig, model, metadata: dict, segmenter=None, re
     world = SimWorld(twin, seed=config.seed)
     robot = sim_robot(world)
     controller_config = config.controller
-    controller = GraspController(robot, model, segmenter, config.vision, config.envelope, controller_config,
-                                 metadata["eps_y_prior"])  # fmt: skip
+    controller = GraspController(
+        robot, model, segmenter, config.vision, config.envelope, controller_config, metadata["eps_y_prior"]
+    )
     log = controller.run(config.cultivar, config.hydration)
     robot.disconnect()
     checks = judge(log, world, twin, config, segmenter, rescan_deformed)
     return EpisodeResult(config, log, world, checks)
 
 
-def judge(log: EpisodeLog, world: SimWorld, twin: Twin, config: EpisodeConfig, segmenter,
-          rescan_deformed: bool) -> EpisodeChecks:  # fmt: skip
+def judge(
+    log: EpisodeLog, world: SimWorld, twin: Twin, config: EpisodeConfig, segmenter, rescan_deformed: bool
+) -> EpisodeChecks:
     sample = twin.date.sample
     fruit = FruitBody(sample.width_m, sample.length_m, material_of([sample]))
     checks = grip_checks(log, config.envelope)
@@ -173,7 +179,6 @@ def judge(log: EpisodeLog, world: SimWorld, twin: Twin, config: EpisodeConfig, s
         checks["residual_mm"] = residual * 1e3
         checks["residual_over_bioyield_deformation"] = residual / float(fruit.bioyield_deformation_m[0])
         if rescan_deformed and log.outcome == "placed":
-            checks["rescan_residual_mm"] = rescan_residual_mm(world, twin.date, residual / 2, config.vision,
-                                                              segmenter)  # fmt: skip
+            checks["rescan_residual_mm"] = rescan_residual_mm(world, twin.date, residual / 2, config.vision, segmenter)
     success = bool(log.outcome == "placed" and not checks["slip"] and not checks["drop"] and not checks["damage"])
     return EpisodeChecks(log.outcome, log.reason, **checks, success=success)

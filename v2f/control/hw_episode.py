@@ -36,8 +36,14 @@ class HwEpisodeResult:
 
     def to_json(self) -> dict:
         hardware = dataclasses.asdict(replace(self.hardware, source=None)) | {"source": str(self.hardware.source)}
-        return {"backend": "hw", "hardware": hardware, "episode": dataclasses.asdict(self.episode),
-                "log": self.log.to_json(), "safety": self.safety, "checks": self.checks.to_json()}  # fmt: skip
+        return {
+            "backend": "hw",
+            "hardware": hardware,
+            "episode": dataclasses.asdict(self.episode),
+            "log": self.log.to_json(),
+            "safety": self.safety,
+            "checks": self.checks.to_json(),
+        }
 
 
 def run_hw_episode(hw: HardwareConfig, episode: EpisodeConfig, model, metadata: dict) -> HwEpisodeResult:
@@ -45,8 +51,15 @@ def run_hw_episode(hw: HardwareConfig, episode: EpisodeConfig, model, metadata: 
     from v2f.hw.backend import hw_robot
 
     robot, monitor = hw_robot(hw, stereo_depth)
-    controller = GraspController(robot, model, make_segmenter(episode.vision), episode.vision, episode.envelope,
-                                 episode.controller, metadata["eps_y_prior"])  # fmt: skip
+    controller = GraspController(
+        robot,
+        model,
+        make_segmenter(episode.vision),
+        episode.vision,
+        episode.envelope,
+        episode.controller,
+        metadata["eps_y_prior"],
+    )
     try:
         log = controller.run(episode.cultivar, episode.hydration)
     finally:
@@ -55,16 +68,32 @@ def run_hw_episode(hw: HardwareConfig, episode: EpisodeConfig, model, metadata: 
                 device.disconnect()
             except Exception as exc:  # a dead device cannot be closed cleanly; nothing else to do
                 controller.log.events.append(f"disconnect: {exc}")
-    checks = EpisodeChecks(log.outcome, log.reason, **grip_checks(log, episode.envelope),
-                           success=log.outcome == "placed")  # fmt: skip
+    checks = EpisodeChecks(
+        log.outcome, log.reason, **grip_checks(log, episode.envelope), success=log.outcome == "placed"
+    )
     return HwEpisodeResult(hw, episode, log, monitor.to_json(), checks)
 
 
 @contextmanager
 def emulated_workcell(episode: EpisodeConfig, directory: Path, host: str, scene_toml: Path | None):
     """Start `v2f hw emulate` for the episode's fruit in a subprocess; yield its generated hardware config."""
-    command = [sys.executable, "-m", "v2f.cli", "hw", "emulate", "--dir", str(directory), "--host", host,
-               "--cultivar", episode.cultivar, "--hydration", episode.hydration, "--seed", str(episode.seed)]  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "v2f.cli",
+        "hw",
+        "emulate",
+        "--dir",
+        str(directory),
+        "--host",
+        host,
+        "--cultivar",
+        episode.cultivar,
+        "--hydration",
+        episode.hydration,
+        "--seed",
+        str(episode.seed),
+    ]
     if scene_toml is not None:
         command += ["--config", str(scene_toml)]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
@@ -103,19 +132,43 @@ def handoff_checks(hw: HardwareConfig, episode: EpisodeConfig) -> list[dict]:
         rows.append({"check": name, "ok": bool(ok), "twin": twin, "cell": cell, "note": note})
 
     tcp = np.asarray(hw.robot.tcp_offset_m, float)
-    check("TCP offset (m)", np.allclose(tcp, TOOL_OFFSET_M, atol=1e-3), list(TOOL_OFFSET_M), tcp.tolist(),
-          f"the controller's IK and the twin use the fingertip centre {TCP_OFFSET_M} m along the flange z")
+    check(
+        "TCP offset (m)",
+        np.allclose(tcp, TOOL_OFFSET_M, atol=1e-3),
+        list(TOOL_OFFSET_M),
+        tcp.tolist(),
+        f"the controller's IK and the twin use the fingertip centre {TCP_OFFSET_M} m along the flange z",
+    )
     s = episode.scene
-    twin_k = {"width": s.camera_width, "height": s.camera_height, "fx": s.camera_fx, "fy": s.camera_fy,
-              "cx": s.camera_cx, "cy": s.camera_cy, "baseline_m": s.camera_baseline_m}  # fmt: skip
+    twin_k = {
+        "width": s.camera_width,
+        "height": s.camera_height,
+        "fx": s.camera_fx,
+        "fy": s.camera_fy,
+        "cx": s.camera_cx,
+        "cy": s.camera_cy,
+        "baseline_m": s.camera_baseline_m,
+    }
     try:
         calibration = StereoCalibration.from_zed_conf(hw.calibration_path(), hw.camera.resolution)
         k = calibration.left_matrix
-        cell_k = {"width": calibration.size[0], "height": calibration.size[1], "fx": k[0, 0], "fy": k[1, 1],
-                  "cx": k[0, 2], "cy": k[1, 2], "baseline_m": calibration.baseline_m()}  # fmt: skip
+        cell_k = {
+            "width": calibration.size[0],
+            "height": calibration.size[1],
+            "fx": k[0, 0],
+            "fy": k[1, 1],
+            "cx": k[0, 2],
+            "cy": k[1, 2],
+            "baseline_m": calibration.baseline_m(),
+        }
         agree = all(abs(twin_k[key] - cell_k[key]) <= (0.02 * abs(twin_k[key]) + 1e-3) for key in twin_k)
-        check("camera intrinsics", agree, twin_k, {k_: float(v) for k_, v in cell_k.items()},
-              "within 2 %: set [scene] camera_* to the cell's calibration")  # fmt: skip
+        check(
+            "camera intrinsics",
+            agree,
+            twin_k,
+            {k_: float(v) for k_, v in cell_k.items()},
+            "within 2 %: set [scene] camera_* to the cell's calibration",
+        )
     except InputError as exc:
         check("camera intrinsics", False, twin_k, None, str(exc))
     if hw.camera.camera_to_base:
@@ -124,21 +177,37 @@ def handoff_checks(hw: HardwareConfig, episode: EpisodeConfig) -> list[dict]:
         pose[:3, 3] -= np.asarray(s.robot_base_m)
         cell = np.asarray(hw.camera.camera_to_base).reshape(4, 4)
         moved = float(np.linalg.norm(pose[:3, 3] - cell[:3, 3]))
-        check("camera pose (m)", moved < 0.01 and np.allclose(pose[:3, :3], cell[:3, :3], atol=0.02),
-              pose[:3, 3].round(4).tolist(), cell[:3, 3].round(4).tolist(), f"{moved * 1e3:.1f} mm apart")  # fmt: skip
+        check(
+            "camera pose (m)",
+            moved < 0.01 and np.allclose(pose[:3, :3], cell[:3, :3], atol=0.02),
+            pose[:3, 3].round(4).tolist(),
+            cell[:3, 3].round(4).tolist(),
+            f"{moved * 1e3:.1f} mm apart",
+        )
     else:
         check("camera pose (m)", False, None, None, "[camera] camera_to_base is empty: no hand-eye calibration")
     mu_twin, mu_model = s.pad_friction, episode.envelope.friction_coefficient
-    check("pad friction", abs(mu_twin - mu_model) < 1e-9, mu_twin, mu_model,
-          "the envelope's Coulomb minimum uses the friction the twin simulates")  # fmt: skip
+    check(
+        "pad friction",
+        abs(mu_twin - mu_model) < 1e-9,
+        mu_twin,
+        mu_model,
+        "the envelope's Coulomb minimum uses the friction the twin simulates",
+    )
     limit = episode.controller.hard_force_limit_n
-    check("force limits", hw.safety.max_force_n > 0 and (limit == 0 or limit <= hw.safety.max_force_n),
-          {"controller_hard_limit_n": limit or "F_y"}, {"safety_max_force_n": hw.safety.max_force_n},
-          "the safety layer's absolute limit must not be below the controller's")  # fmt: skip
+    check(
+        "force limits",
+        hw.safety.max_force_n > 0 and (limit == 0 or limit <= hw.safety.max_force_n),
+        {"controller_hard_limit_n": limit or "F_y"},
+        {"safety_max_force_n": hw.safety.max_force_n},
+        "the safety layer's absolute limit must not be below the controller's",
+    )
     c = episode.controller
-    check("speed limits", c.linear_speed_m_s <= hw.safety.max_tcp_speed_m_s
-          and c.joint_speed_rad_s <= hw.safety.max_joint_speed_rad_s,
-          {"linear_m_s": c.linear_speed_m_s, "joint_rad_s": c.joint_speed_rad_s},
-          {"linear_m_s": hw.safety.max_tcp_speed_m_s, "joint_rad_s": hw.safety.max_joint_speed_rad_s},
-          "the cell's clamps would otherwise change the twin's motion")  # fmt: skip
+    check(
+        "speed limits",
+        c.linear_speed_m_s <= hw.safety.max_tcp_speed_m_s and c.joint_speed_rad_s <= hw.safety.max_joint_speed_rad_s,
+        {"linear_m_s": c.linear_speed_m_s, "joint_rad_s": c.joint_speed_rad_s},
+        {"linear_m_s": hw.safety.max_tcp_speed_m_s, "joint_rad_s": hw.safety.max_joint_speed_rad_s},
+        "the cell's clamps would otherwise change the twin's motion",
+    )
     return rows

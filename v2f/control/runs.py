@@ -23,12 +23,17 @@ from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.sim.config import SceneConfig
 from v2f.vision.config import VisionConfig
 
-SECTIONS = {"scene": SceneConfig, "vision": VisionConfig, "envelope": GraspEnvelopeConfig,
-            "controller": ControllerConfig}  # fmt: skip
+SECTIONS = {
+    "scene": SceneConfig,
+    "vision": VisionConfig,
+    "envelope": GraspEnvelopeConfig,
+    "controller": ControllerConfig,
+}
 
 
-def episode_config(cultivar: str, hydration: str, seed: int, toml: Path | None = None,
-                   overrides: list[str] | None = None) -> EpisodeConfig:  # fmt: skip
+def episode_config(
+    cultivar: str, hydration: str, seed: int, toml: Path | None = None, overrides: list[str] | None = None
+) -> EpisodeConfig:
     """The episode's configuration: defaults, then the TOML file's sections, then `section.key=value` overrides."""
     check_group(cultivar, hydration)
     defaults = EpisodeConfig()
@@ -42,11 +47,16 @@ def episode_config(cultivar: str, hydration: str, seed: int, toml: Path | None =
 def config_from_json(data: dict) -> EpisodeConfig:
     def section(cls, values):
         hints = {f.name: f.type for f in dataclasses.fields(cls)}
-        return cls(**{k: tuple(v) if isinstance(v, list) and "tuple" in str(hints[k]) else v
-                      for k, v in values.items()})  # fmt: skip
+        return cls(
+            **{k: tuple(v) if isinstance(v, list) and "tuple" in str(hints[k]) else v for k, v in values.items()}
+        )
 
-    return EpisodeConfig(cultivar=data["cultivar"], hydration=data["hydration"], seed=data["seed"],
-                         **{name: section(cls, data[name]) for name, cls in SECTIONS.items()})  # fmt: skip
+    return EpisodeConfig(
+        cultivar=data["cultivar"],
+        hydration=data["hydration"],
+        seed=data["seed"],
+        **{name: section(cls, data[name]) for name, cls in SECTIONS.items()},
+    )
 
 
 def train_default_model(directory: Path, n: int = 500, seed: int = 0, alpha: float | None = None):
@@ -63,7 +73,9 @@ def train_default_model(directory: Path, n: int = 500, seed: int = 0, alpha: flo
     atomic_write_text(data, to_csv_text(frame))
     atomic_write_json(data.with_suffix(".csv.meta.json"), dataset_metadata(n, seed, CompressionTestConfig()))
     model = V2FProposed(seed=seed) if alpha is None else V2FModel(alpha=alpha, seed=seed)
-    save_model(model.fit(frame), directory, {"data": {"path": str(data), "sha256": sha256_file(data), "rows": len(frame)}})
+    save_model(
+        model.fit(frame), directory, {"data": {"path": str(data), "sha256": sha256_file(data), "rows": len(frame)}}
+    )
     return load_model(directory)
 
 
@@ -119,6 +131,14 @@ def replay(run_dir: Path) -> tuple[bool, str]:
 
 
 def table3_csv(rows: list[dict]) -> str:
-    keys = ["cultivar", "hydration", "area_cm2", "predicted_force_N", "residual_mm", "slip_margin",
-            "bioyield_margin", "success"]  # fmt: skip
+    keys = [
+        "cultivar",
+        "hydration",
+        "area_cm2",
+        "predicted_force_N",
+        "residual_mm",
+        "slip_margin",
+        "bioyield_margin",
+        "success",
+    ]
     return "\n".join([",".join(keys)] + [",".join(str(r[k]) for k in keys) for r in rows]) + "\n"

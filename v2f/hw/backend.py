@@ -40,8 +40,9 @@ def make_gripper(url: str, slave: int = 9):
 def make_camera(config: HardwareConfig, depth_from_pair: DepthFromPair):
     c = config.camera
     pose = np.asarray(c.camera_to_base, float).reshape(4, 4) if c.camera_to_base else None
-    return ZedCamera(config.camera_source(), config.calibration_path(), depth_from_pair, c.resolution, pose,
-                     c.flush_frames)  # fmt: skip
+    return ZedCamera(
+        config.camera_source(), config.calibration_path(), depth_from_pair, c.resolution, pose, c.flush_frames
+    )
 
 
 def hw_robot(config: HardwareConfig, depth_from_pair: DepthFromPair) -> tuple[Robot, SafetyMonitor]:
@@ -51,8 +52,13 @@ def hw_robot(config: HardwareConfig, depth_from_pair: DepthFromPair) -> tuple[Ro
 
     r, lc = config.robot, config.loadcell
     arm = URArm(r.host, tuple(r.tcp_offset_m), r.rtde_frequency_hz, r.stale_s, r.watchdog_hz)
-    robot = Robot(arm, make_gripper(config.gripper.url, config.gripper.modbus_slave),
-                  SerialLoadCell(lc.url, lc.stale_s, lc.baudrate, lc.scale, lc.rate_hz), make_camera(config, depth_from_pair), WallClock())  # fmt: skip
+    robot = Robot(
+        arm,
+        make_gripper(config.gripper.url, config.gripper.modbus_slave),
+        SerialLoadCell(lc.url, lc.stale_s, lc.baudrate, lc.scale, lc.rate_hz),
+        make_camera(config, depth_from_pair),
+        WallClock(),
+    )
     return safe_robot(robot, config.safety)
 
 
@@ -124,8 +130,12 @@ def probe_load_cell(url: str, seconds: float = 0.5) -> dict:
     try:
         time.sleep(seconds)
         reading = cell.observe()
-        return {"force_n": round(reading.force_n, 4), "bad_lines": cell.bad_lines, "resets": cell.resets,
-                "gaps": cell.gaps}  # fmt: skip
+        return {
+            "force_n": round(reading.force_n, 4),
+            "bad_lines": cell.bad_lines,
+            "resets": cell.resets,
+            "gaps": cell.gaps,
+        }
     finally:
         cell.disconnect()
 
@@ -133,8 +143,11 @@ def probe_load_cell(url: str, seconds: float = 0.5) -> dict:
 def probe(robot_host: str | None, gripper_url: str | None, load_cell_url: str | None) -> tuple[dict, list[str]]:
     """Each named device's state, and the reasons of those that are missing or faulty."""
     report, failures = {}, []
-    for name, target, check in (("arm", robot_host, probe_arm), ("gripper", gripper_url, probe_gripper),
-                                ("load_cell", load_cell_url, probe_load_cell)):  # fmt: skip
+    for name, target, check in (
+        ("arm", robot_host, probe_arm),
+        ("gripper", gripper_url, probe_gripper),
+        ("load_cell", load_cell_url, probe_load_cell),
+    ):
         if target is None:
             continue
         try:

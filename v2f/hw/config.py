@@ -66,8 +66,13 @@ class HardwareConfig:
         return path if path.is_absolute() or self.source is None else self.source.parent / path
 
 
-HW_SECTIONS = {"robot": RobotConfig, "gripper": GripperConfig, "loadcell": LoadCellConfig, "camera": CameraConfig,
-               "safety": SafetyLimits}  # fmt: skip
+HW_SECTIONS = {
+    "robot": RobotConfig,
+    "gripper": GripperConfig,
+    "loadcell": LoadCellConfig,
+    "camera": CameraConfig,
+    "safety": SafetyLimits,
+}
 
 
 def split_overrides(overrides: list[str]) -> tuple[list[str], list[str]]:
@@ -83,11 +88,14 @@ def load_hw_config(path: Path, overrides: list[str] | None = None) -> HardwareCo
     config = HardwareConfig(**parts, source=Path(path))
     config.safety.validate(f"{path} [safety]")
     if len(config.camera.camera_to_base) not in (0, 16):
-        raise InputError(f"{path} [camera]: camera_to_base needs 16 numbers (a row-major 4x4), got "
-                         f"{len(config.camera.camera_to_base)}")  # fmt: skip
+        raise InputError(
+            f"{path} [camera]: camera_to_base needs 16 numbers (a row-major 4x4), got "
+            f"{len(config.camera.camera_to_base)}"
+        )
     if not (config.gripper.url.startswith("socket://") or config.gripper.url.startswith("rtu://")):
-        raise InputError(f"{path} [gripper]: url must be socket://HOST:PORT or rtu:///dev/PORT, got "
-                         f"{config.gripper.url!r}")  # fmt: skip
+        raise InputError(
+            f"{path} [gripper]: url must be socket://HOST:PORT or rtu:///dev/PORT, got {config.gripper.url!r}"
+        )
     return config
 
 

@@ -69,8 +69,9 @@ def parse_line(line: str) -> Parsed | None:
 class SerialLoadCell:
     """The `LoadCell` protocol on a serial URL, read by a background thread."""
 
-    def __init__(self, url: str, stale_s: float = 0.1, baudrate: int = 115200, scale: float = 1.0,
-                 rate_hz: int = 200) -> None:  # fmt: skip
+    def __init__(
+        self, url: str, stale_s: float = 0.1, baudrate: int = 115200, scale: float = 1.0, rate_hz: int = 200
+    ) -> None:
         self.url, self.stale_s, self.baudrate, self.rate_hz = url, stale_s, baudrate, rate_hz
         self.scale = scale  # calibration against a reference weight, on top of the firmware's own
         self.port = None

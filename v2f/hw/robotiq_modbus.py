@@ -24,10 +24,23 @@ def command_registers(act: int, gto: int, pos: int, speed: int, force: int, atr:
 
 
 def decode_status(registers: list[int]) -> dict[str, int]:
-    status, fault, echo, position, current = (registers[0] >> 8, registers[1] >> 8, registers[1] & 0xFF,
-                                              registers[2] >> 8, registers[2] & 0xFF)  # fmt: skip
-    return {"ACT": status & 1, "GTO": status >> 3 & 1, "STA": status >> 4 & 3, "OBJ": status >> 6 & 3,
-            "FLT": fault & 0x0F, "PRE": echo, "POS": position, "CU": current}  # fmt: skip
+    status, fault, echo, position, current = (
+        registers[0] >> 8,
+        registers[1] >> 8,
+        registers[1] & 0xFF,
+        registers[2] >> 8,
+        registers[2] & 0xFF,
+    )
+    return {
+        "ACT": status & 1,
+        "GTO": status >> 3 & 1,
+        "STA": status >> 4 & 3,
+        "OBJ": status >> 6 & 3,
+        "FLT": fault & 0x0F,
+        "PRE": echo,
+        "POS": position,
+        "CU": current,
+    }
 
 
 class ModbusGripper:
@@ -39,8 +52,9 @@ class ModbusGripper:
         from pymodbus.client import ModbusSerialClient
 
         self.disconnect()
-        self.client = ModbusSerialClient(self.port, baudrate=self.baudrate, bytesize=8, parity="N", stopbits=1,
-                                         timeout=self.timeout_s, retries=1)  # fmt: skip
+        self.client = ModbusSerialClient(
+            self.port, baudrate=self.baudrate, bytesize=8, parity="N", stopbits=1, timeout=self.timeout_s, retries=1
+        )
         if not self.client.connect():
             self.client = None
             raise GripperFault(f"gripper on {self.port}: cannot open the serial port")

@@ -19,9 +19,18 @@ class GripperFault(DeviceFault):
     """The gripper reported a fault, did not answer, or answered nonsense."""
 
 
-FAULTS = {0x05: "action delayed (activate first)", 0x07: "activation bit not set", 0x08: "over temperature",
-          0x09: "no communication for 1 s", 0x0A: "under voltage", 0x0B: "automatic release in progress",
-          0x0C: "internal fault", 0x0D: "activation fault", 0x0E: "over current", 0x0F: "automatic release done"}  # fmt: skip
+FAULTS = {
+    0x05: "action delayed (activate first)",
+    0x07: "activation bit not set",
+    0x08: "over temperature",
+    0x09: "no communication for 1 s",
+    0x0A: "under voltage",
+    0x0B: "automatic release in progress",
+    0x0C: "internal fault",
+    0x0D: "activation fault",
+    0x0E: "over current",
+    0x0F: "automatic release done",
+}
 
 
 def fault_name(code: int) -> str:

@@ -42,8 +42,13 @@ class SafetyLimits:
     def validate(self, source: str = "safety") -> None:
         from v2f.errors import InputError
 
-        positive = ("max_tcp_speed_m_s", "max_tcp_accel_m_s2", "max_joint_speed_rad_s", "max_joint_accel_rad_s2",
-                    "max_force_n")  # fmt: skip
+        positive = (
+            "max_tcp_speed_m_s",
+            "max_tcp_accel_m_s2",
+            "max_joint_speed_rad_s",
+            "max_joint_accel_rad_s2",
+            "max_force_n",
+        )
         for name in positive:
             if getattr(self, name) <= 0:
                 raise InputError(f"{source}: {name} must be positive")
@@ -80,8 +85,11 @@ class SafetyMonitor:
         actions = []
         try:
             sent = self.inner.arm.stop()
-            actions.append("arm stop sent" if sent is not False else
-                           "arm stop not sent: no live link (the controller's watchdog stops the arm)")  # fmt: skip
+            actions.append(
+                "arm stop sent"
+                if sent is not False
+                else "arm stop not sent: no live link (the controller's watchdog stops the arm)"
+            )
         except DeviceFault as exc:
             actions.append(f"arm stop failed: {exc}")
         try:
@@ -168,14 +176,20 @@ class SafeArm(_Guarded):
         flange = dh_forward_kinematics(np.asarray(q, float))
         self._check_target("moveJ", flange[:3, 3] + flange[:3, :3] @ np.asarray(self.inner.tcp_offset_m))
         lim = self.monitor.limits
-        return self._guard(lambda: self.inner.move_joints(q, min(speed_rad_s, lim.max_joint_speed_rad_s),
-                                                          min(accel_rad_s2, lim.max_joint_accel_rad_s2)))  # fmt: skip
+        return self._guard(
+            lambda: self.inner.move_joints(
+                q, min(speed_rad_s, lim.max_joint_speed_rad_s), min(accel_rad_s2, lim.max_joint_accel_rad_s2)
+            )
+        )
 
     def move_linear(self, pose: np.ndarray, speed_m_s: float, accel_m_s2: float) -> bool:
         self._check_target("moveL", np.asarray(pose)[:3, 3])
         lim = self.monitor.limits
-        return self._guard(lambda: self.inner.move_linear(pose, min(speed_m_s, lim.max_tcp_speed_m_s),
-                                                          min(accel_m_s2, lim.max_tcp_accel_m_s2)))  # fmt: skip
+        return self._guard(
+            lambda: self.inner.move_linear(
+                pose, min(speed_m_s, lim.max_tcp_speed_m_s), min(accel_m_s2, lim.max_tcp_accel_m_s2)
+            )
+        )
 
     def stop(self) -> None:
         # A dead link cannot be commanded; the controller's RTDE watchdog stops the arm then.
@@ -250,5 +264,6 @@ class SafeCamera(_Guarded):
 
 def safe_robot(robot: Robot, limits: SafetyLimits) -> tuple[Robot, SafetyMonitor]:
     monitor = SafetyMonitor(robot, limits)
-    return Robot(SafeArm(monitor), SafeGripper(monitor), SafeLoadCell(monitor), SafeCamera(monitor),
-                 robot.clock), monitor  # fmt: skip
+    return Robot(
+        SafeArm(monitor), SafeGripper(monitor), SafeLoadCell(monitor), SafeCamera(monitor), robot.clock
+    ), monitor

@@ -38,9 +38,17 @@ class ArmFault(DeviceFault):
 
 
 class URArm:
-    def __init__(self, host: str, tcp_offset_m: tuple[float, float, float] = TOOL_OFFSET_M,
-                 frequency_hz: float = 500.0, stale_s: float = 0.1, watchdog_hz: float = 10.0,
-                 cycle_s: float = 0.008, reconnect_attempts: int = 2, move_timeout_s: float = 30.0) -> None:  # fmt: skip
+    def __init__(
+        self,
+        host: str,
+        tcp_offset_m: tuple[float, float, float] = TOOL_OFFSET_M,
+        frequency_hz: float = 500.0,
+        stale_s: float = 0.1,
+        watchdog_hz: float = 10.0,
+        cycle_s: float = 0.008,
+        reconnect_attempts: int = 2,
+        move_timeout_s: float = 30.0,
+    ) -> None:
         self.host, self.tcp_offset_m, self.frequency_hz = host, tcp_offset_m, frequency_hz
         self.stale_s, self.watchdog_hz, self.cycle_s = stale_s, watchdog_hz, cycle_s
         self.reconnect_attempts, self.move_timeout_s = reconnect_attempts, move_timeout_s
@@ -185,8 +193,9 @@ class URArm:
         if stamp != last:
             self._stamp = (stamp, now)
         elif now - changed_at > self.stale_s:
-            raise ArmFault(f"arm: stale data (controller timestamp {stamp:.3f} s unchanged for "
-                           f"{(now - changed_at) * 1e3:.0f} ms)")  # fmt: skip
+            raise ArmFault(
+                f"arm: stale data (controller timestamp {stamp:.3f} s unchanged for {(now - changed_at) * 1e3:.0f} ms)"
+            )
         return now
 
     def observe(self) -> ArmState:

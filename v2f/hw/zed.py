@@ -57,14 +57,21 @@ class StereoCalibration:
             lens = {}
             for side in ("LEFT", "RIGHT"):
                 section = parser[f"{side}_CAM_{resolution}"]
-                matrix = np.array([[float(section["fx"]), 0.0, float(section["cx"])],
-                                   [0.0, float(section["fy"]), float(section["cy"])], [0.0, 0.0, 1.0]])  # fmt: skip
+                matrix = np.array(
+                    [
+                        [float(section["fx"]), 0.0, float(section["cx"])],
+                        [0.0, float(section["fy"]), float(section["cy"])],
+                        [0.0, 0.0, 1.0],
+                    ]
+                )
                 distortion = np.array([float(section.get(k, "0")) for k in ("k1", "k2", "p1", "p2", "k3")])
                 lens[side] = (matrix, distortion)
             stereo = parser["STEREO"]
             # The ZED file gives the baseline and offsets in millimetres, rotations (rad) per resolution.
-            translation = np.array([-float(stereo["Baseline"]), float(stereo.get("TY", "0")),
-                                    float(stereo.get("TZ", "0"))]) / 1000.0  # fmt: skip
+            translation = (
+                np.array([-float(stereo["Baseline"]), float(stereo.get("TY", "0")), float(stereo.get("TZ", "0"))])
+                / 1000.0
+            )
             rotation_vector = np.array([float(stereo.get(f"{k}_{resolution}", "0")) for k in ("RX", "CV", "RZ")])
         except (KeyError, ValueError, configparser.Error) as exc:
             raise InputError(f"{path}: not a ZED calibration file for {resolution} ({exc})") from None
@@ -79,17 +86,43 @@ def write_zed_conf(path: Path, intrinsics: Intrinsics, resolution: str = "VGA") 
     """A ZED-format calibration file for an ideal pinhole pair (the twin's virtual ZED)."""
     lines = []
     for side in ("LEFT", "RIGHT"):
-        lines += [f"[{side}_CAM_{resolution}]", f"fx={intrinsics.fx}", f"fy={intrinsics.fy}", f"cx={intrinsics.cx}",
-                  f"cy={intrinsics.cy}", "k1=0", "k2=0", "p1=0", "p2=0", "k3=0", ""]  # fmt: skip
-    lines += ["[STEREO]", f"Baseline={intrinsics.baseline_m * 1000.0}", "TY=0", "TZ=0",
-              f"CV_{resolution}=0", f"RX_{resolution}=0", f"RZ_{resolution}=0", ""]  # fmt: skip
+        lines += [
+            f"[{side}_CAM_{resolution}]",
+            f"fx={intrinsics.fx}",
+            f"fy={intrinsics.fy}",
+            f"cx={intrinsics.cx}",
+            f"cy={intrinsics.cy}",
+            "k1=0",
+            "k2=0",
+            "p1=0",
+            "p2=0",
+            "k3=0",
+            "",
+        ]
+    lines += [
+        "[STEREO]",
+        f"Baseline={intrinsics.baseline_m * 1000.0}",
+        "TY=0",
+        "TZ=0",
+        f"CV_{resolution}=0",
+        f"RX_{resolution}=0",
+        f"RZ_{resolution}=0",
+        "",
+    ]
     path.write_text("\n".join(lines))
 
 
 class ZedCamera:
-    def __init__(self, source: int | str, calibration_file: str | Path, depth_from_pair: DepthFromPair,
-                 resolution: str = "HD", camera_to_base: np.ndarray | None = None, flush_frames: int = 2,
-                 max_disparity: int = 256) -> None:  # fmt: skip
+    def __init__(
+        self,
+        source: int | str,
+        calibration_file: str | Path,
+        depth_from_pair: DepthFromPair,
+        resolution: str = "HD",
+        camera_to_base: np.ndarray | None = None,
+        flush_frames: int = 2,
+        max_disparity: int = 256,
+    ) -> None:
         self.source, self.calibration_file, self.resolution = source, calibration_file, resolution
         self.depth_from_pair = depth_from_pair
         self.camera_to_base = None if camera_to_base is None else np.asarray(camera_to_base, float)
@@ -112,17 +145,36 @@ class ZedCamera:
         size = (width, height)
         c = self.calibration
         r1, r2, p1, p2, _, _, _ = cv2.stereoRectify(
-            c.left_matrix, c.left_distortion.reshape(1, 5), c.right_matrix, c.right_distortion.reshape(1, 5), size,
-            c.rotation, c.translation_m.reshape(3, 1), flags=cv2.CALIB_ZERO_DISPARITY, alpha=0)
-        self.maps = [cv2.initUndistortRectifyMap(m, d, r, p, size, cv2.CV_32FC1)
-                     for m, d, r, p in ((self.calibration.left_matrix, self.calibration.left_distortion, r1, p1),
-                                        (self.calibration.right_matrix, self.calibration.right_distortion, r2, p2))]  # fmt: skip
+            c.left_matrix,
+            c.left_distortion.reshape(1, 5),
+            c.right_matrix,
+            c.right_distortion.reshape(1, 5),
+            size,
+            c.rotation,
+            c.translation_m.reshape(3, 1),
+            flags=cv2.CALIB_ZERO_DISPARITY,
+            alpha=0,
+        )
+        self.maps = [
+            cv2.initUndistortRectifyMap(m, d, r, p, size, cv2.CV_32FC1)
+            for m, d, r, p in (
+                (self.calibration.left_matrix, self.calibration.left_distortion, r1, p1),
+                (self.calibration.right_matrix, self.calibration.right_distortion, r2, p2),
+            )
+        ]
         # Rectified left camera: its axes turned by R1 from the raw left camera's.
         pose = np.eye(4) if self.camera_to_base is None else self.camera_to_base.copy()
         pose[:3, :3] = pose[:3, :3] @ r1.T
-        self.intrinsics = Intrinsics(float(p1[0, 0]), float(p1[1, 1]), float(p1[0, 2]), float(p1[1, 2]), width,
-                                     height, self.calibration.baseline_m(),
-                                     None if self.camera_to_base is None else pose)  # fmt: skip
+        self.intrinsics = Intrinsics(
+            float(p1[0, 0]),
+            float(p1[1, 1]),
+            float(p1[0, 2]),
+            float(p1[1, 2]),
+            width,
+            height,
+            self.calibration.baseline_m(),
+            None if self.camera_to_base is None else pose,
+        )
         self._open()
         if self.per_frame:
             self.capture.release()
@@ -145,15 +197,25 @@ class ZedCamera:
         except ImportError:
             raise CameraFault("camera: source 'zed-sdk' needs the ZED SDK's pyzed") from None
         camera = sl.Camera()
-        params = sl.InitParameters(camera_resolution=getattr(sl.RESOLUTION, self.resolution),
-                                   depth_mode=sl.DEPTH_MODE.NEURAL, coordinate_units=sl.UNIT.METER)  # fmt: skip
+        params = sl.InitParameters(
+            camera_resolution=getattr(sl.RESOLUTION, self.resolution),
+            depth_mode=sl.DEPTH_MODE.NEURAL,
+            coordinate_units=sl.UNIT.METER,
+        )
         if camera.open(params) != sl.ERROR_CODE.SUCCESS:
             raise CameraFault("camera: the ZED SDK could not open the camera")
         info = camera.get_camera_information().camera_configuration
         left = info.calibration_parameters.left_cam
-        self.intrinsics = Intrinsics(left.fx, left.fy, left.cx, left.cy, info.resolution.width,
-                                     info.resolution.height, info.calibration_parameters.get_camera_baseline(),
-                                     self.camera_to_base)  # fmt: skip
+        self.intrinsics = Intrinsics(
+            left.fx,
+            left.fy,
+            left.cx,
+            left.cy,
+            info.resolution.width,
+            info.resolution.height,
+            info.calibration_parameters.get_camera_baseline(),
+            self.camera_to_base,
+        )
         self.sdk = (sl, camera)
 
     def disconnect(self) -> None:
@@ -182,10 +244,14 @@ class ZedCamera:
             raise CameraFault(f"camera {self.source!r}: no frame")
         width, height = self.calibration.size
         if frame.shape[:2] != (height, 2 * width):
-            raise CameraFault(f"camera {self.source!r}: frame {frame.shape[1]}x{frame.shape[0]}, expected a "
-                              f"side-by-side {2 * width}x{height}")  # fmt: skip
-        left, right = (cv2.cvtColor(cv2.remap(half, mx, my, cv2.INTER_LINEAR), cv2.COLOR_BGR2RGB)
-                       for half, (mx, my) in zip((frame[:, :width], frame[:, width:]), self.maps, strict=True))  # fmt: skip
+            raise CameraFault(
+                f"camera {self.source!r}: frame {frame.shape[1]}x{frame.shape[0]}, expected a "
+                f"side-by-side {2 * width}x{height}"
+            )
+        left, right = (
+            cv2.cvtColor(cv2.remap(half, mx, my, cv2.INTER_LINEAR), cv2.COLOR_BGR2RGB)
+            for half, (mx, my) in zip((frame[:, :width], frame[:, width:]), self.maps, strict=True)
+        )
         depth = self.depth_from_pair(left, right, self.intrinsics, self.max_disparity)
         return StereoImage(left, right, depth, self.intrinsics, time.monotonic())
 
@@ -200,5 +266,4 @@ class ZedCamera:
             images.append(np.ascontiguousarray(mat.get_data()[:, :, 2::-1]))  # BGRA -> RGB
         depth = sl.Mat()
         camera.retrieve_measure(depth, sl.MEASURE.DEPTH)
-        return StereoImage(images[0], images[1], depth.get_data().astype(np.float32), self.intrinsics,
-                           time.monotonic())  # fmt: skip
+        return StereoImage(images[0], images[1], depth.get_data().astype(np.float32), self.intrinsics, time.monotonic())

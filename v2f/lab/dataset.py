@@ -117,8 +117,13 @@ def make_dataset(
 def dataset_metadata(n: int, seed: int, config: CompressionTestConfig) -> dict:
     from v2f import __version__
 
-    return {"generator": "v2f virtual compression lab", "version": __version__, "n": n, "seed": seed,
-            "test": asdict(config)}  # fmt: skip
+    return {
+        "generator": "v2f virtual compression lab",
+        "version": __version__,
+        "n": n,
+        "seed": seed,
+        "test": asdict(config),
+    }
 
 
 def to_csv_text(frame: pd.DataFrame) -> str:

@@ -26,8 +26,9 @@ def check_group(cultivar: str, hydration: str, source: str = "") -> None:
     if cultivar not in CULTIVARS:
         raise InputError(f"{source or '--cultivar'}: unknown cultivar {cultivar!r} (known: {', '.join(CULTIVARS)})")
     if hydration not in HYDRATION_STATES:
-        raise InputError(f"{source or '--hydration'}: unknown hydration state {hydration!r} (known: "
-                         f"{', '.join(HYDRATION_STATES)})")  # fmt: skip
+        raise InputError(
+            f"{source or '--hydration'}: unknown hydration state {hydration!r} (known: {', '.join(HYDRATION_STATES)})"
+        )
 
 
 @dataclass(frozen=True)

@@ -27,13 +27,25 @@ def ablate_alpha(
         scores, _ = cross_validate(frame, lambda o=options: V2FModel(**o), folds)
         r2 = np.array([s["val_r2"] for s in scores])
         rmse = np.array([s["val_rmse"] for s in scores])
-        rows.append({"variant": variant, "alpha": alpha, "seed": seed, "cv_r2_mean": float(r2.mean()),
-                     "cv_r2_std": float(r2.std()), "cv_rmse_mean_kPa": float(rmse.mean())})  # fmt: skip
+        rows.append(
+            {
+                "variant": variant,
+                "alpha": alpha,
+                "seed": seed,
+                "cv_r2_mean": float(r2.mean()),
+                "cv_r2_std": float(r2.std()),
+                "cv_rmse_mean_kPa": float(rmse.mean()),
+            }
+        )
     return pd.DataFrame(rows)
 
 
 def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     """Mean and spread over seeds of each variant and alpha."""
     grouped = runs.groupby(["variant", "alpha"], dropna=False)
-    return grouped.agg(cv_r2_mean=("cv_r2_mean", "mean"), cv_r2_seed_std=("cv_r2_mean", "std"),
-                       cv_rmse_mean_kPa=("cv_rmse_mean_kPa", "mean"), seeds=("seed", "count")).reset_index()  # fmt: skip
+    return grouped.agg(
+        cv_r2_mean=("cv_r2_mean", "mean"),
+        cv_r2_seed_std=("cv_r2_mean", "std"),
+        cv_rmse_mean_kPa=("cv_rmse_mean_kPa", "mean"),
+        seeds=("seed", "count"),
+    ).reset_index()

@@ -59,20 +59,34 @@ def save_model(model: V2FModel | V2FProposed, directory: Path, extra: dict) -> N
         params["capacities"] = [list(c) for c in model.capacities]
         params["stage2_penalties"] = list(model.stage2_penalties)
         params["interaction_penalties"] = list(model.interaction_penalties)
-        state = {"kind": "proposed", "log_mean": model.log_mean_.tolist(), "log_scale": model.log_scale_.tolist(),
-                 "modulus": _linear(model.modulus_), "poisson": _linear(model.poisson_), "hertz": _linear(model.hertz_),
-                 "penalties": list(model.penalties_), "hidden": list(model.hidden_), "alpha": model.alpha_,
-                 "selection": model.selection_, "conformal_residuals": model.conformal_.residuals.tolist()}  # fmt: skip
+        state = {
+            "kind": "proposed",
+            "log_mean": model.log_mean_.tolist(),
+            "log_scale": model.log_scale_.tolist(),
+            "modulus": _linear(model.modulus_),
+            "poisson": _linear(model.poisson_),
+            "hertz": _linear(model.hertz_),
+            "penalties": list(model.penalties_),
+            "hidden": list(model.hidden_),
+            "alpha": model.alpha_,
+            "selection": model.selection_,
+            "conformal_residuals": model.conformal_.residuals.tolist(),
+        }
     else:
         for attribute, name in _STAGE1.items():
             _write(directory, name, lambda tmp, a=attribute: sio.dump(getattr(model, a), tmp), files)
         for i, net in enumerate(model.members_):
             _write(directory, f"stage3_member{i}.pt", lambda tmp, net=net: torch.save(net.state_dict(), tmp), files)
         params["hidden"] = list(model.hidden)
-        state = {"kind": "paper", "dropped_reference": {"date_type": "Ajwa", "hydration_state": "Dried"},
-                 "scaler": {"mean": model.x_mean_.tolist(), "scale": model.x_scale_.tolist()},
-                 "residual_scale_kPa": model.residual_scale_, "hertz_scale": model.hertz_scale_,
-                 "aleatoric_relative": model.aleatoric_relative_, "training": [vars(log) for log in model.logs_]}  # fmt: skip
+        state = {
+            "kind": "paper",
+            "dropped_reference": {"date_type": "Ajwa", "hydration_state": "Dried"},
+            "scaler": {"mean": model.x_mean_.tolist(), "scale": model.x_scale_.tolist()},
+            "residual_scale_kPa": model.residual_scale_,
+            "hertz_scale": model.hertz_scale_,
+            "aleatoric_relative": model.aleatoric_relative_,
+            "training": [vars(log) for log in model.logs_],
+        }
     metadata = {
         "format": FORMAT,
         "feature_order": list(FEATURE_NAMES),
@@ -81,11 +95,17 @@ def save_model(model: V2FModel | V2FProposed, directory: Path, extra: dict) -> N
         **state,
         "domain": model.domain_.to_json(),
         "eps_y_prior": model.eps_y_prior_,
-        "versions": {"v2f": __version__, "torch": torch.__version__, "sklearn": sklearn.__version__,
-                     "numpy": np.__version__, "skops": _skops_version(), "python": platform.python_version()},
+        "versions": {
+            "v2f": __version__,
+            "torch": torch.__version__,
+            "sklearn": sklearn.__version__,
+            "numpy": np.__version__,
+            "skops": _skops_version(),
+            "python": platform.python_version(),
+        },
         "files": files,
         **extra,
-    }  # fmt: skip
+    }
     atomic_write_json(directory / "metadata.json", metadata)
 
 

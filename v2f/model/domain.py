@@ -25,8 +25,11 @@ class TrainingDomain:
     @classmethod
     def of(cls, frame: pd.DataFrame) -> TrainingDomain:
         values = {c: pd.to_numeric(frame[c]).to_numpy(float) for c in CHECKED}
-        return cls(tuple(sorted(set(groups_of(frame)))), {c: float(v.min()) for c, v in values.items()},
-                   {c: float(v.max()) for c, v in values.items()})  # fmt: skip
+        return cls(
+            tuple(sorted(set(groups_of(frame)))),
+            {c: float(v.min()) for c, v in values.items()},
+            {c: float(v.max()) for c, v in values.items()},
+        )
 
     @classmethod
     def from_json(cls, data: dict) -> TrainingDomain:
@@ -49,4 +52,3 @@ class TrainingDomain:
                     f"(training range {self.minimum[c]:.3g}..{self.maximum[c]:.3g}, widened {RANGE_FACTOR}x)"
                 )
         return None
-

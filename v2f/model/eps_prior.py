@@ -15,8 +15,11 @@ def eps_y_prior(frame: pd.DataFrame) -> dict:
     """Median eps_y (percent) by group, by cultivar (over all hydration states) and over all training rows."""
     by_group = frame.groupby(["date_type", "hydration_state"])["eps_y"].median()
     by_cultivar = frame.groupby("date_type")["eps_y"].median()
-    return {"by_group": {f"{c}/{h}": float(v) for (c, h), v in by_group.items()},
-            "by_cultivar": {c: float(v) for c, v in by_cultivar.items()}, "all": float(frame["eps_y"].median())}  # fmt: skip
+    return {
+        "by_group": {f"{c}/{h}": float(v) for (c, h), v in by_group.items()},
+        "by_cultivar": {c: float(v) for c, v in by_cultivar.items()},
+        "all": float(frame["eps_y"].median()),
+    }
 
 
 def prior_eps_y(prior: dict, cultivar: str, hydration: str) -> float:

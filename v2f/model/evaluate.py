@@ -49,8 +49,11 @@ def model_factories(alpha: float, seed: int, n_members: int = 5) -> dict[str, Ca
 
 
 def _scores(y: np.ndarray, pred: np.ndarray) -> dict[str, float]:
-    return {"r2": float(r2_score(y, pred)), "rmse": float(np.sqrt(mean_squared_error(y, pred))),
-            "mae": float(mean_absolute_error(y, pred))}  # fmt: skip
+    return {
+        "r2": float(r2_score(y, pred)),
+        "rmse": float(np.sqrt(mean_squared_error(y, pred))),
+        "mae": float(mean_absolute_error(y, pred)),
+    }
 
 
 def check_groups(frame: pd.DataFrame, n_folds: int = N_FOLDS) -> None:
@@ -59,8 +62,10 @@ def check_groups(frame: pd.DataFrame, n_folds: int = N_FOLDS) -> None:
     if len(frame) < n_folds:
         raise InputError(f"data: {len(frame)} row(s), fewer than the {n_folds} folds")
     if n_groups < max(MIN_GROUPS, n_folds):
-        raise InputError(f"data: {n_groups} (date_type, hydration_state) group(s); group-held-out folds need at "
-                         f"least {max(MIN_GROUPS, n_folds)}")  # fmt: skip
+        raise InputError(
+            f"data: {n_groups} (date_type, hydration_state) group(s); group-held-out folds need at "
+            f"least {max(MIN_GROUPS, n_folds)}"
+        )
 
 
 def group_folds(frame: pd.DataFrame, n_folds: int = N_FOLDS) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -115,31 +120,52 @@ def evaluate(
         seconds[name] = time.perf_counter() - start
         r2 = np.array([r["val_r2"] for r in rows])
         entry = {
-            "model": name, "val_rmse_kPa": held["rmse"], "val_r2": held["r2"], "val_mae_kPa": held["mae"],
-            "cv_r2_mean": float(r2.mean()), "cv_r2_std": float(r2.std(ddof=0)),
+            "model": name,
+            "val_rmse_kPa": held["rmse"],
+            "val_r2": held["r2"],
+            "val_mae_kPa": held["mae"],
+            "cv_r2_mean": float(r2.mean()),
+            "cv_r2_std": float(r2.std(ddof=0)),
             "cv_rmse_mean_kPa": float(np.mean([r["val_rmse"] for r in rows])),
             "cv_mae_mean_kPa": float(np.mean([r["val_mae"] for r in rows])),
-            "coverage_90": np.nan, "lower_bound_coverage": np.nan, "interval_width_kPa": np.nan,
-        }  # fmt: skip
+            "coverage_90": np.nan,
+            "lower_bound_coverage": np.nan,
+            "interval_width_kPa": np.nan,
+        }
         if details:
             calibration[name] = interval_calibration(pd.concat(details))
-            entry |= {"coverage_90": calibration[name]["coverage"],
-                      "lower_bound_coverage": calibration[name]["above_lower_bound"],
-                      "interval_width_kPa": calibration[name]["mean_width_kPa"]}  # fmt: skip
+            entry |= {
+                "coverage_90": calibration[name]["coverage"],
+                "lower_bound_coverage": calibration[name]["above_lower_bound"],
+                "interval_width_kPa": calibration[name]["mean_width_kPa"],
+            }
         table.append(entry)
         fold_rows += [{"model": name, **r} for r in rows]
-        warnings += [f"warning: {name}, fold {r['fold']} (held out {r['val_groups']}): R2 {r['val_r2']:.2f} < 0"
-                     for r in rows if r["val_r2"] < 0]  # fmt: skip
-    return Evaluation(pd.DataFrame(table), pd.DataFrame(fold_rows), sorted(set(groups_of(frame.iloc[val]))),
-                      calibration, warnings, seconds)  # fmt: skip
+        warnings += [
+            f"warning: {name}, fold {r['fold']} (held out {r['val_groups']}): R2 {r['val_r2']:.2f} < 0"
+            for r in rows
+            if r["val_r2"] < 0
+        ]
+    return Evaluation(
+        pd.DataFrame(table),
+        pd.DataFrame(fold_rows),
+        sorted(set(groups_of(frame.iloc[val]))),
+        calibration,
+        warnings,
+        seconds,
+    )
 
 
 def interval_calibration(details: pd.DataFrame) -> dict[str, float]:
     """How often held-out groups fall inside the stated 90 % interval, and above the one-sided 95 % lower bound."""
     inside = (details["y"] >= details["sigma_lower_kPa"]) & (details["y"] <= details["sigma_upper_kPa"])
     above_lower = details["y"] >= details["sigma_lower_bound_kPa"]
-    return {"nominal_coverage": 0.90, "coverage": float(inside.mean()), "above_lower_bound": float(above_lower.mean()),
-            "mean_width_kPa": float((details["sigma_upper_kPa"] - details["sigma_lower_kPa"]).mean())}  # fmt: skip
+    return {
+        "nominal_coverage": 0.90,
+        "coverage": float(inside.mean()),
+        "above_lower_bound": float(above_lower.mean()),
+        "mean_width_kPa": float((details["sigma_upper_kPa"] - details["sigma_lower_kPa"]).mean()),
+    }
 
 
 def table1_markdown(evaluation: Evaluation, with_folds: bool = True) -> str:

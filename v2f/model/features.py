@@ -14,11 +14,19 @@ INPUT_COLUMNS = ("date_type", "hydration_state", *GEOMETRY, "eps_y")
 TARGET = "stress_y_kPa"
 
 
-def fruit_row(cultivar: str, hydration: str, y0_cm: float, z0_cm: float, a0_cm2: float, v0_cm3: float,
-              eps_y: float) -> dict:  # fmt: skip
+def fruit_row(
+    cultivar: str, hydration: str, y0_cm: float, z0_cm: float, a0_cm2: float, v0_cm3: float, eps_y: float
+) -> dict:
     """The model's input for one fruit, keyed by INPUT_COLUMNS."""
-    return {"date_type": cultivar, "hydration_state": hydration, "Y0_cm": y0_cm, "Z0_cm": z0_cm, "A0_cm2": a0_cm2,
-            "V0_cm3": v0_cm3, "eps_y": eps_y}  # fmt: skip
+    return {
+        "date_type": cultivar,
+        "hydration_state": hydration,
+        "Y0_cm": y0_cm,
+        "Z0_cm": z0_cm,
+        "A0_cm2": a0_cm2,
+        "V0_cm3": v0_cm3,
+        "eps_y": eps_y,
+    }
 
 
 def check_columns(frame: pd.DataFrame, columns: tuple[str, ...], source: str) -> None:

@@ -31,7 +31,9 @@ def level_codes(frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     return main, inter
 
 
-def ridge(x: np.ndarray, y: np.ndarray, penalty: np.ndarray, prior: np.ndarray | None = None) -> tuple[float, np.ndarray]:
+def ridge(
+    x: np.ndarray, y: np.ndarray, penalty: np.ndarray, prior: np.ndarray | None = None
+) -> tuple[float, np.ndarray]:
     """Least squares with an unpenalised intercept and per-column penalties towards `prior` (default 0).
 
     Minimises |y - b - x w|^2 + sum_j penalty_j (w_j - prior_j)^2; returns (b, w).

@@ -111,8 +111,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         return Design((log_inputs(frame, source) - self.log_mean_) / self.log_scale_, main, inter)
 
     def _stage1_penalty(self, n_logs: int, interaction_penalty: float) -> np.ndarray:
-        return np.concatenate([np.full(n_logs, 1e-3), np.full(6, self.main_penalty),
-                               np.full(9, interaction_penalty)])  # fmt: skip
+        return np.concatenate([np.full(n_logs, 1e-3), np.full(6, self.main_penalty), np.full(9, interaction_penalty)])
 
     # --- the stages as pure steps on a design ----------------------------------------------------------------------
 
@@ -130,7 +129,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
 
     def _stage2_inputs(self, d: Design, modulus: LinearStage, poisson: LinearStage) -> np.ndarray:
         logs = d.logs * self.log_scale_ + self.log_mean_  # back to raw logs: the exponents are physical
-        log_e_star = modulus(d.stage1) - np.log1p(-np.clip(poisson(d.stage1), 0.0, 0.499) ** 2)
+        log_e_star = modulus(d.stage1) - np.log1p(-(np.clip(poisson(d.stage1), 0.0, 0.499) ** 2))
         return np.column_stack([log_e_star, logs[:, 0], logs[:, 3], logs[:, 2], logs[:, 1], d.main, d.inter])
 
     def _train_mlp(self, x: np.ndarray, residual: np.ndarray, hidden: tuple[int, ...], seed: int) -> ResidualMLP:
@@ -211,8 +210,12 @@ class V2FProposed(BaseEstimator, RegressorMixin):
                 net = self._train_mlp(d.stage3[train], log_y[train] - s2, hidden, self.seed)
                 g[val] = self._mlp_predict(net, d.stage3[val])
             scale = float(np.clip(np.dot(residual, g) / max(float(np.dot(g, g)), 1e-12), 0.0, 1.0))  # 1 - alpha
-            candidate = {"penalties": list(linear), "hidden": list(hidden), "alpha": 1.0 - scale,
-                         "mse": float(np.mean((residual - scale * g) ** 2))}  # fmt: skip
+            candidate = {
+                "penalties": list(linear),
+                "hidden": list(hidden),
+                "alpha": 1.0 - scale,
+                "mse": float(np.mean((residual - scale * g) ** 2)),
+            }
             candidates.append(candidate)
             if candidate["mse"] < (1.0 - STAGE3_GAIN) * chosen["mse"]:
                 best_oof, chosen = stage2[linear] + scale * g, candidate
@@ -234,15 +237,25 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         stage2, log_hat, d = self.predict_log(frame, source)
         e_kpa, nu = np.exp(self.modulus_(d.stage1)), np.clip(self.poisson_(d.stage1), 0.0, 0.499)
         logs = d.logs * self.log_scale_ + self.log_mean_
-        raw = np.exp(np.log(e_kpa) - np.log1p(-(nu**2)) + 2.0 * logs[:, 0] + 1.5 * logs[:, 3] - logs[:, 2]
-                     + LOG_HERTZ_CONSTANT)  # fmt: skip
+        raw = np.exp(
+            np.log(e_kpa) - np.log1p(-(nu**2)) + 2.0 * logs[:, 0] + 1.5 * logs[:, 3] - logs[:, 2] + LOG_HERTZ_CONSTANT
+        )
         sigma_h, sigma_hat = np.exp(stage2), np.exp(log_hat)
         lower, upper = self.conformal_.interval(log_hat)
-        return pd.DataFrame({
-            "E_kPa": e_kpa, "nu": nu, "sigma_H_raw_kPa": raw, "hertz_scale": sigma_h / raw, "sigma_H_kPa": sigma_h,
-            "r_hat_kPa": sigma_hat - sigma_h, "sigma_hat_kPa": sigma_hat, "sigma_lower_kPa": lower,
-            "sigma_upper_kPa": upper, "sigma_lower_bound_kPa": self.conformal_.lower_bound(log_hat),
-        })  # fmt: skip
+        return pd.DataFrame(
+            {
+                "E_kPa": e_kpa,
+                "nu": nu,
+                "sigma_H_raw_kPa": raw,
+                "hertz_scale": sigma_h / raw,
+                "sigma_H_kPa": sigma_h,
+                "r_hat_kPa": sigma_hat - sigma_h,
+                "sigma_hat_kPa": sigma_hat,
+                "sigma_lower_kPa": lower,
+                "sigma_upper_kPa": upper,
+                "sigma_lower_bound_kPa": self.conformal_.lower_bound(log_hat),
+            }
+        )
 
     def predict(self, frame: pd.DataFrame) -> np.ndarray:
         return np.exp(self.predict_log(frame)[1])

@@ -75,13 +75,25 @@ def compute_setpoint(model: V2FModel | V2FProposed, row: dict, config: GraspEnve
         )
     )
     return SetPoint(
-        inputs=dict(row), E_kPa=float(detail["E_kPa"]), nu=float(detail["nu"]),
-        sigma_H_raw_kPa=float(detail["sigma_H_raw_kPa"]), hertz_scale=float(detail["hertz_scale"]),
-        sigma_H_kPa=float(detail["sigma_H_kPa"]), r_hat_kPa=float(detail["r_hat_kPa"]),
+        inputs=dict(row),
+        E_kPa=float(detail["E_kPa"]),
+        nu=float(detail["nu"]),
+        sigma_H_raw_kPa=float(detail["sigma_H_raw_kPa"]),
+        hertz_scale=float(detail["hertz_scale"]),
+        sigma_H_kPa=float(detail["sigma_H_kPa"]),
+        r_hat_kPa=float(detail["r_hat_kPa"]),
         sigma_hat_kPa=float(detail["sigma_hat_kPa"]),
         sigma_interval_kPa=(float(detail["sigma_lower_kPa"]), float(detail["sigma_upper_kPa"])),
         sigma_lower_bound_kPa=float(detail["sigma_lower_bound_kPa"]),
-        area_cm2=area_cm2, mass_g=mass_kg * 1000.0, F_y_N=f_y, F_y_lower_N=f_y_lower, F_set_N=f_set,
-        F_slip_N=f_slip, slip_margin=float(slip_margin), bioyield_margin=float(f_y / f_set) if f_set > 0 else None,
-        feasible=bool(feasible), reason=reason, envelope=asdict(config),
-    )  # fmt: skip
+        area_cm2=area_cm2,
+        mass_g=mass_kg * 1000.0,
+        F_y_N=f_y,
+        F_y_lower_N=f_y_lower,
+        F_set_N=f_set,
+        F_slip_N=f_slip,
+        slip_margin=float(slip_margin),
+        bioyield_margin=float(f_y / f_set) if f_set > 0 else None,
+        feasible=bool(feasible),
+        reason=reason,
+        envelope=asdict(config),
+    )

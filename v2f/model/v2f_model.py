@@ -91,8 +91,9 @@ class V2FModel(BaseEstimator, RegressorMixin):
 
     def _stage1_models(self) -> tuple[GradientBoostingRegressor, GradientBoostingRegressor]:
         def gbr(offset: int) -> GradientBoostingRegressor:
-            return GradientBoostingRegressor(n_estimators=150, max_depth=3, learning_rate=0.05, subsample=0.8,
-                                             random_state=self.seed + offset)  # fmt: skip
+            return GradientBoostingRegressor(
+                n_estimators=150, max_depth=3, learning_rate=0.05, subsample=0.8, random_state=self.seed + offset
+            )
 
         return gbr(0), gbr(1)
 
@@ -211,12 +212,21 @@ class V2FModel(BaseEstimator, RegressorMixin):
         sigma_hat = sigma_h + r_hat
         spread = np.sqrt(members.var(axis=0) + (self.aleatoric_relative_ * np.abs(sigma_hat)) ** 2)
         # The normal interval is symmetric: its two-sided 90 % lower end is the one-sided 95 % lower bound.
-        return pd.DataFrame({
-            "E_kPa": e_kpa, "nu": nu, "sigma_H_raw_kPa": sigma_h_raw, "hertz_scale": self.hertz_scale_,
-            "sigma_H_kPa": sigma_h, "r_hat_kPa": r_hat, "sigma_hat_kPa": sigma_hat, "sigma_std_kPa": spread,
-            "sigma_lower_kPa": sigma_hat - Z_90 * spread, "sigma_upper_kPa": sigma_hat + Z_90 * spread,
-            "sigma_lower_bound_kPa": sigma_hat - Z_90 * spread,
-        })  # fmt: skip
+        return pd.DataFrame(
+            {
+                "E_kPa": e_kpa,
+                "nu": nu,
+                "sigma_H_raw_kPa": sigma_h_raw,
+                "hertz_scale": self.hertz_scale_,
+                "sigma_H_kPa": sigma_h,
+                "r_hat_kPa": r_hat,
+                "sigma_hat_kPa": sigma_hat,
+                "sigma_std_kPa": spread,
+                "sigma_lower_kPa": sigma_hat - Z_90 * spread,
+                "sigma_upper_kPa": sigma_hat + Z_90 * spread,
+                "sigma_lower_bound_kPa": sigma_hat - Z_90 * spread,
+            }
+        )
 
     def predict(self, frame: pd.DataFrame) -> np.ndarray:
         return self.predict_details(frame)["sigma_hat_kPa"].to_numpy()

@@ -21,9 +21,15 @@ def trapezoid(distance: float, speed: float, accel: float, dt_s: float) -> np.nd
         speed = accel * t_acc
     t_total = 2 * t_acc + (distance - accel * t_acc**2) / speed
     t = np.arange(dt_s, t_total + dt_s, dt_s)
-    s = np.where(t < t_acc, 0.5 * accel * t**2,
-                 np.where(t < t_total - t_acc, 0.5 * accel * t_acc**2 + speed * (t - t_acc),
-                          distance - 0.5 * accel * np.clip(t_total - t, 0, None) ** 2))  # fmt: skip
+    s = np.where(
+        t < t_acc,
+        0.5 * accel * t**2,
+        np.where(
+            t < t_total - t_acc,
+            0.5 * accel * t_acc**2 + speed * (t - t_acc),
+            distance - 0.5 * accel * np.clip(t_total - t, 0, None) ** 2,
+        ),
+    )
     return np.clip(s / distance, 0.0, 1.0)
 
 

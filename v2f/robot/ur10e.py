@@ -62,15 +62,25 @@ def dh_jacobian(q: ArrayLike) -> np.ndarray:
     frames = np.asarray(dh_frames(q))
     axes, origins = frames[:6, :3, 2], frames[:6, :3, 3]
     lever = frames[-1, :3, 3] - origins
-    linear = np.stack([axes[:, 1] * lever[:, 2] - axes[:, 2] * lever[:, 1],
-                       axes[:, 2] * lever[:, 0] - axes[:, 0] * lever[:, 2],
-                       axes[:, 0] * lever[:, 1] - axes[:, 1] * lever[:, 0]])  # fmt: skip
+    linear = np.stack(
+        [
+            axes[:, 1] * lever[:, 2] - axes[:, 2] * lever[:, 1],
+            axes[:, 2] * lever[:, 0] - axes[:, 0] * lever[:, 2],
+            axes[:, 0] * lever[:, 1] - axes[:, 1] * lever[:, 0],
+        ]
+    )
     return np.vstack([linear, axes.T])
 
 
-def solve_ik(target: np.ndarray, q_start: ArrayLike, tool_offset_m: ArrayLike = (0.0, 0.0, 0.0),
-             tolerance_m: float = 1e-5, max_iterations: int = 500, damping: float = 1e-3,
-             max_step_rad: float = 0.2) -> np.ndarray:  # fmt: skip
+def solve_ik(
+    target: np.ndarray,
+    q_start: ArrayLike,
+    tool_offset_m: ArrayLike = (0.0, 0.0, 0.0),
+    tolerance_m: float = 1e-5,
+    max_iterations: int = 500,
+    damping: float = 1e-3,
+    max_step_rad: float = 0.2,
+) -> np.ndarray:
     """Joint angles that put the tool frame (flange + `tool_offset_m` along the flange axes) at `target` (4x4,
     base frame), by damped least squares from `q_start`; raises ValueError when it does not converge."""
     q = np.asarray(q_start, float).copy()

@@ -58,9 +58,10 @@ class SimWorld:
         # The arm's joints and servos are contiguous: slices are cheaper than index lists in the control loop.
         self.arm_qpos = slice(self.ids.arm_qpos[0], self.ids.arm_qpos[-1] + 1)
         self.arm_ctrl = slice(self.ids.arm_actuators[0], self.ids.arm_actuators[-1] + 1)
-        if list(range(self.model.nq)[self.arm_qpos]) != self.ids.arm_qpos or list(
-            range(self.model.nu)[self.arm_ctrl]
-        ) != self.ids.arm_actuators:
+        if (
+            list(range(self.model.nq)[self.arm_qpos]) != self.ids.arm_qpos
+            or list(range(self.model.nu)[self.arm_ctrl]) != self.ids.arm_actuators
+        ):
             raise RuntimeError("the scene's arm joints or servos are not contiguous")
         self._state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         self._state_size = mujoco.mj_stateSize(self.model, self._state_spec)
@@ -106,9 +107,19 @@ class SimWorld:
         state = np.empty(self._state_size)
         mujoco.mj_getState(self.model, self.data, state, self._state_spec)
         pen, force = self.pad_contacts()
-        self.samples.append(Sample(float(self.data.time), self.data.qpos.copy(), self.load_cell_true_n(),
-                                   self.firmware.width_m(), pen, force, self.fruit_pose(), self.tcp_world(),
-                                   state))  # fmt: skip
+        self.samples.append(
+            Sample(
+                float(self.data.time),
+                self.data.qpos.copy(),
+                self.load_cell_true_n(),
+                self.firmware.width_m(),
+                pen,
+                force,
+                self.fruit_pose(),
+                self.tcp_world(),
+                state,
+            )
+        )
 
 
 class SimClock:
@@ -252,14 +263,16 @@ class SimCamera:
         data = camera_intrinsics(self.world.twin)
         pose = np.asarray(data["extrinsics"][CAMERAS[0]]["camera_to_world"])
         pose[:3, 3] -= self.world.base
-        return Intrinsics(data["fx"], data["fy"], data["cx"], data["cy"], data["width"], data["height"],
-                          data["baseline_m"], pose)  # fmt: skip
+        return Intrinsics(
+            data["fx"], data["fy"], data["cx"], data["cy"], data["width"], data["height"], data["baseline_m"], pose
+        )
 
     def observe(self) -> StereoImage:
         self.connect()
         r = self.renderer
-        return StereoImage(r.rgb(CAMERAS[0]), r.rgb(CAMERAS[1]), r.depth(CAMERAS[0]), self.intrinsics(),
-                           float(self.world.data.time))  # fmt: skip
+        return StereoImage(
+            r.rgb(CAMERAS[0]), r.rgb(CAMERAS[1]), r.depth(CAMERAS[0]), self.intrinsics(), float(self.world.data.time)
+        )
 
 
 def sim_robot(world: SimWorld) -> Robot:

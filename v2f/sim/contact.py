@@ -48,8 +48,9 @@ def impedance(penetration_m: ArrayLike, dmin: float, dmax: float, width_m: float
     return np.clip(dmin + x * (dmax - dmin), *_IMPEDANCE_BOUNDS)
 
 
-def static_contact_force_n(penetration_m: ArrayLike, stiffness: float, dmin: float, dmax: float, width_m: float,
-                           invweight: float) -> np.ndarray:  # fmt: skip
+def static_contact_force_n(
+    penetration_m: ArrayLike, stiffness: float, dmin: float, dmax: float, width_m: float, invweight: float
+) -> np.ndarray:
     """Normal force that holds a static MuJoCo contact at penetration r (direct-stiffness solref)."""
     r = np.clip(np.asarray(penetration_m, float), 0.0, None)
     d = impedance(r, dmin, dmax, width_m)
@@ -64,9 +65,15 @@ def contact_frequency_rad_s(penetration_m: float, stiffness: float, dmin: float,
 LAB_RATE_M_S = 20e-3 / 60.0  # the compression tests' 20 mm/min: the curve the V2F model learned from
 
 
-def calibrate_contact(body: FruitBody, invweight: float, force_range_n: tuple[float, float], timestep_s: float,
-                      rate_m_s: float = LAB_RATE_M_S, damping_ratio: float = 1.0,
-                      max_frequency_steps: float = 0.5) -> ContactCalibration:  # fmt: skip
+def calibrate_contact(
+    body: FruitBody,
+    invweight: float,
+    force_range_n: tuple[float, float],
+    timestep_s: float,
+    rate_m_s: float = LAB_RATE_M_S,
+    damping_ratio: float = 1.0,
+    max_frequency_steps: float = 0.5,
+) -> ContactCalibration:
     """Fit (k, dmin, dmax, width) so MuJoCo's static force-penetration law follows the fruit's loading curve at
     `rate_m_s` (the lab's rate by default, so the twin's fruit is as stiff as the data said) over `force_range_n`.
 
@@ -97,8 +104,9 @@ def calibrate_contact(body: FruitBody, invweight: float, force_range_n: tuple[fl
 
     # The log-force error is ~3/2 of the indentation error for a Hertz-like law.
     k0 = f_fit[-1] * 0.25 * 0.5 * invweight / (0.25 * r_top)
-    fit = least_squares(residual, x0=[np.log(k0), 0.6, 0.9, 1.25],
-                        bounds=([-20.0, 0.3, 0.6, 0.3], [30.0, 0.95, 0.99, 10.0]))  # fmt: skip
+    fit = least_squares(
+        residual, x0=[np.log(k0), 0.6, 0.9, 1.25], bounds=([-20.0, 0.3, 0.6, 0.3], [30.0, 0.95, 0.99, 10.0])
+    )
     log_k, dmin, dmax, width_scale = fit.x
     dmax = max(dmax, dmin + 1e-3)
     k, width = float(np.exp(log_k)), float(width_scale * r_top)

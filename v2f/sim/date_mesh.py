@@ -35,19 +35,45 @@ class DateAppearance:
 APPEARANCES: dict[str, DateAppearance] = {
     # Ajwa: small, near black, finely wrinkled, matte.
     "Ajwa": DateAppearance(
-        taper=0.08, wrinkle_amplitude=0.045, wrinkle_frequency=16.0, fullness=0.9, flatten=0.92, bend=0.04,
-        base_rgb=(0.040, 0.024, 0.018), tip_rgb=(0.050, 0.030, 0.022), two_tone_position=0.5, specular=0.25,
+        taper=0.08,
+        wrinkle_amplitude=0.045,
+        wrinkle_frequency=16.0,
+        fullness=0.9,
+        flatten=0.92,
+        bend=0.04,
+        base_rgb=(0.040, 0.024, 0.018),
+        tip_rgb=(0.050, 0.030, 0.022),
+        two_tone_position=0.5,
+        specular=0.25,
         shininess=0.35,
     ),
     # Barhi: round, amber to yellow-brown, smooth and glossy.
     "Barhi": DateAppearance(
-        taper=0.05, wrinkle_amplitude=0.008, wrinkle_frequency=6.0, fullness=0.85, flatten=0.95, bend=0.02,
-        base_rgb=(0.66, 0.40, 0.10), tip_rgb=(0.55, 0.30, 0.07), two_tone_position=0.5, specular=0.55, shininess=0.7,
+        taper=0.05,
+        wrinkle_amplitude=0.008,
+        wrinkle_frequency=6.0,
+        fullness=0.85,
+        flatten=0.95,
+        bend=0.02,
+        base_rgb=(0.66, 0.40, 0.10),
+        tip_rgb=(0.55, 0.30, 0.07),
+        two_tone_position=0.5,
+        specular=0.55,
+        shininess=0.7,
     ),
     # Sagai: long, two-tone, a dark reddish-brown base and a dry, light golden tip.
     "Sagai": DateAppearance(
-        taper=0.14, wrinkle_amplitude=0.020, wrinkle_frequency=10.0, fullness=0.8, flatten=0.90, bend=0.06,
-        base_rgb=(0.20, 0.075, 0.03), tip_rgb=(0.78, 0.56, 0.28), two_tone_position=0.55, specular=0.3, shininess=0.4,
+        taper=0.14,
+        wrinkle_amplitude=0.020,
+        wrinkle_frequency=10.0,
+        fullness=0.8,
+        flatten=0.90,
+        bend=0.06,
+        base_rgb=(0.20, 0.075, 0.03),
+        tip_rgb=(0.78, 0.56, 0.28),
+        two_tone_position=0.55,
+        specular=0.3,
+        shininess=0.4,
     ),
 }
 
@@ -119,8 +145,9 @@ def _wrinkle_field(rng: np.random.Generator, frequency: float, n_terms: int = 8)
     return field
 
 
-def make_date_mesh(width_m: float, length_m: float, appearance: DateAppearance, rng: np.random.Generator,
-                   smooth: bool = False) -> DateMesh:  # fmt: skip
+def make_date_mesh(
+    width_m: float, length_m: float, appearance: DateAppearance, rng: np.random.Generator, smooth: bool = False
+) -> DateMesh:
     """A date of width Y0 and length Z0. `smooth=True` gives the plain spheroid (no taper, wrinkles, bend)."""
     taper = 0.0 if smooth else appearance.taper * rng.uniform(0.7, 1.3)
     amplitude = 0.0 if smooth else appearance.wrinkle_amplitude * rng.uniform(0.7, 1.3)
@@ -177,7 +204,7 @@ def _texture(appearance: DateAppearance, wrinkles, amplitude: float, rng: np.ran
     shade = 1.0 + 10.0 * amplitude * wrinkles(s, phi) + 0.06 * rng.standard_normal((h, w))
     rgb = rgb * np.clip(shade, 0.5, 1.5)[..., None]
     # The calyx scar at the stem end: a lighter, drier ring.
-    stem = np.exp(-((s - 0.02) / 0.03) ** 2)[..., None]
+    stem = np.exp(-(((s - 0.02) / 0.03) ** 2))[..., None]
     rgb = rgb * (1 - 0.6 * stem) + np.array([0.55, 0.42, 0.25]) * 0.6 * stem
     srgb = np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * np.clip(rgb, 0, 1) ** (1 / 2.4) - 0.055)
     return (np.clip(srgb, 0, 1) * 255).astype(np.uint8)

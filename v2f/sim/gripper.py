@@ -53,11 +53,26 @@ def add_2f85(spec, parent, prefix: str = "", pad_friction: float = 0.3) -> None:
     base.mass = 0.825
     base.ipos = [0.0, 0.0, 0.05]
     base.inertia = [1.2e-3, 1.2e-3, 8e-4]
-    base.add_geom(name=prefix + "coupling", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.0375, 0.007, 0],
-                  pos=[0, 0, 0.007], material="robotiq_black", contype=0, conaffinity=0, group=2)  # fmt: skip
-    base.add_geom(name=prefix + "housing", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.03, 0.045, 0.042],
-                  pos=[0, 0, 0.056], material="robotiq_black", group=2, contype=ROBOT_CONTYPE,
-                  conaffinity=ROBOT_CONAFFINITY)  # fmt: skip
+    base.add_geom(
+        name=prefix + "coupling",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[0.0375, 0.007, 0],
+        pos=[0, 0, 0.007],
+        material="robotiq_black",
+        contype=0,
+        conaffinity=0,
+        group=2,
+    )
+    base.add_geom(
+        name=prefix + "housing",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.03, 0.045, 0.042],
+        pos=[0, 0, 0.056],
+        material="robotiq_black",
+        group=2,
+        contype=ROBOT_CONTYPE,
+        conaffinity=ROBOT_CONAFFINITY,
+    )
     base.add_site(name=prefix + "tcp", pos=[0, 0, TCP_OFFSET_M], size=[0.003, 0, 0], group=4)
     for side, sign in zip(SIDES, (1.0, -1.0), strict=True):
         finger = base.add_body(name=prefix + f"{side}_finger", pos=[0, sign * STROKE_M / 2, TCP_OFFSET_M])
@@ -65,12 +80,24 @@ def add_2f85(spec, parent, prefix: str = "", pad_friction: float = 0.3) -> None:
         finger.mass = FINGER_MASS_KG
         finger.ipos = [0, sign * 0.012, -0.03]
         finger.inertia = [2e-5, 2e-5, 5e-6]
-        finger.add_joint(name=prefix + f"{side}_finger_slide", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, -sign, 0],
-                         range=[0.0, STROKE_M / 2], armature=0.01)  # fmt: skip
+        finger.add_joint(
+            name=prefix + f"{side}_finger_slide",
+            type=mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=[0, -sign, 0],
+            range=[0.0, STROKE_M / 2],
+            armature=0.01,
+        )
         # The finger plate behind the pad, reaching up to the housing.
-        finger.add_geom(name=prefix + f"{side}_finger_plate", type=mujoco.mjtGeom.mjGEOM_BOX,
-                        size=[0.011, 0.005, 0.045], pos=[0, sign * 0.017, -0.02], material="robotiq_grey",
-                        contype=0, conaffinity=0, group=2)  # fmt: skip
+        finger.add_geom(
+            name=prefix + f"{side}_finger_plate",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.011, 0.005, 0.045],
+            pos=[0, sign * 0.017, -0.02],
+            material="robotiq_grey",
+            contype=0,
+            conaffinity=0,
+            group=2,
+        )
         pad = finger.add_body(name=prefix + f"{side}_pad", pos=[0, sign * PAD_HALF_SIZE_M[1], 0])
         pad.explicitinertial = True
         pad.mass = PAD_MASS_KG
@@ -78,29 +105,63 @@ def add_2f85(spec, parent, prefix: str = "", pad_friction: float = 0.3) -> None:
         pad.inertia = [1.5e-6, 1.5e-6, 5e-7]
         # A soft layer behind the pad: one POS count (0.19 mm per finger) then adds at most ~0.1 N on a fruit,
         # which the closing loop needs near a 0.3 N set-point. Positive travel compresses it.
-        pad.add_joint(name=prefix + f"{side}_pad_layer", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, sign, 0],
-                      range=[0.0, PAD_LAYER_TRAVEL_M], stiffness=PAD_LAYER_STIFFNESS_N_M,
-                      damping=2 * np.sqrt(PAD_LAYER_STIFFNESS_N_M * PAD_MASS_KG), armature=1e-4,
-                      solref_limit=[-1e6, -2e3])  # a hard stop: the default limit is soft for a 10 g pad  # fmt: skip
-        pad.add_geom(name=prefix + f"{side}_pad", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(PAD_HALF_SIZE_M),
-                     material="robotiq_pad", friction=[pad_friction, 0.005, 0.0001], group=2,
-                     contype=ROBOT_CONTYPE, conaffinity=ROBOT_CONAFFINITY, priority=1, solref=[0.002, 1.0],
-                     solimp=[0.95, 0.99, 0.001, 0.5, 2.0])  # fmt: skip
+        pad.add_joint(
+            name=prefix + f"{side}_pad_layer",
+            type=mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=[0, sign, 0],
+            range=[0.0, PAD_LAYER_TRAVEL_M],
+            stiffness=PAD_LAYER_STIFFNESS_N_M,
+            damping=2 * np.sqrt(PAD_LAYER_STIFFNESS_N_M * PAD_MASS_KG),
+            armature=1e-4,
+            solref_limit=[-1e6, -2e3],
+        )  # a hard stop: the default limit is soft for a 10 g pad
+        pad.add_geom(
+            name=prefix + f"{side}_pad",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=list(PAD_HALF_SIZE_M),
+            material="robotiq_pad",
+            friction=[pad_friction, 0.005, 0.0001],
+            group=2,
+            contype=ROBOT_CONTYPE,
+            conaffinity=ROBOT_CONAFFINITY,
+            priority=1,
+            solref=[0.002, 1.0],
+            solimp=[0.95, 0.99, 0.001, 0.5, 2.0],
+        )
         # Load cell between pad and finger: its z axis points into the grasp, so a squeeze reads positive.
-        pad.add_site(name=prefix + f"{side}_load_cell", pos=[0, sign * (PAD_HALF_SIZE_M[1] + 0.004), 0],
-                     quat=[np.cos(sign * np.pi / 4), np.sin(sign * np.pi / 4), 0, 0], size=[0.004, 0, 0],
-                     group=4)  # fmt: skip
-        finger.add_geom(name=prefix + f"{side}_load_cell_body", type=mujoco.mjtGeom.mjGEOM_BOX,
-                        size=[0.008, 0.004, 0.008], pos=[0, sign * (2 * PAD_HALF_SIZE_M[1] + 0.004), 0],
-                        material="load_cell", contype=0, conaffinity=0, group=2)  # fmt: skip
-        spec.add_sensor(name=prefix + f"{side}_load_cell", type=mujoco.mjtSensor.mjSENS_FORCE,
-                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=prefix + f"{side}_load_cell")  # fmt: skip
+        pad.add_site(
+            name=prefix + f"{side}_load_cell",
+            pos=[0, sign * (PAD_HALF_SIZE_M[1] + 0.004), 0],
+            quat=[np.cos(sign * np.pi / 4), np.sin(sign * np.pi / 4), 0, 0],
+            size=[0.004, 0, 0],
+            group=4,
+        )
+        finger.add_geom(
+            name=prefix + f"{side}_load_cell_body",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.008, 0.004, 0.008],
+            pos=[0, sign * (2 * PAD_HALF_SIZE_M[1] + 0.004), 0],
+            material="load_cell",
+            contype=0,
+            conaffinity=0,
+            group=2,
+        )
+        spec.add_sensor(
+            name=prefix + f"{side}_load_cell",
+            type=mujoco.mjtSensor.mjSENS_FORCE,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=prefix + f"{side}_load_cell",
+        )
     spec.add_exclude(bodyname1=prefix + "left_pad", bodyname2=prefix + "right_pad")
     tendon = spec.add_tendon(name=prefix + "fingers")
     for side in SIDES:
         tendon.wrap_joint(prefix + f"{side}_finger_slide", 0.5)
-    coupling = spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1=prefix + "left_finger_slide",
-                                 name2=prefix + "right_finger_slide", objtype=mujoco.mjtObj.mjOBJ_JOINT)  # fmt: skip
+    coupling = spec.add_equality(
+        type=mujoco.mjtEq.mjEQ_JOINT,
+        name1=prefix + "left_finger_slide",
+        name2=prefix + "right_finger_slide",
+        objtype=mujoco.mjtObj.mjOBJ_JOINT,
+    )
     coupling.data[:5] = [0.0, 1.0, 0.0, 0.0, 0.0]
     # Position servo on the mean finger travel; ctrl is the POS register. Tendon force splits half to each finger.
     kp, kv = 2 * FINGER_STIFFNESS_N_M, 2 * FINGER_DAMPING_N_S_M
@@ -135,10 +196,14 @@ class RobotiqFirmware:
     def __init__(self, model, data, prefix: str = "") -> None:
         self.model, self.data = model, data
         self.actuator = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, prefix + "fingers")
-        self.joints = [model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
-                                                           prefix + f"{s}_finger_slide")] for s in SIDES]  # fmt: skip
-        self.dofs = [model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
-                                                        prefix + f"{s}_finger_slide")] for s in SIDES]  # fmt: skip
+        self.joints = [
+            model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, prefix + f"{s}_finger_slide")]
+            for s in SIDES
+        ]
+        self.dofs = [
+            model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, prefix + f"{s}_finger_slide")]
+            for s in SIDES
+        ]
         self.registers = RobotiqRegisters()
         self._target = float(data.ctrl[self.actuator])
         self._rate = 0.0
@@ -170,8 +235,9 @@ class RobotiqFirmware:
     def actual_pos(self) -> float:
         return POS_OPEN + (STROKE_M - min(max(self.width_m(), 0.0), STROKE_M)) / STROKE_PER_COUNT_M
 
-    def run(self, n_steps: int, step_physics: Callable[[int], None],
-            after_chunk: Callable[[int], None] | None = None) -> None:  # fmt: skip
+    def run(
+        self, n_steps: int, step_physics: Callable[[int], None], after_chunk: Callable[[int], None] | None = None
+    ) -> None:
         """Advance `n_steps` physics steps by `step_physics(k)`, the firmware ticking at every control-period
         boundary like the device's own loop; `after_chunk(k)` runs after each chunk of k steps."""
         dt = self.model.opt.timestep

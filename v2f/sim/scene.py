@@ -56,18 +56,35 @@ def look_at_quat(position: np.ndarray, target: np.ndarray, up: np.ndarray) -> np
 
 def _materials(spec) -> None:
     def material(name: str, rgba, specular=0.3, shininess=0.3, reflectance=0.0, texture=None, texrepeat=None):
-        mat = spec.add_material(name=name, rgba=list(rgba), specular=specular, shininess=shininess,
-                                reflectance=reflectance)  # fmt: skip
+        mat = spec.add_material(
+            name=name, rgba=list(rgba), specular=specular, shininess=shininess, reflectance=reflectance
+        )
         if texture:
             mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = texture
         if texrepeat:
             mat.texrepeat = list(texrepeat)
 
-    spec.add_texture(name="floor", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-                     rgb1=[0.32, 0.33, 0.35], rgb2=[0.28, 0.29, 0.31], width=256, height=256)  # fmt: skip
-    spec.add_texture(name="table", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_FLAT,
-                     rgb1=[0.80, 0.78, 0.74], rgb2=[0.80, 0.78, 0.74], mark=mujoco.mjtMark.mjMARK_RANDOM,
-                     markrgb=[0.70, 0.68, 0.64], random=0.05, width=512, height=512)  # fmt: skip
+    spec.add_texture(
+        name="floor",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.32, 0.33, 0.35],
+        rgb2=[0.28, 0.29, 0.31],
+        width=256,
+        height=256,
+    )
+    spec.add_texture(
+        name="table",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_FLAT,
+        rgb1=[0.80, 0.78, 0.74],
+        rgb2=[0.80, 0.78, 0.74],
+        mark=mujoco.mjtMark.mjMARK_RANDOM,
+        markrgb=[0.70, 0.68, 0.64],
+        random=0.05,
+        width=512,
+        height=512,
+    )
     material("floor", [1, 1, 1, 1], texture="floor", texrepeat=[8, 8])
     material("table", [1, 1, 1, 1], specular=0.1, shininess=0.1, texture="table", texrepeat=[2, 2])
     material("stand", [0.93, 0.93, 0.92, 1], specular=0.2)
@@ -82,27 +99,66 @@ def _materials(spec) -> None:
 def _world(spec, config: SceneConfig, rng: np.random.Generator) -> None:
     world = spec.worldbody
     h = config.table_height_m
-    world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1], material="floor",
-                   conaffinity=WORLD_CONAFFINITY)  # fmt: skip
+    world.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[3, 3, 0.1],
+        material="floor",
+        conaffinity=WORLD_CONAFFINITY,
+    )
     table = world.add_body(name="table", pos=[0.45, 0.0, h])
-    table.add_geom(name="table_top", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.6, 0.5, 0.02], pos=[0, 0, -0.02],
-                   material="table", conaffinity=WORLD_CONAFFINITY)  # fmt: skip
+    table.add_geom(
+        name="table_top",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.6, 0.5, 0.02],
+        pos=[0, 0, -0.02],
+        material="table",
+        conaffinity=WORLD_CONAFFINITY,
+    )
     for sx in (-1, 1):
         for sy in (-1, 1):
-            table.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.025, 0.025, h / 2 - 0.02],
-                           pos=[sx * 0.55, sy * 0.45, -h / 2 - 0.02], material="ur_grey")  # fmt: skip
+            table.add_geom(
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[0.025, 0.025, h / 2 - 0.02],
+                pos=[sx * 0.55, sy * 0.45, -h / 2 - 0.02],
+                material="ur_grey",
+            )
     for name, (x, y) in (("pick_stand", config.pick_stand_m), ("place_stand", config.place_stand_m)):
         stand = world.add_body(name=name, pos=[x, y, h])
         half = [config.stand_length_m / 2, config.stand_width_m / 2, config.stand_height_m / 2]
-        stand.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=half, pos=[0, 0, half[2]], material="stand",
-                       friction=[config.stand_friction, 0.005, 0.0001], conaffinity=WORLD_CONAFFINITY)  # fmt: skip
-        stand.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.03, 0.03, 0.002], pos=[0, 0, 0.002],
-                       material="stand", conaffinity=WORLD_CONAFFINITY)  # fmt: skip
+        stand.add_geom(
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=half,
+            pos=[0, 0, half[2]],
+            material="stand",
+            friction=[config.stand_friction, 0.005, 0.0001],
+            conaffinity=WORLD_CONAFFINITY,
+        )
+        stand.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.03, 0.03, 0.002],
+            pos=[0, 0, 0.002],
+            material="stand",
+            conaffinity=WORLD_CONAFFINITY,
+        )
     jitter = 1.0 + config.light_jitter * rng.uniform(-1, 1, 2)
-    world.add_light(name="key", pos=[0.9, -0.6, 2.2], dir=[-0.25, 0.3, -1.0],
-                    diffuse=[0.75 * jitter[0]] * 3, specular=[0.3] * 3, castshadow=config.shadows)  # fmt: skip
-    world.add_light(name="fill", pos=[0.3, 0.8, 2.0], dir=[0.1, -0.35, -1.0], diffuse=[0.35 * jitter[1]] * 3,
-                    specular=[0.1] * 3, castshadow=False)  # fmt: skip
+    world.add_light(
+        name="key",
+        pos=[0.9, -0.6, 2.2],
+        dir=[-0.25, 0.3, -1.0],
+        diffuse=[0.75 * jitter[0]] * 3,
+        specular=[0.3] * 3,
+        castshadow=config.shadows,
+    )
+    world.add_light(
+        name="fill",
+        pos=[0.3, 0.8, 2.0],
+        dir=[0.1, -0.35, -1.0],
+        diffuse=[0.35 * jitter[1]] * 3,
+        specular=[0.1] * 3,
+        castshadow=False,
+    )
     spec.visual.headlight.ambient = [0.25, 0.25, 0.25]
     spec.visual.headlight.diffuse = [0.2, 0.2, 0.2]
     _stereo_pair(spec, config, rng)
@@ -138,13 +194,18 @@ def add_date(spec, assets: dict[str, bytes], date: DateInstance, config: SceneCo
     assets["date.png"] = mesh.texture_png()
     look = APPEARANCES[date.sample.cultivar]
     spec.add_mesh(name="date", file="date.obj")
-    spec.add_texture(name="date", type=mujoco.mjtTexture.mjTEXTURE_2D, file="date.png",
-                     colorspace=mujoco.mjtColorSpace.mjCOLORSPACE_SRGB)  # fmt: skip
+    spec.add_texture(
+        name="date",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        file="date.png",
+        colorspace=mujoco.mjtColorSpace.mjCOLORSPACE_SRGB,
+    )
     mat = spec.add_material(name="date", specular=look.specular, shininess=look.shininess)
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "date"
     half_yaw = date.yaw_rad / 2
-    body = spec.worldbody.add_body(name=DATE_BODY, pos=date.position_m.tolist(),
-                                   quat=[np.cos(half_yaw), 0, 0, np.sin(half_yaw)])  # fmt: skip
+    body = spec.worldbody.add_body(
+        name=DATE_BODY, pos=date.position_m.tolist(), quat=[np.cos(half_yaw), 0, 0, np.sin(half_yaw)]
+    )
     body.add_freejoint(name="date_free")
     # Inertia of the solid ellipsoid of the mesh's extents; the mass is the fruit's (volume x density).
     a, b, c = mesh.length_m / 2, mesh.width_m / 2, mesh.thickness_m / 2
@@ -153,11 +214,26 @@ def add_date(spec, assets: dict[str, bytes], date: DateInstance, config: SceneCo
     body.mass = m
     body.ipos = [0.0, 0.0, 0.0]  # MjSpec otherwise takes the body's own position as the centre of mass
     body.inertia = [m * (b**2 + c**2) / 5, m * (a**2 + c**2) / 5, m * (a**2 + b**2) / 5]
-    body.add_geom(name=DATE_VISUAL, type=mujoco.mjtGeom.mjGEOM_MESH, meshname="date", material="date",
-                  contype=0, conaffinity=0, group=1, density=0)  # fmt: skip
-    body.add_geom(name=DATE_COLLISION, type=mujoco.mjtGeom.mjGEOM_ELLIPSOID, size=[a, b, c], group=3,
-                  rgba=[0.8, 0.3, 0.1, 0.4], density=0, friction=[config.stand_friction, 0.005, 0.0001],
-                  conaffinity=WORLD_CONAFFINITY)  # fmt: skip
+    body.add_geom(
+        name=DATE_VISUAL,
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname="date",
+        material="date",
+        contype=0,
+        conaffinity=0,
+        group=1,
+        density=0,
+    )
+    body.add_geom(
+        name=DATE_COLLISION,
+        type=mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+        size=[a, b, c],
+        group=3,
+        rgba=[0.8, 0.3, 0.1, 0.4],
+        density=0,
+        friction=[config.stand_friction, 0.005, 0.0001],
+        conaffinity=WORLD_CONAFFINITY,
+    )
 
 
 def build_spec(config: SceneConfig, date: DateInstance | None, rng: np.random.Generator):
@@ -173,8 +249,16 @@ def build_spec(config: SceneConfig, date: DateInstance | None, rng: np.random.Ge
     _materials(spec)
     _world(spec, config, rng)
     base = spec.worldbody.add_body(name="ur10e_base", pos=list(config.robot_base_m))
-    base.add_geom(name="ur10e_base_geom", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.095, 0.045, 0],
-                  pos=[0, 0, 0.045], material="ur_grey", contype=0, conaffinity=0, group=2)  # fmt: skip
+    base.add_geom(
+        name="ur10e_base_geom",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[0.095, 0.045, 0],
+        pos=[0, 0, 0.045],
+        material="ur_grey",
+        contype=0,
+        conaffinity=0,
+        group=2,
+    )
     wrist = ur10e.add_ur10e(base)
     spec.add_exclude(bodyname1="table", bodyname2="shoulder_link")
     ur10e.add_ur10e_servos(spec)
@@ -184,8 +268,13 @@ def build_spec(config: SceneConfig, date: DateInstance | None, rng: np.random.Ge
         add_date(spec, assets, date, config)
         for side in robotiq.SIDES:
             spec.add_exclude(bodyname1=f"{side}_pad", bodyname2=DATE_BODY)
-            spec.add_pair(name=f"{side}_pad_date", geomname1=f"{side}_pad", geomname2=DATE_COLLISION, condim=4,
-                          friction=[config.pad_friction, config.pad_friction, 0.002, 0.0001, 0.0001])  # fmt: skip
+            spec.add_pair(
+                name=f"{side}_pad_date",
+                geomname1=f"{side}_pad",
+                geomname2=DATE_COLLISION,
+                condim=4,
+                friction=[config.pad_friction, config.pad_friction, 0.002, 0.0001, 0.0001],
+            )
     key = spec.add_key(name="home")
     key.qpos = _home_qpos(date)
     key.ctrl = [*HOME_Q.tolist(), POS_OPEN]
@@ -201,8 +290,13 @@ def _home_qpos(date: DateInstance | None) -> list[float]:
     return qpos
 
 
-def place_date_on_stand(sample: FruitSample, config: SceneConfig, rng: np.random.Generator,
-                        yaw_jitter_rad: float = 0.0, smooth: bool = False) -> DateInstance:  # fmt: skip
+def place_date_on_stand(
+    sample: FruitSample,
+    config: SceneConfig,
+    rng: np.random.Generator,
+    yaw_jitter_rad: float = 0.0,
+    smooth: bool = False,
+) -> DateInstance:
     """A new date mesh for `sample`, lying along the pick stand (length along x), resting on its top."""
     mesh = make_date_mesh(sample.width_m, sample.length_m, APPEARANCES[sample.cultivar], rng, smooth=smooth)
     x, y = config.pick_stand_m

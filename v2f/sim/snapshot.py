@@ -20,8 +20,9 @@ from v2f.sim.scene import CAMERAS, Twin, place_date_on_stand
 SETTLE_S = 0.3  # let the date come to rest on the stand before the picture
 
 
-def make_twin(config: SceneConfig, cultivar: str, hydration: str, seed: int, yaw_jitter_rad: float = 0.0,
-              smooth: bool = False) -> Twin:  # fmt: skip
+def make_twin(
+    config: SceneConfig, cultivar: str, hydration: str, seed: int, yaw_jitter_rad: float = 0.0, smooth: bool = False
+) -> Twin:
     """The scene for fruit 0 of `seed` in a (cultivar, hydration) group, settled on the pick stand."""
     check_group(cultivar, hydration)
     sample = draw_fruit(sample_rng(seed, 0), cultivar, hydration)
@@ -92,8 +93,9 @@ def render_to_dir(twin: Twin, seed: int, out: Path) -> list[Path]:
     truth["mask_pixels"] = int(mask.sum())
     atomic_write_json(out / "truth.json", truth)
     atomic_write_json(out / "intrinsics.json", camera_intrinsics(twin))
-    return [out / n for n in ("rgb_left.png", "rgb_right.png", "depth.npy", "mask.png", "truth.json",
-                              "intrinsics.json")]  # fmt: skip
+    return [
+        out / n for n in ("rgb_left.png", "rgb_right.png", "depth.npy", "mask.png", "truth.json", "intrinsics.json")
+    ]
 
 
 def export_scene(twin: Twin, out: Path) -> Path:

@@ -75,8 +75,9 @@ class GraspTaskConfig:
         if self.control_timestep_s < CONTROL_PERIOD_S or self.time_limit_s <= 0:
             raise InputError(f"{source}: control_timestep_s must be >= {CONTROL_PERIOD_S} s and time_limit_s > 0")
         if self.max_joint_speed_rad_s <= 0 or self.lift_height_m <= 0 or not 0 < self.gentle_fraction < 1:
-            raise InputError(f"{source}: max_joint_speed_rad_s and lift_height_m must be positive, gentle_fraction "
-                             "in (0, 1)")  # fmt: skip
+            raise InputError(
+                f"{source}: max_joint_speed_rad_s and lift_height_m must be positive, gentle_fraction in (0, 1)"
+            )
         if not (0 <= self.gripper_speed <= 255 and 0 <= self.gripper_force <= 255):
             raise InputError(f"{source}: gripper_speed and gripper_force are registers in [0, 255]")
 
@@ -176,10 +177,16 @@ class DamageAwareGrasp(base.Task):
         body = FruitBody(sample.width_m, sample.length_m, material_of([sample]))
         deformation = float(body.bioyield_deformation_m[0])
         self.fruit = EpisodeFruit(
-            sample.cultivar, sample.hydration, twin.seed, sample.width_m, sample.length_m,
-            float(physics.model.body_mass[physics.ids.date_body]), deformation,
-            float(body.ramp_force_n(body.bioyield_deformation_m, LAB_RATE_M_S)[0, 0]), float(physics.date_position()[2]),
-        )  # fmt: skip
+            sample.cultivar,
+            sample.hydration,
+            twin.seed,
+            sample.width_m,
+            sample.length_m,
+            float(physics.model.body_mass[physics.ids.date_body]),
+            deformation,
+            float(body.ramp_force_n(body.bioyield_deformation_m, LAB_RATE_M_S)[0, 0]),
+            float(physics.date_position()[2]),
+        )
         self._servo_target = physics.arm_qpos()
         self._pos_request = -1
         self._tare_n = physics.load_cell_n()
@@ -235,17 +242,25 @@ class DamageAwareGrasp(base.Task):
     def get_reward(self, physics: GraspPhysics) -> float:
         """gentle x (0.2 reach + 0.8 lift): reach the fruit, lift it held by both pads, far from bioyield."""
         tcp = physics.tcp_pose_base()[:3, 3] + physics.base
-        reach = rewards.tolerance(float(np.linalg.norm(physics.date_position() - tcp)), bounds=(0.0, 0.005),
-                                  margin=0.1)  # fmt: skip
+        reach = rewards.tolerance(float(np.linalg.norm(physics.date_position() - tcp)), bounds=(0.0, 0.005), margin=0.1)
         _, (left, right) = physics.pad_contacts()
         lift = 0.0
         if min(left, right) > TOUCH_FORCE_N:
             height = float(physics.date_position()[2] - self.fruit.rest_height_m)
-            lift = rewards.tolerance(height, bounds=(self.config.lift_height_m, np.inf),
-                                     margin=self.config.lift_height_m, sigmoid="linear", value_at_margin=0.0)  # fmt: skip
-        gentle = rewards.tolerance(self.deformation_fraction(physics), bounds=(0.0, self.config.gentle_fraction),
-                                   margin=1.0 - self.config.gentle_fraction, sigmoid="linear",
-                                   value_at_margin=0.0)  # fmt: skip
+            lift = rewards.tolerance(
+                height,
+                bounds=(self.config.lift_height_m, np.inf),
+                margin=self.config.lift_height_m,
+                sigmoid="linear",
+                value_at_margin=0.0,
+            )
+        gentle = rewards.tolerance(
+            self.deformation_fraction(physics),
+            bounds=(0.0, self.config.gentle_fraction),
+            margin=1.0 - self.config.gentle_fraction,
+            sigmoid="linear",
+            value_at_margin=0.0,
+        )
         return float(gentle * (0.2 * reach + 0.8 * lift))
 
     def failure(self, physics: GraspPhysics) -> str | None:
@@ -268,8 +283,7 @@ def load(task: GraspTaskConfig | None = None, scene: SceneConfig | None = None, 
     twin = grasp.draw_twin()
     physics = GraspPhysics.from_xml_string(twin.spec.to_xml(), twin.assets)
     grasp.load_twin(physics, twin)
-    return control.Environment(physics, grasp, time_limit=task.time_limit_s,
-                               control_timestep=task.control_timestep_s)  # fmt: skip
+    return control.Environment(physics, grasp, time_limit=task.time_limit_s, control_timestep=task.control_timestep_s)
 
 
 def gripper_action(pos: float) -> float:
@@ -282,8 +296,14 @@ class ScriptedGrasp:
     the fruit's length), close one POS count at a time until the load cell reads `hold_force_n`, lift by `lift_m`,
     then hold."""
 
-    def __init__(self, config: GraspTaskConfig, hold_force_n: float, lift_m: float = 0.04, gain_per_s: float = 8.0,
-                 steps_per_count: int = 2) -> None:  # fmt: skip
+    def __init__(
+        self,
+        config: GraspTaskConfig,
+        hold_force_n: float,
+        lift_m: float = 0.04,
+        gain_per_s: float = 8.0,
+        steps_per_count: int = 2,
+    ) -> None:
         self.config, self.hold_force_n, self.lift_m = config, hold_force_n, lift_m
         self.gain, self.steps_per_count = gain_per_s, steps_per_count
         self.phase = "plan"

@@ -13,15 +13,26 @@ import numpy as np
 from v2f.robot.ur10e import JOINT_LIMIT_RAD, JOINT_NAMES, JOINT_TORQUE_LIMIT_NM, dh_link_transform
 
 LINK_NAMES: tuple[str, ...] = (
-    "shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link",
-)  # fmt: skip
+    "shoulder_link",
+    "upper_arm_link",
+    "forearm_link",
+    "wrist_1_link",
+    "wrist_2_link",
+    "wrist_3_link",
+)
 
 # UR's published link masses (kg) and centres of mass in each link's DH frame (m).
 LINK_MASS_KG = np.array([7.369, 13.051, 3.989, 2.1, 1.98, 0.615])
 LINK_COM_M = np.array(
-    [[0.021, -0.027, 0.0], [0.38, 0.0, 0.158], [0.24, 0.0, 0.068], [0.0, 0.007, 0.018], [0.0, 0.007, 0.018],
-     [0.0, 0.0, -0.026]]
-)  # fmt: skip
+    [
+        [0.021, -0.027, 0.0],
+        [0.38, 0.0, 0.158],
+        [0.24, 0.0, 0.068],
+        [0.0, 0.007, 0.018],
+        [0.0, 0.007, 0.018],
+        [0.0, 0.0, -0.026],
+    ]
+)
 # Radii of the link housings (m), for visuals, collision capsules and the inertia approximation.
 LINK_RADIUS_M = np.array([0.075, 0.075, 0.06, 0.045, 0.045, 0.045])
 SERVO_KP = np.array([4000.0, 4000.0, 3500.0, 3200.0, 3200.0, 3200.0])

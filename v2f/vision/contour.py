@@ -76,8 +76,9 @@ def _offsets_to(points: np.ndarray, normals: np.ndarray, other: np.ndarray) -> n
     return np.einsum("ij,ij->i", delta[np.arange(len(points)), nearest], normals)
 
 
-def refine_contour(rgb: np.ndarray, mask: np.ndarray, config: VisionConfig,
-                   previous: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+def refine_contour(
+    rgb: np.ndarray, mask: np.ndarray, config: VisionConfig, previous: np.ndarray | None = None
+) -> np.ndarray:
     """Refined contour (n, 2) in pixel coordinates (x right, y down; integer values at pixel centres)."""
     start = mask_contour(mask, config.contour_points)
     normals = _normals(start)

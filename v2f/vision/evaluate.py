@@ -35,8 +35,9 @@ def boundary_f_score(predicted: np.ndarray, truth: np.ndarray, tolerance_px: flo
     return 0.0 if precision + recall == 0 else 2 * precision * recall / (precision + recall)
 
 
-def evaluate_vision(n: int, seed: int, config: VisionConfig, segmenters: dict[str, Segmenter],
-                    progress: bool = True) -> pd.DataFrame:  # fmt: skip
+def evaluate_vision(
+    n: int, seed: int, config: VisionConfig, segmenters: dict[str, Segmenter], progress: bool = True
+) -> pd.DataFrame:
     """One row per (scene, segmenter, refinement) with IoU, boundary F, errors and latency."""
     from tqdm import tqdm
 
@@ -52,21 +53,35 @@ def evaluate_vision(n: int, seed: int, config: VisionConfig, segmenters: dict[st
                 try:
                     detection = measure_frame(rgb, depth, intrinsics, cfg, segmenter)[0]
                 except InputError:
-                    rows.append({"scene": index, "cultivar": twin.date.sample.cultivar, "segmenter": name,
-                                 "refined": refine, "detected": False})  # fmt: skip
+                    rows.append(
+                        {
+                            "scene": index,
+                            "cultivar": twin.date.sample.cultivar,
+                            "segmenter": name,
+                            "refined": refine,
+                            "detected": False,
+                        }
+                    )
                     continue
                 latency = time.perf_counter() - start
                 m = detection.measurement
                 predicted = contour_mask(detection.contour, truth.shape)
-                rows.append({
-                    "scene": index, "cultivar": twin.date.sample.cultivar, "hydration": twin.date.sample.hydration,
-                    "segmenter": name, "refined": refine, "detected": True,
-                    "iou": mask_iou(predicted, truth), "boundary_f": boundary_f_score(predicted, truth),
-                    "Y0_error_mm": (m.Y0_cm - mesh.width_m * 100) * 10,
-                    "Z0_error_mm": (m.Z0_cm - mesh.length_m * 100) * 10,
-                    "A0_error_pct": (m.A0_cm2 / (mesh.projected_area_m2() * 1e4) - 1) * 100,
-                    "latency_ms": latency * 1e3,
-                })  # fmt: skip
+                rows.append(
+                    {
+                        "scene": index,
+                        "cultivar": twin.date.sample.cultivar,
+                        "hydration": twin.date.sample.hydration,
+                        "segmenter": name,
+                        "refined": refine,
+                        "detected": True,
+                        "iou": mask_iou(predicted, truth),
+                        "boundary_f": boundary_f_score(predicted, truth),
+                        "Y0_error_mm": (m.Y0_cm - mesh.width_m * 100) * 10,
+                        "Z0_error_mm": (m.Z0_cm - mesh.length_m * 100) * 10,
+                        "A0_error_pct": (m.A0_cm2 / (mesh.projected_area_m2() * 1e4) - 1) * 100,
+                        "latency_ms": latency * 1e3,
+                    }
+                )
     return pd.DataFrame(rows)
 
 
@@ -76,16 +91,20 @@ def summarise(frame: pd.DataFrame) -> pd.DataFrame:
     parts = []
     for cultivar, part in [("all", detected), *detected.groupby("cultivar")]:
         g = part.groupby(["segmenter", "refined"])
-        parts.append(pd.DataFrame({
-            "cultivar": cultivar,
-            "n": g.size(),
-            "iou_mean": g.iou.mean(),
-            "boundary_f_mean": g.boundary_f.mean(),
-            "Y0_abs_error_mm_median": g.Y0_error_mm.apply(lambda s: s.abs().median()),
-            "Z0_abs_error_mm_median": g.Z0_error_mm.apply(lambda s: s.abs().median()),
-            "A0_abs_error_pct_median": g.A0_error_pct.apply(lambda s: s.abs().median()),
-            "latency_ms_median": g.latency_ms.median(),
-        }))  # fmt: skip
+        parts.append(
+            pd.DataFrame(
+                {
+                    "cultivar": cultivar,
+                    "n": g.size(),
+                    "iou_mean": g.iou.mean(),
+                    "boundary_f_mean": g.boundary_f.mean(),
+                    "Y0_abs_error_mm_median": g.Y0_error_mm.apply(lambda s: s.abs().median()),
+                    "Z0_abs_error_mm_median": g.Z0_error_mm.apply(lambda s: s.abs().median()),
+                    "A0_abs_error_pct_median": g.A0_error_pct.apply(lambda s: s.abs().median()),
+                    "latency_ms_median": g.latency_ms.median(),
+                }
+            )
+        )
     table = pd.concat(parts).reset_index()
     rate = frame.groupby(["segmenter", "refined"]).detected.mean().rename("detection_rate").reset_index()
     return table.merge(rate, on=["segmenter", "refined"])

@@ -51,8 +51,9 @@ def _unit(vectors: np.ndarray) -> np.ndarray:
     return vectors / np.linalg.norm(vectors, axis=1, keepdims=True)
 
 
-def _tangent_profile(rays: np.ndarray, centre: np.ndarray, axis: np.ndarray,
-                     side: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def _tangent_profile(
+    rays: np.ndarray, centre: np.ndarray, axis: np.ndarray, side: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """For unit rays from the camera origin: the position along the axis line (through `centre`) of their closest
     approach, and their distance from the axis there, signed by the side of the axis they pass."""
     # Closest points between the lines t r and centre + s axis (r, axis unit vectors).
@@ -66,8 +67,9 @@ def _tangent_profile(rays: np.ndarray, centre: np.ndarray, axis: np.ndarray,
     return s, np.linalg.norm(gap, axis=1) * np.sign(gap @ side)
 
 
-def _narrowest_axis(rays: np.ndarray, centre: np.ndarray, first_guess: np.ndarray, up: np.ndarray,
-                    search_deg: float = 10.0) -> np.ndarray:  # fmt: skip
+def _narrowest_axis(
+    rays: np.ndarray, centre: np.ndarray, first_guess: np.ndarray, up: np.ndarray, search_deg: float = 10.0
+) -> np.ndarray:
     """The length axis: near the silhouette's principal direction (biased by perspective off the optical axis), the
     direction across which the fruit is narrowest (the minimum-width caliper of a convex outline)."""
     from scipy.optimize import minimize_scalar
@@ -87,8 +89,14 @@ def _narrowest_axis(rays: np.ndarray, centre: np.ndarray, first_guess: np.ndarra
     return direction(float(best.x))
 
 
-def measure_contour(contour: np.ndarray, mask: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics,
-                    thickness_ratio: float, harmonics: int = 0) -> Measurement:  # fmt: skip
+def measure_contour(
+    contour: np.ndarray,
+    mask: np.ndarray,
+    depth: np.ndarray,
+    intrinsics: Intrinsics,
+    thickness_ratio: float,
+    harmonics: int = 0,
+) -> Measurement:
     """Measure one date; raises InputError when the depth under its mask is missing or invalid.
 
     With `harmonics` > 0 the extents (Y0, Z0) come from the Fourier-smoothed contour, the area from the contour
@@ -138,8 +146,9 @@ def measure_contour(contour: np.ndarray, mask: np.ndarray, depth: np.ndarray, in
     )
 
 
-def stereo_depth(left_rgb: np.ndarray, right_rgb: np.ndarray, intrinsics: Intrinsics,
-                 max_disparity: int = 256) -> np.ndarray:  # fmt: skip
+def stereo_depth(
+    left_rgb: np.ndarray, right_rgb: np.ndarray, intrinsics: Intrinsics, max_disparity: int = 256
+) -> np.ndarray:
     """Depth (m) of a rectified pair by StereoSGBM, Z = f B / d; NaN where the match fails.
 
     Light smoothness penalties (P1 = 2 b^2, P2 = 8 b^2): OpenCV's usual 8 / 32 pull a dark, low-texture fruit
@@ -152,12 +161,22 @@ def stereo_depth(left_rgb: np.ndarray, right_rgb: np.ndarray, intrinsics: Intrin
     if intrinsics.baseline_m is None:
         raise InputError("intrinsics: baseline_m is needed for stereo depth")
     pad = max_disparity
-    left, right = (cv2.copyMakeBorder(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), 0, 0, pad, 0, cv2.BORDER_REPLICATE)
-                   for image in (left_rgb, right_rgb))  # fmt: skip
+    left, right = (
+        cv2.copyMakeBorder(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), 0, 0, pad, 0, cv2.BORDER_REPLICATE)
+        for image in (left_rgb, right_rgb)
+    )
     block = 5
-    matcher = cv2.StereoSGBM_create(minDisparity=0, numDisparities=max_disparity, blockSize=block,
-                                    P1=2 * block * block, P2=8 * block * block, uniquenessRatio=5,
-                                    speckleWindowSize=100, speckleRange=2, mode=cv2.STEREO_SGBM_MODE_HH)  # fmt: skip
+    matcher = cv2.StereoSGBM_create(
+        minDisparity=0,
+        numDisparities=max_disparity,
+        blockSize=block,
+        P1=2 * block * block,
+        P2=8 * block * block,
+        uniquenessRatio=5,
+        speckleWindowSize=100,
+        speckleRange=2,
+        mode=cv2.STEREO_SGBM_MODE_HH,
+    )
     disparity = matcher.compute(left, right)[:, pad:].astype(np.float32) / 16.0
     depth = np.full(disparity.shape, np.nan, np.float32)
     good = disparity > 0.5

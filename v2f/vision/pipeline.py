@@ -25,15 +25,23 @@ def check_image(rgb: np.ndarray, intrinsics: Intrinsics, source: str = "image") 
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
         raise InputError(f"{source}: expected an 8-bit RGB image, got shape {rgb.shape} and type {rgb.dtype}")
     if rgb.shape[:2] != (intrinsics.height, intrinsics.width):
-        raise InputError(f"{source}: size {rgb.shape[1]}x{rgb.shape[0]} does not match the intrinsics' "
-                         f"{intrinsics.width}x{intrinsics.height}")  # fmt: skip
+        raise InputError(
+            f"{source}: size {rgb.shape[1]}x{rgb.shape[0]} does not match the intrinsics' "
+            f"{intrinsics.width}x{intrinsics.height}"
+        )
     if int(rgb.max()) - int(rgb.min()) < 8:
         raise InputError(f"{source}: the frame is empty (uniform)")
 
 
-def measure_frame(rgb: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics, config: VisionConfig,
-                  segmenter: Segmenter, previous: list[np.ndarray] | None = None,
-                  source: str = "image") -> list[Detection]:  # fmt: skip
+def measure_frame(
+    rgb: np.ndarray,
+    depth: np.ndarray,
+    intrinsics: Intrinsics,
+    config: VisionConfig,
+    segmenter: Segmenter,
+    previous: list[np.ndarray] | None = None,
+    source: str = "image",
+) -> list[Detection]:
     """Every date the configuration allows, largest first; `previous` holds last frame's contours (a video)."""
     check_image(rgb, intrinsics, source)
     if depth.shape != rgb.shape[:2]:
@@ -50,8 +58,7 @@ def measure_frame(rgb: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics, co
             contour = refine_contour(rgb, inst.mask, config, previous=prior)
         else:
             contour = mask_contour(inst.mask, config.contour_points)
-        measurement = measure_contour(contour, inst.mask, depth, intrinsics, config.thickness_ratio,
-                                      config.harmonics)  # fmt: skip
+        measurement = measure_contour(contour, inst.mask, depth, intrinsics, config.thickness_ratio, config.harmonics)
         detections.append(Detection(measurement, contour, inst.mask, inst.score))
         if k == 0 and config.multiple == "refuse":
             break

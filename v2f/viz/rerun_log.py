@@ -34,8 +34,10 @@ def log_vision(rec, entity: str, image: np.ndarray, mask: np.ndarray | None, con
         points = np.asarray(contour, float)
         rec.log(f"{entity}/contour", rr.LineStrips2D([np.vstack([points, points[:1]])], colors=[[255, 40, 40]]))
     if measurement is not None:
-        text = (f"Y0 {measurement.Y0_cm:.3f} cm  Z0 {measurement.Z0_cm:.3f} cm  A0 {measurement.A0_cm2:.3f} cm2  "
-                f"V0 {measurement.V0_cm3:.3f} cm3  orientation {measurement.orientation_deg:.1f} deg")  # fmt: skip
+        text = (
+            f"Y0 {measurement.Y0_cm:.3f} cm  Z0 {measurement.Z0_cm:.3f} cm  A0 {measurement.A0_cm2:.3f} cm2  "
+            f"V0 {measurement.V0_cm3:.3f} cm3  orientation {measurement.orientation_deg:.1f} deg"
+        )
         rec.log(f"{entity}/measurement", rr.TextLog(text))
 
 
@@ -47,8 +49,14 @@ def log_episode(rec, name: str, result) -> None:
     times = log.phase_times_s
     if "perceive" in log.images:
         rec.set_time("sim_time", duration=times.get("perceive", 0.0))
-        log_vision(rec, f"{name}/camera/perceive", log.images["perceive"], log.images.get("perceive_mask"),
-                   log.contour, log.measurement)  # fmt: skip
+        log_vision(
+            rec,
+            f"{name}/camera/perceive",
+            log.images["perceive"],
+            log.images.get("perceive_mask"),
+            log.contour,
+            log.measurement,
+        )
     for text in log.events:
         t = float(text.split(" s ")[0])
         rec.set_time("sim_time", duration=t)
@@ -59,19 +67,33 @@ def log_episode(rec, name: str, result) -> None:
     data = mujoco.MjData(model)  # a scratch copy for the link poses
     every = max(1, round(world.record_hz / TRANSFORM_HZ))
     date = world.twin.date
-    rec.log(f"{name}/world/fruit/shape", rr.Ellipsoids3D(half_sizes=[[date.mesh.length_m / 2, date.mesh.width_m / 2,
-                                                                     date.mesh.thickness_m / 2]],
-                                                         colors=[[140, 80, 30]]), static=True)  # fmt: skip
+    rec.log(
+        f"{name}/world/fruit/shape",
+        rr.Ellipsoids3D(
+            half_sizes=[[date.mesh.length_m / 2, date.mesh.width_m / 2, date.mesh.thickness_m / 2]],
+            colors=[[140, 80, 30]],
+        ),
+        static=True,
+    )
     for sample in world.samples[::every]:
         rec.set_time("sim_time", duration=sample.time_s)
         rec.log(f"{name}/load_cell_N", rr.Scalars(sample.load_cell_n))
         rec.log(f"{name}/gripper_width_mm", rr.Scalars(sample.gripper_width_m * 1e3))
         rec.log(f"{name}/contact_force_N", rr.Scalars(list(sample.contact_force_n)))
         rec.log(f"{name}/penetration_mm", rr.Scalars([p * 1e3 for p in sample.penetration_m]))
-        rec.log(f"{name}/world/fruit", rr.Transform3D(translation=sample.fruit_pose[:3],
-                                                       quaternion=rr.Quaternion(xyzw=_quat_xyzw(sample.fruit_pose[3:]))))  # fmt: skip
-        rec.log(f"{name}/world/tcp", rr.Transform3D(translation=sample.tcp_pose[:3, 3],
-                                                     quaternion=rr.Quaternion(xyzw=_mat_quat_xyzw(sample.tcp_pose[:3, :3]))))  # fmt: skip
+        rec.log(
+            f"{name}/world/fruit",
+            rr.Transform3D(
+                translation=sample.fruit_pose[:3], quaternion=rr.Quaternion(xyzw=_quat_xyzw(sample.fruit_pose[3:]))
+            ),
+        )
+        rec.log(
+            f"{name}/world/tcp",
+            rr.Transform3D(
+                translation=sample.tcp_pose[:3, 3],
+                quaternion=rr.Quaternion(xyzw=_mat_quat_xyzw(sample.tcp_pose[:3, :3])),
+            ),
+        )
         # The arm as a chain of link origins, from the recorded joint angles.
         data.qpos[:] = sample.qpos
         mujoco.mj_kinematics(model, data)
@@ -81,8 +103,10 @@ def log_episode(rec, name: str, result) -> None:
         rec.set_time("sim_time", duration=times.get("rescan", 0.0))
         log_vision(rec, f"{name}/camera/rescan", log.images["rescan"], None, log.rescan_contour, log.rescan)
     rec.set_time("sim_time", duration=world.samples[-1].time_s)
-    rec.log(f"{name}/checks", rr.TextLog(", ".join(f"{k}={v}" for k, v in checks.to_json().items()
-                                                   if isinstance(v, bool | str))))  # fmt: skip
+    rec.log(
+        f"{name}/checks",
+        rr.TextLog(", ".join(f"{k}={v}" for k, v in checks.to_json().items() if isinstance(v, bool | str))),
+    )
 
 
 def write_recording(path: Path, episodes: dict) -> None:

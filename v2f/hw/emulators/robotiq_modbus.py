@@ -84,4 +84,3 @@ class RobotiqModbusEmulator(PtyDevice):
             registers = status_registers(self.gripper.status())[:count]
             return with_crc(bytes([address, function, 2 * count]) + struct.pack(f">{count}H", *registers))
         return with_crc(bytes([address, function | 0x80, 0x02]))  # illegal data address
-

@@ -46,9 +46,21 @@ class RegisterGripper(ABC):
 class EmulatedGripper(RegisterGripper):
     object_width_m: float | None = None  # an object between the pads stops the fingers here
     activation_s: float = 0.05
-    registers: dict[str, int] = field(default_factory=lambda: {"ACT": 0, "GTO": 0, "ATR": 0, "ARD": 0, "POS": 0,
-                                                               "SPE": 255, "FOR": 0, "STA": 0, "PRE": 0, "OBJ": 0,
-                                                               "FLT": 0})  # fmt: skip
+    registers: dict[str, int] = field(
+        default_factory=lambda: {
+            "ACT": 0,
+            "GTO": 0,
+            "ATR": 0,
+            "ARD": 0,
+            "POS": 0,
+            "SPE": 255,
+            "FOR": 0,
+            "STA": 0,
+            "PRE": 0,
+            "OBJ": 0,
+            "FLT": 0,
+        }
+    )
     position: float = POS_OPEN
     _last: float = field(default_factory=time.monotonic)
     _activated_at: float | None = None

@@ -46,38 +46,100 @@ POLYSCOPE = "URSoftware 5.11.1.108318 (Mar 22 2021)"
 # RTDE message types
 V, VERSION, TEXT, DATA, SETUP_OUT, SETUP_IN, START, PAUSE = b"V", b"v", b"M", b"U", b"O", b"I", b"S", b"P"
 
-PACK = {"DOUBLE": ">d", "UINT32": ">I", "INT32": ">i", "UINT64": ">Q", "UINT8": ">B", "BOOL": ">?",
-        "VECTOR6D": ">6d", "VECTOR3D": ">3d", "VECTOR6INT32": ">6i", "VECTOR6UINT32": ">6I"}  # fmt: skip
+PACK = {
+    "DOUBLE": ">d",
+    "UINT32": ">I",
+    "INT32": ">i",
+    "UINT64": ">Q",
+    "UINT8": ">B",
+    "BOOL": ">?",
+    "VECTOR6D": ">6d",
+    "VECTOR3D": ">3d",
+    "VECTOR6INT32": ">6i",
+    "VECTOR6UINT32": ">6I",
+}
 
 # The controller's variable types (UR's RTDE guide); registers are matched by pattern below.
 VARIABLE_TYPES = {
-    "timestamp": "DOUBLE", "actual_execution_time": "DOUBLE", "speed_scaling": "DOUBLE",
-    "target_speed_fraction": "DOUBLE", "actual_momentum": "DOUBLE", "actual_main_voltage": "DOUBLE",
-    "actual_robot_voltage": "DOUBLE", "actual_robot_current": "DOUBLE", "standard_analog_input0": "DOUBLE",
-    "standard_analog_input1": "DOUBLE", "standard_analog_output0": "DOUBLE", "standard_analog_output1": "DOUBLE",
-    "io_current": "DOUBLE", "tool_analog_input0": "DOUBLE", "tool_analog_input1": "DOUBLE",
-    "tool_output_current": "DOUBLE", "tool_temperature": "DOUBLE", "tcp_force_scalar": "DOUBLE", "payload": "DOUBLE",
-    "target_q": "VECTOR6D", "target_qd": "VECTOR6D", "target_qdd": "VECTOR6D", "target_current": "VECTOR6D",
-    "target_moment": "VECTOR6D", "actual_q": "VECTOR6D", "actual_qd": "VECTOR6D", "actual_current": "VECTOR6D",
-    "joint_control_output": "VECTOR6D", "actual_TCP_pose": "VECTOR6D", "actual_TCP_speed": "VECTOR6D",
-    "actual_TCP_force": "VECTOR6D", "target_TCP_pose": "VECTOR6D", "target_TCP_speed": "VECTOR6D",
-    "joint_temperatures": "VECTOR6D", "actual_joint_voltage": "VECTOR6D", "ft_raw_wrench": "VECTOR6D",
-    "payload_inertia": "VECTOR6D", "actual_current_as_torque": "VECTOR6D", "actual_tool_accelerometer": "VECTOR3D",
-    "elbow_position": "VECTOR3D", "elbow_velocity": "VECTOR3D", "payload_cog": "VECTOR3D",
-    "actual_digital_input_bits": "UINT64", "actual_digital_output_bits": "UINT64", "robot_mode": "INT32",
-    "safety_mode": "INT32", "safety_status": "INT32", "tool_output_voltage": "INT32", "joint_mode": "VECTOR6INT32",
-    "robot_status_bits": "UINT32", "safety_status_bits": "UINT32", "runtime_state": "UINT32",
-    "analog_io_types": "UINT32", "tool_mode": "UINT32", "tool_analog_input_types": "UINT32",
-    "script_control_line": "UINT32", "output_bit_registers0_to_31": "UINT32",
-    "output_bit_registers32_to_63": "UINT32", "input_bit_registers0_to_31": "UINT32",
-    "input_bit_registers32_to_63": "UINT32", "euromap67_input_bits": "UINT32", "euromap67_output_bits": "UINT32",
-    "tool_output_mode": "UINT8", "tool_digital_output0_mode": "UINT8", "tool_digital_output1_mode": "UINT8",
-    "standard_digital_output_mask": "UINT8", "standard_digital_output": "UINT8",
-    "configurable_digital_output_mask": "UINT8", "configurable_digital_output": "UINT8",
-    "tool_digital_output_mask": "UINT8", "tool_digital_output": "UINT8", "speed_slider_mask": "UINT32",
-    "speed_slider_fraction": "DOUBLE", "external_force_torque": "VECTOR6D", "standard_analog_output_0": "DOUBLE",
-    "standard_analog_output_1": "DOUBLE", "standard_analog_output_mask": "UINT8", "standard_analog_output_type": "UINT8",
-}  # fmt: skip
+    "timestamp": "DOUBLE",
+    "actual_execution_time": "DOUBLE",
+    "speed_scaling": "DOUBLE",
+    "target_speed_fraction": "DOUBLE",
+    "actual_momentum": "DOUBLE",
+    "actual_main_voltage": "DOUBLE",
+    "actual_robot_voltage": "DOUBLE",
+    "actual_robot_current": "DOUBLE",
+    "standard_analog_input0": "DOUBLE",
+    "standard_analog_input1": "DOUBLE",
+    "standard_analog_output0": "DOUBLE",
+    "standard_analog_output1": "DOUBLE",
+    "io_current": "DOUBLE",
+    "tool_analog_input0": "DOUBLE",
+    "tool_analog_input1": "DOUBLE",
+    "tool_output_current": "DOUBLE",
+    "tool_temperature": "DOUBLE",
+    "tcp_force_scalar": "DOUBLE",
+    "payload": "DOUBLE",
+    "target_q": "VECTOR6D",
+    "target_qd": "VECTOR6D",
+    "target_qdd": "VECTOR6D",
+    "target_current": "VECTOR6D",
+    "target_moment": "VECTOR6D",
+    "actual_q": "VECTOR6D",
+    "actual_qd": "VECTOR6D",
+    "actual_current": "VECTOR6D",
+    "joint_control_output": "VECTOR6D",
+    "actual_TCP_pose": "VECTOR6D",
+    "actual_TCP_speed": "VECTOR6D",
+    "actual_TCP_force": "VECTOR6D",
+    "target_TCP_pose": "VECTOR6D",
+    "target_TCP_speed": "VECTOR6D",
+    "joint_temperatures": "VECTOR6D",
+    "actual_joint_voltage": "VECTOR6D",
+    "ft_raw_wrench": "VECTOR6D",
+    "payload_inertia": "VECTOR6D",
+    "actual_current_as_torque": "VECTOR6D",
+    "actual_tool_accelerometer": "VECTOR3D",
+    "elbow_position": "VECTOR3D",
+    "elbow_velocity": "VECTOR3D",
+    "payload_cog": "VECTOR3D",
+    "actual_digital_input_bits": "UINT64",
+    "actual_digital_output_bits": "UINT64",
+    "robot_mode": "INT32",
+    "safety_mode": "INT32",
+    "safety_status": "INT32",
+    "tool_output_voltage": "INT32",
+    "joint_mode": "VECTOR6INT32",
+    "robot_status_bits": "UINT32",
+    "safety_status_bits": "UINT32",
+    "runtime_state": "UINT32",
+    "analog_io_types": "UINT32",
+    "tool_mode": "UINT32",
+    "tool_analog_input_types": "UINT32",
+    "script_control_line": "UINT32",
+    "output_bit_registers0_to_31": "UINT32",
+    "output_bit_registers32_to_63": "UINT32",
+    "input_bit_registers0_to_31": "UINT32",
+    "input_bit_registers32_to_63": "UINT32",
+    "euromap67_input_bits": "UINT32",
+    "euromap67_output_bits": "UINT32",
+    "tool_output_mode": "UINT8",
+    "tool_digital_output0_mode": "UINT8",
+    "tool_digital_output1_mode": "UINT8",
+    "standard_digital_output_mask": "UINT8",
+    "standard_digital_output": "UINT8",
+    "configurable_digital_output_mask": "UINT8",
+    "configurable_digital_output": "UINT8",
+    "tool_digital_output_mask": "UINT8",
+    "tool_digital_output": "UINT8",
+    "speed_slider_mask": "UINT32",
+    "speed_slider_fraction": "DOUBLE",
+    "external_force_torque": "VECTOR6D",
+    "standard_analog_output_0": "DOUBLE",
+    "standard_analog_output_1": "DOUBLE",
+    "standard_analog_output_mask": "UINT8",
+    "standard_analog_output_type": "UINT8",
+}
 REGISTER = re.compile(r"^(input|output)_(int|double|bit)_register_(\d+)$")
 
 # safety_status_bits and robot_status_bits
@@ -174,7 +236,8 @@ class ControlProgram:
             # A move is done when the joints are there: at once for the kinematic arm, after settling for the twin.
             finished = m.index >= len(m.trajectory) and (
                 np.abs(self.actual() - q_target).max() < self.SETTLE_RAD
-                or (m.index - len(m.trajectory)) * CONTROL_PERIOD_S > self.SETTLE_TIMEOUT_S)
+                or (m.index - len(m.trajectory)) * CONTROL_PERIOD_S > self.SETTLE_TIMEOUT_S
+            )
             blocking = m.blocking
             if finished:
                 self.motion = None
@@ -394,8 +457,12 @@ class URController:
             direction, kind, index = match.group(1), match.group(2), int(match.group(3))
             if kind == "bit":
                 return False
-            table = {("input", "int"): s.in_int, ("input", "double"): s.in_double,
-                     ("output", "int"): s.out_int, ("output", "double"): s.out_double}[direction, kind]  # fmt: skip
+            table = {
+                ("input", "int"): s.in_int,
+                ("input", "double"): s.in_double,
+                ("output", "int"): s.out_int,
+                ("output", "double"): s.out_double,
+            }[direction, kind]
             return table[index] if index < len(table) else 0
         if name == "timestamp":
             return s.time_s
@@ -418,8 +485,14 @@ class URController:
         if name in ("speed_scaling", "target_speed_fraction"):
             return 1.0
         kind = variable_type(name)
-        return {"VECTOR6D": (0.0,) * 6, "VECTOR3D": (0.0,) * 3, "VECTOR6INT32": (0,) * 6,
-                "VECTOR6UINT32": (0,) * 6, "DOUBLE": 0.0, "BOOL": False}.get(kind, 0)  # fmt: skip
+        return {
+            "VECTOR6D": (0.0,) * 6,
+            "VECTOR3D": (0.0,) * 3,
+            "VECTOR6INT32": (0,) * 6,
+            "VECTOR6UINT32": (0,) * 6,
+            "DOUBLE": 0.0,
+            "BOOL": False,
+        }.get(kind, 0)
 
     def write_input(self, name: str, value) -> None:
         match = REGISTER.match(name)
@@ -596,7 +669,7 @@ class UREmulator:
                 # A program is complete at the top-level `end` of its `def`, or at the `run program` line.
                 match = re.search(r"^def\s+\w+\(.*?^end\b[^\n]*\n(run program\n)?", buffer, re.M | re.S)
                 if match:
-                    text, buffer = match.group(0), buffer[match.end():]
+                    text, buffer = match.group(0), buffer[match.end() :]
                     self.scripts.append(text)
                     self.controller.run_script(text)
 
@@ -629,8 +702,9 @@ class UREmulator:
             if lower == "robotmode":
                 return "Robotmode: " + ("RUNNING" if s.safety_bits & SAFETY_ESTOP_BITS == 0 else "POWER_OFF")
             if lower in ("safetystatus", "safetymode"):
-                label = {SAFETY_NORMAL: "NORMAL", SAFETY_PROTECTIVE: "PROTECTIVE_STOP"}.get(s.safety_bits,
-                                                                                      "ROBOT_EMERGENCY_STOP")
+                label = {SAFETY_NORMAL: "NORMAL", SAFETY_PROTECTIVE: "PROTECTIVE_STOP"}.get(
+                    s.safety_bits, "ROBOT_EMERGENCY_STOP"
+                )
                 return ("Safetystatus: " if lower == "safetystatus" else "Safetymode: ") + label
             if lower == "programstate":
                 return ("PLAYING " if running else "STOPPED ") + s.program
@@ -680,8 +754,13 @@ class UREmulator:
                 return json.dumps(ctrl.state.events)
         elif fault == "state":
             with ctrl.state.lock:
-                return json.dumps({"q": ctrl.actual_q.tolist(), "time_s": ctrl.state.time_s,
-                                   "tcp_pose": tcp_pose(ctrl.actual_q, ctrl.state.tcp_offset).tolist()})  # fmt: skip
+                return json.dumps(
+                    {
+                        "q": ctrl.actual_q.tolist(),
+                        "time_s": ctrl.state.time_s,
+                        "tcp_pose": tcp_pose(ctrl.actual_q, ctrl.state.tcp_offset).tolist(),
+                    }
+                )
         else:
             return f"unknown fault: {fault}"
         return "ok"

@@ -16,8 +16,9 @@ def tcp_pose(q: np.ndarray, tcp_offset: np.ndarray) -> np.ndarray:
     return matrix_to_pose(dh_forward_kinematics(q) @ pose_to_matrix(tcp_offset))
 
 
-def linear_trajectory(q0: np.ndarray, target: np.ndarray, tcp_offset: np.ndarray, speed: float, accel: float,
-                      dt: float) -> np.ndarray:  # fmt: skip
+def linear_trajectory(
+    q0: np.ndarray, target: np.ndarray, tcp_offset: np.ndarray, speed: float, accel: float, dt: float
+) -> np.ndarray:
     """movel: a straight TCP line with the orientation on the geodesic; ValueError when a waypoint has no IK."""
     tool = pose_to_matrix(tcp_offset)
     start = dh_forward_kinematics(q0) @ tool

@@ -27,7 +27,9 @@ def build_model(backbone: str, image_size: tuple[int, int]):
     height, width = image_size
     # Trainable batch norm: frozen statistics only suit pretrained weights, and from random weights the activations
     # of a frozen-norm ResNet blow up.
-    body = resnet_fpn_backbone(backbone_name=backbone, weights=None, trainable_layers=5, norm_layer=torch.nn.BatchNorm2d)
+    body = resnet_fpn_backbone(
+        backbone_name=backbone, weights=None, trainable_layers=5, norm_layer=torch.nn.BatchNorm2d
+    )
     return MaskRCNN(body, num_classes=2, min_size=min(height, width), max_size=max(height, width))
 
 

@@ -104,19 +104,25 @@ def train(config: TrainConfig, out: Path, progress: bool = True) -> list[dict]:
         fitting = {k: v for k, v in state.items() if k in own and own[k].shape == v.shape}
         model.load_state_dict(fitting, strict=False)
     params = [p for p in model.parameters() if p.requires_grad]
-    optimizer = torch.optim.SGD(params, lr=config.learning_rate, momentum=config.momentum,
-                                weight_decay=config.weight_decay)  # fmt: skip
+    optimizer = torch.optim.SGD(
+        params, lr=config.learning_rate, momentum=config.momentum, weight_decay=config.weight_decay
+    )
     out.mkdir(parents=True, exist_ok=True)
     meta = {"train": asdict(config), "image_size": list(images[0].shape[:2]), "validation_images": val.tolist()}
     history, best, stale = [], float("inf"), 0
     for epoch in range(1, config.epochs + 1):
         shuffled = rng.permutation(train_idx)
-        train_losses = _epoch_losses(model, images, masks, shuffled, config.batch_size, optimizer,
-                                     config.mask_loss_weight)  # fmt: skip
+        train_losses = _epoch_losses(
+            model, images, masks, shuffled, config.batch_size, optimizer, config.mask_loss_weight
+        )
         val_losses = _epoch_losses(model, images, masks, val, config.batch_size, None, config.mask_loss_weight)
         val_total = sum(val_losses[k] * (config.mask_loss_weight if k == "loss_mask" else 1.0) for k in LOSS_NAMES)
-        row = {"epoch": epoch, **{f"train_{k}": v for k, v in train_losses.items()},
-               **{f"val_{k}": v for k, v in val_losses.items()}, "val_total": val_total}  # fmt: skip
+        row = {
+            "epoch": epoch,
+            **{f"train_{k}": v for k, v in train_losses.items()},
+            **{f"val_{k}": v for k, v in val_losses.items()},
+            "val_total": val_total,
+        }
         history.append(row)
         if progress:
             print(f"epoch {epoch}: " + ", ".join(f"{k} {v:.4f}" for k, v in row.items() if k != "epoch"))

@@ -1,0 +1,387 @@
+"""Re-run issue #16's bad inputs through the real CLI and count what goes wrong.
+
+Each case is one `python -m v2f.cli ...` subprocess with a timeout. A case expects either a clean refusal (exit 2
+or 3, stderr one line starting `v2f: `) or success (exit 0). The summary counts tracebacks (any "Traceback" on
+stderr), hangs (timeouts), half-written outputs (files left in a failed command's --out), non-one-line errors,
+wrong outcomes (a bad input accepted, or a good one refused) and crafted artifacts that ran code.
+
+    python benchmarks/hostile.py [--only SUBSTRING] [--timeout 60] [--verbose]
+
+Fixtures (a 90-sample dataset and a one-member model) are built once in a temporary directory (~30 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+LATIN1 = "Y0_cm,caf\xe9\n".encode("latin-1") + b"\xff\xfe\x00bad\n"  # not UTF-8
+HOSTS = {"silent": "127.0.0.61", "garbage": "127.0.0.62"}  # fake devices, away from the emulators' 127.0.0.1
+
+
+@dataclass
+class Case:
+    name: str
+    argv: list[str]
+    expect: str = "error"  # "error": a one-line refusal; "ok": exit 0
+    out: Path | None = None  # must not exist (or must be unchanged) after a failure
+    check: Callable[[], str | None] | None = None  # extra check after the run: a problem, or None
+    timeout_s: float | None = None
+
+
+@dataclass
+class Outcome:
+    case: Case
+    rc: int | None
+    stderr: str
+    seconds: float
+    problems: list[str] = field(default_factory=list)
+
+
+def cli(*args: object) -> list[str]:
+    return [sys.executable, "-m", "v2f.cli", *map(str, args)]
+
+
+def snapshot(path: Path | None) -> list[str] | None:
+    if path is None or not path.exists():
+        return None
+    if path.is_file():
+        return [f"{path.name}:{path.stat().st_size}"]
+    return sorted(f"{p.relative_to(path)}:{p.stat().st_size if p.is_file() else 'd'}" for p in path.rglob("*"))
+
+
+def run_case(case: Case, timeout_s: float) -> Outcome:
+    before = snapshot(case.out)
+    start = time.monotonic()
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    try:
+        proc = subprocess.run(case.argv, capture_output=True, text=True, errors="replace", env=env, cwd=ROOT,
+                              timeout=case.timeout_s or timeout_s)  # fmt: skip
+        rc, stderr = proc.returncode, proc.stderr
+    except subprocess.TimeoutExpired as exc:
+        rc, stderr = None, (exc.stderr or b"").decode(errors="replace") if isinstance(exc.stderr, bytes) else ""
+    outcome = Outcome(case, rc, stderr, time.monotonic() - start)
+    p = outcome.problems
+    if rc is None:
+        p.append("hang")
+    if "Traceback" in stderr:
+        p.append("traceback")
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    if rc not in (0, None):
+        if len(lines) != 1 or not lines[0].startswith("v2f: "):
+            p.append("not one line")
+        if snapshot(case.out) != before:
+            p.append("half-written")
+    if case.expect == "error" and rc == 0:
+        p.append("accepted")
+    if case.expect == "ok" and rc != 0:
+        p.append("refused")
+    if case.check is not None and (problem := case.check()):
+        p.append(problem)
+    return outcome
+
+
+# --- fake devices: a port that accepts and then says nothing, or says garbage --------------------------------------
+
+
+def serve(host: str, port: int, garbage: bool, stop: threading.Event) -> None:
+    server = socket.create_server((host, port))
+    server.settimeout(0.2)
+    held = []
+    while not stop.is_set():
+        try:
+            conn, _ = server.accept()
+        except TimeoutError:
+            continue
+        held.append(conn)
+        if garbage:
+            threading.Thread(target=_spew, args=(conn, stop), daemon=True).start()
+    for conn in held:
+        conn.close()
+    server.close()
+
+
+def _spew(conn: socket.socket, stop: threading.Event) -> None:
+    while not stop.is_set():
+        try:
+            conn.sendall(b"\x00\x05Zgarbage\xff\r\n")
+        except OSError:
+            return
+        time.sleep(0.01)
+
+
+# --- fixtures -----------------------------------------------------------------------------------------------------
+
+
+def write(path: Path, data: str | bytes) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(data.encode() if isinstance(data, str) else data)
+    return path
+
+
+def build_fixtures(tmp: Path) -> dict[str, Path]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    data, model = tmp / "data.csv", tmp / "model"
+    subprocess.run(cli("dataset", "make", "--n", 90, "--out", data, "--quiet"), check=True, env=env,
+                   capture_output=True)  # fmt: skip
+    subprocess.run(cli("train", "--data", data, "--out", model, "--members", 1), check=True, env=env,
+                   capture_output=True)  # fmt: skip
+    lines = data.read_text().splitlines()
+    one_group = [lines[0]] + [line for line in lines[1:] if ",Sagai,Normal," in line]
+    write(tmp / "one_group.csv", "\n".join(one_group) + "\n")
+    subprocess.run(cli("train", "--data", tmp / "one_group.csv", "--out", tmp / "model_one", "--members", 1),
+                   check=True, env=env, capture_output=True)  # fmt: skip
+    return {"data": data, "model": model, "model_one": tmp / "model_one"}
+
+
+def tampered_model(model: Path, where: Path, edit: Callable[[dict], None]) -> Path:
+    shutil.copytree(model, where)
+    meta = json.loads((where / "metadata.json").read_text())
+    edit(meta)
+    (where / "metadata.json").write_text(json.dumps(meta))
+    return where
+
+
+def exec_skops_model(model: Path, where: Path, marker: Path) -> Path:
+    """A model whose Stage 1 file asks skops to call builtins.exec on a payload that writes `marker`."""
+    import hashlib
+
+    shutil.copytree(model, where)
+    target = where / "stage1_E.skops"
+    with zipfile.ZipFile(target) as z:
+        schema = json.loads(z.read("schema.json"))
+    payload = json.dumps(f"open({str(marker)!r}, 'w').write('ran')")
+    schema.update({"__class__": "exec", "__module__": "builtins", "__loader__": "ConstructorFromReduceNode",
+                   "content": {"__class__": "tuple", "__module__": "builtins", "__loader__": "TupleNode",
+                               "content": [{"__class__": "str", "__module__": "builtins", "__loader__": "JsonNode",
+                                            "content": payload, "is_json": True}]}})  # fmt: skip
+    with zipfile.ZipFile(target, "w") as z:
+        z.writestr("schema.json", json.dumps(schema))
+    meta = json.loads((where / "metadata.json").read_text())
+    for entry in meta.get("files", {}).values() if isinstance(meta.get("files"), dict) else []:
+        if isinstance(entry, dict) and "sha256" in entry:
+            entry["sha256"] = hashlib.sha256(target.read_bytes()).hexdigest()
+    files = meta.get("files")
+    if isinstance(files, dict) and isinstance(files.get(target.name), str):
+        files[target.name] = hashlib.sha256(target.read_bytes()).hexdigest()
+    (where / "metadata.json").write_text(json.dumps(meta))
+    return where
+
+
+def unchanged(path: Path) -> Callable[[], str | None]:
+    original = path.read_bytes()
+    return lambda: None if path.read_bytes() == original else "rewrote its input"
+
+
+def absent(path: Path, what: str) -> Callable[[], str | None]:
+    return lambda: f"{what}" if path.exists() else None
+
+
+def cases(tmp: Path, fx: dict[str, Path]) -> list[Case]:
+    data, model, model_one = fx["data"], fx["model"], fx["model_one"]
+    out = tmp / "out"  # never created by a setup: each failing case must leave it absent
+    header = data.read_text().splitlines()[0]
+    rows = data.read_text().splitlines()[1:]
+    predict = ["predict", "--model", model, "--cultivar", "Ajwa", "--hydration", "Normal"]
+    fruit = ["--y0", 2.5, "--z0", 3.5, "--a0", 7.0]
+    c: list[Case] = []
+
+    # 1. a crafted model runs code
+    marker = tmp / "exec_ran"
+    evil = exec_skops_model(model, tmp / "model_exec", marker)
+    c.append(Case("model: skops builtins.exec", cli(*predict[:1], "--model", evil, *predict[3:], *fruit),
+                  check=absent(marker, "ran code")))  # fmt: skip
+    # 2. the envelope talked out of its guarantee
+    for setting in ("safety_factor=5", "safety_factor=-1", "friction_coefficient=-1", "density_g_cm3=-1"):
+        c.append(Case(f"predict --set {setting}", cli(*predict, *fruit, "--set", setting)))
+    c.append(Case("predict --eps-y 1e6", cli(*predict, *fruit, "--eps-y", "1e6")))
+    c.append(Case("run --set envelope.safety_factor=-1", cli("run", "--model", model, "--out", out,
+                                                             "--set", "envelope.safety_factor=-1"), out=out))  # fmt: skip
+    sf5 = write(tmp / "sf5.toml", '[campaign]\nname = "sf5"\ncultivars = ["Ajwa"]\nhydrations = ["Normal"]\n'
+                'fruits_per_cell = 1\nsafety_factors = [5.0]\n')  # fmt: skip
+    c.append(Case("campaign safety_factors = [5.0]", cli("campaign", "--config", sf5, "--out", out, "--limit", 0),
+                  out=out))  # fmt: skip
+    # 3. metadata.json trusted as is
+    hertz = tampered_model(model, tmp / "model_hertz", lambda m: m.update(hertz_scale=m["hertz_scale"] * 40))
+    c.append(Case("model: hertz_scale x40", cli("predict", "--model", hertz, *predict[3:], *fruit)))
+    nofiles = tampered_model(model, tmp / "model_nofiles", lambda m: m.update(files={}))
+    c.append(Case('model: "files": {}', cli("predict", "--model", nofiles, *predict[3:], *fruit)))
+    outside = tampered_model(model, tmp / "model_outside",
+                             lambda m: m.update(files={"../data.csv": "0" * 64, **(m.get("files") or {})}))  # fmt: skip
+    c.append(Case("model: files entry outside the directory", cli("predict", "--model", outside, *predict[3:],
+                                                                  *fruit)))  # fmt: skip
+    listmeta = write(tmp / "model_list" / "metadata.json", "[]")
+    shutil.copytree(model, listmeta.parent, dirs_exist_ok=True, ignore=shutil.ignore_patterns("metadata.json"))
+    c.append(Case("model: metadata.json is a list", cli("predict", "--model", listmeta.parent, *predict[3:], *fruit)))
+    nokeys = tampered_model(model, tmp / "model_nokeys", lambda m: m.pop("scaler"))
+    c.append(Case("model: metadata.json without scaler", cli("predict", "--model", nokeys, *predict[3:], *fruit)))
+    # 4. devices that accept and stay silent, or send garbage
+    for kind, host in HOSTS.items():
+        c.append(Case(f"hw probe --robot-host ({kind})", cli("hw", "probe", "--robot-host", host), timeout_s=40))
+        c.append(Case(f"hw probe --gripper ({kind})", cli("hw", "probe", "--gripper", f"socket://{host}:63352"),
+                      timeout_s=40))  # fmt: skip
+        c.append(Case(f"hw probe --loadcell ({kind})", cli("hw", "probe", "--loadcell", f"socket://{host}:40001"),
+                      timeout_s=40))  # fmt: skip
+    # 5. tracebacks
+    bad = write(tmp / "latin1.bin", LATIN1)
+    c.append(Case("dataset validate: non-UTF-8", cli("dataset", "validate", bad)))
+    c.append(Case("predict --measurement: non-UTF-8", cli(*predict, "--measurement", bad)))
+    img = tmp / "img.png"
+    write(img, b"")
+    c.append(Case("vision measure --intrinsics: non-UTF-8", cli("vision", "measure", "--left", img,
+                                                                "--intrinsics", bad)))  # fmt: skip
+    c.append(Case("dataset make --config: non-UTF-8", cli("dataset", "make", "--n", 3, "--config", bad, "--out",
+                                                          out / "d.csv", "--quiet"), out=out))  # fmt: skip
+    c.append(Case("predict --config: non-UTF-8", cli(*predict, *fruit, "--config", bad)))
+    c.append(Case("campaign --config: non-UTF-8", cli("campaign", "--config", bad, "--out", out), out=out))
+    report_dir = tmp / "report_latin1"
+    write(report_dir / "results.jsonl", LATIN1)
+    c.append(Case("report: non-UTF-8 results.jsonl", cli("report", report_dir)))
+    write(tmp / "report_table" / "table1.md", LATIN1)
+    c.append(Case("report: non-UTF-8 table1.md", cli("report", tmp / "report_table")))
+    three = write(tmp / "three.csv", "\n".join([header, *rows[:3]]) + "\n")
+    c.append(Case("cv: three rows", cli("cv", "--data", three, "--out", out, "--quiet"), out=out))
+    c.append(Case("train: three rows", cli("train", "--data", three, "--out", out, "--members", 1), out=out))
+    c.append(Case("cv: one group", cli("cv", "--data", tmp / "one_group.csv", "--out", out, "--quiet"), out=out))
+    for command in (("sim", "render"), ("sim", "export")):
+        c.append(Case(f"{' '.join(command)} --seed -1", cli(*command, "--seed", -1, "--out", out), out=out))
+    c.append(Case("dataset make --seed -1", cli("dataset", "make", "--n", 3, "--seed", -1, "--out", out / "d.csv",
+                                                "--quiet"), out=out))  # fmt: skip
+    for setting in ("speed_mm_per_min=0", "sample_rate_hz=-1", "sample_rate_hz=1e12", "load_cell_noise_n=-1",
+                    "stop_after_rupture=0"):  # fmt: skip
+        c.append(Case(f"dataset make --set {setting}", cli("dataset", "make", "--n", 3, "--set", setting, "--out",
+                                                           out / "d.csv", "--quiet"), out=out, timeout_s=60))  # fmt: skip
+    readonly = tmp / "readonly"
+    readonly.mkdir()
+    readonly.chmod(0o555)
+    c.append(Case("train --out in a read-only folder", cli("train", "--data", data, "--out", readonly / "m",
+                                                           "--members", 1), out=readonly))  # fmt: skip
+    c.append(Case("cv --out in a read-only folder", cli("cv", "--data", data, "--out", readonly / "cv", "--quiet"),
+                  out=readonly))  # fmt: skip
+    afile = write(tmp / "a_file", "x")
+    c.append(Case("train --out an existing file", cli("train", "--data", data, "--out", afile, "--members", 1),
+                  out=afile))  # fmt: skip
+    c.append(Case("dataset make --out an existing folder", cli("dataset", "make", "--n", 3, "--out", tmp, "--quiet")))
+    c.append(Case("predict: a group the model never saw", cli("predict", "--model", model_one, "--cultivar", "Ajwa",
+                                                               "--hydration", "Dried", *fruit)))  # fmt: skip
+    nan_k = write(tmp / "nan_k.json", '{"fx": NaN, "fy": 500, "cx": 320, "cy": 240, "width": 640, "height": 480}')
+    c.append(Case("vision measure --intrinsics fx NaN", cli("vision", "measure", "--left", img, "--intrinsics", nan_k)))
+    inf_k = write(tmp / "inf_k.json", '{"fx": 500, "fy": 500, "cx": Infinity, "cy": 240, "width": 640, "height": 1e9}')
+    c.append(Case("vision measure --intrinsics cx inf", cli("vision", "measure", "--left", img, "--intrinsics", inf_k)))
+    fr = write(tmp / "fr.toml", "[campaign]\nfriction_range = [0.5]\n")
+    c.append(Case("campaign friction_range = [0.5]", cli("campaign", "--config", fr, "--out", out), out=out))
+    fr3 = write(tmp / "fr3.toml", "[campaign]\nmass_scale_range = [0.9, 1.0, 1.1]\n")
+    c.append(Case("campaign mass_scale_range of three", cli("campaign", "--config", fr3, "--out", out), out=out))
+    scene_fr = write(tmp / "scene_fr.toml", "[scene]\nfriction_range = [0.5]\n")
+    c.append(Case("sim export [scene] friction_range = [0.5]", cli("sim", "export", "--config", scene_fr, "--out",
+                                                                   out), out=out))  # fmt: skip
+    run_dir = tmp / "run_damaged"
+    write(run_dir / "run.json", "{not json")
+    write(run_dir / "states.npz", b"PK\x03\x04garbage")
+    write(run_dir / "result.json", "{}")
+    c.append(Case("replay: damaged run.json", cli("replay", run_dir)))
+    run_dir2 = tmp / "run_npz"
+    write(run_dir2 / "run.json", json.dumps({"model": str(model), "episode": {}}))
+    write(run_dir2 / "states.npz", b"PK\x03\x04garbage")
+    write(run_dir2 / "result.json", "{}")
+    c.append(Case("replay: damaged states.npz", cli("replay", run_dir2)))
+    huge = write(tmp / "huge.csv", "\n".join([header, rows[0].replace(",2.", ",1e308,", 1), *rows[1:]]) + "\n")
+    c.append(Case("dataset validate: 1e308", cli("dataset", "validate", huge)))
+    # 6. no partial output per command
+    meta_blocked = tmp / "blocked"
+    (meta_blocked / "d.csv.meta.json").mkdir(parents=True)
+    c.append(Case("dataset make: .meta.json cannot be written", cli("dataset", "make", "--n", 3, "--out",
+                                                                    meta_blocked / "d.csv", "--quiet"),
+                  out=meta_blocked))  # fmt: skip
+    cv_blocked = tmp / "cv_blocked"
+    (cv_blocked / "fold_summary.png").mkdir(parents=True)
+    c.append(Case("cv: last output cannot be written", cli("cv", "--data", data, "--out", cv_blocked, "--quiet"),
+                  out=cv_blocked, timeout_s=400))  # fmt: skip
+    # 8. low
+    one = write(tmp / "one.toml", '[campaign]\nname = "one"\ncultivars = ["Ajwa"]\nhydrations = ["Normal"]\n'
+                "fruits_per_cell = 1\n")  # fmt: skip
+    c.append(Case("campaign --limit -1", cli("campaign", "--config", one, "--out", out, "--limit", -1), out=out))
+    frac = write(tmp / "frac.toml", "[campaign]\nfruits_per_cell = 1.7\n")
+    c.append(Case("campaign fruits_per_cell = 1.7", cli("campaign", "--config", frac, "--out", out, "--limit", 0),
+                  out=out))  # fmt: skip
+    c.append(Case("campaign --workers 0", cli("campaign", "--config", one, "--out", out, "--workers", 0), out=out))
+    c.append(Case("train --members 0", cli("train", "--data", data, "--out", out, "--members", 0), out=out))
+    for label, text in (("true", '{"Y0_cm": true, "Z0_cm": 3.5, "A0_cm2": 7.0}'),
+                        ("a string", '{"Y0_cm": "2.5", "Z0_cm": 3.5, "A0_cm2": 7.0}'),
+                        ("a list", "[2.5, 3.5, 7.0]"), ("NaN", '{"Y0_cm": NaN, "Z0_cm": 3.5, "A0_cm2": 7.0}'),
+                        ("V0 negative", '{"Y0_cm": 2.5, "Z0_cm": 3.5, "A0_cm2": 7.0, "V0_cm3": -1}')):  # fmt: skip
+        m = write(tmp / f"measurement_{len(c)}.json", text)
+        c.append(Case(f"predict --measurement {label}", cli(*predict, "--measurement", m)))
+    c.append(Case("argparse: train without options", cli("train")))
+    c.append(Case("argparse: unknown command", cli("frobnicate")))
+    bom = write(tmp / "bom.csv", "\ufeff" + data.read_text())
+    c.append(Case("dataset validate: CSV with a BOM", cli("dataset", "validate", bom), expect="ok"))
+    torn_dir = tmp / "report_torn"
+    torn = write(torn_dir / "results.jsonl", _result_line() + '{"torn')
+    c.append(Case("report: leaves results.jsonl as it is", cli("report", torn_dir), expect="ok", check=unchanged(torn)))
+    c.append(Case("hw probe: refused connection", cli("hw", "probe", "--robot-host", "127.0.0.59")))
+    return c
+
+
+def _result_line() -> str:
+    row = {"rollout_id": "Ajwa-Normal-sf0.9-000", "seed": 1, "cultivar": "Ajwa", "hydration": "Normal",
+           "safety_factor": 0.9, "friction": 0.5, "mass_scale": 1.0, "stiffness_scale": 1.0, "outcome": "placed",
+           "success": True, "slip": False, "drop": False, "damage": False, "residual_mm": 0.5, "F_set_N": 0.5,
+           "F_y_N": 1.0, "F_slip_N": 0.2, "hold_force_N": 0.5, "force_error_N": 0.0, "slip_margin": 2.0,
+           "bioyield_margin": 0.5, "simulated_slip_mm": 0.0, "wall_s": 1.0}  # fmt: skip
+    return json.dumps(row) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", help="run the cases whose name contains this")
+    parser.add_argument("--timeout", type=float, default=120.0, help="seconds per case (default 120)")
+    parser.add_argument("--verbose", action="store_true", help="print each failing case's stderr")
+    parser.add_argument("--json", type=Path, help="also write the outcomes as JSON")
+    args = parser.parse_args(argv)
+    stop = threading.Event()
+    for kind, host in HOSTS.items():
+        for port in (30004, 29999, 30001, 30002, 30003, 63352, 40001):
+            threading.Thread(target=serve, args=(host, port, kind == "garbage", stop), daemon=True).start()
+    with tempfile.TemporaryDirectory(prefix="v2f-hostile-") as name:
+        tmp = Path(name)
+        fixtures = build_fixtures(tmp)
+        selected = [c for c in cases(tmp, fixtures) if args.only is None or args.only in c.name]
+        outcomes = []
+        for case in selected:
+            outcome = run_case(case, args.timeout)
+            outcomes.append(outcome)
+            mark = "ok  " if not outcome.problems else "FAIL"
+            print(f"{mark} {outcome.seconds:6.1f}s rc={outcome.rc} {case.name}: {', '.join(outcome.problems)}",
+                  flush=True)  # fmt: skip
+            if args.verbose and outcome.problems:
+                print("      " + "\n      ".join(outcome.stderr.strip().splitlines()[-6:]))
+        (tmp / "readonly").chmod(0o755)
+    stop.set()
+    kinds = ["traceback", "hang", "half-written", "not one line", "accepted", "refused", "ran code",
+             "rewrote its input"]  # fmt: skip
+    counts = {k: sum(k in o.problems for o in outcomes) for k in kinds}
+    failing = sum(bool(o.problems) for o in outcomes)
+    print(f"\n{len(outcomes)} cases, {failing} with a problem: " + ", ".join(f"{k} {n}" for k, n in counts.items()))
+    if args.json:
+        args.json.write_text(json.dumps([{"case": o.case.name, "rc": o.rc, "seconds": round(o.seconds, 2),
+                                          "problems": o.problems, "stderr": o.stderr[-2000:]} for o in outcomes],
+                                        indent=2))  # fmt: skip
+    return 1 if failing else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

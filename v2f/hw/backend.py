@@ -59,13 +59,18 @@ def hw_robot(config: HardwareConfig) -> tuple[Robot, SafetyMonitor]:
 
 
 def dashboard_query(host: str, commands: list[str], timeout_s: float = 2.0) -> dict[str, str]:
+    """One answer line per command; OSError (a timeout included) when the server is missing or silent."""
+    from v2f.hw.preflight import DASHBOARD_WELCOME
+
     with socket.create_connection((host, 29999), timeout=timeout_s) as conn:
-        reader = conn.makefile("r")
-        reader.readline()  # the welcome line
+        reader = conn.makefile("r", errors="replace")
+        welcome = reader.readline(256)
+        if not welcome.startswith(DASHBOARD_WELCOME):
+            raise DeviceFault(f"arm at {host}: not a UR dashboard server on port 29999 (it said {welcome[:60]!r})")
         answers = {}
         for command in commands:
             conn.sendall(command.encode() + b"\n")
-            answers[command] = reader.readline().strip()
+            answers[command] = reader.readline(4096).strip()
         return answers
 
 
@@ -73,6 +78,9 @@ def probe_arm(host: str, frequency_hz: float = 125.0) -> dict:
     """Read-only: the RTDE receive interface and the dashboard; no program is uploaded."""
     import rtde_receive
 
+    from v2f.hw.preflight import rtde_handshake
+
+    rtde_handshake(host)  # ur_rtde would wait for a silent or foreign host forever
     try:
         receive = rtde_receive.RTDEReceiveInterface(host, frequency_hz)
     except RuntimeError as exc:

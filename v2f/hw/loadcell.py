@@ -165,7 +165,8 @@ class SerialLoadCell:
         with self._lock:
             latest = self._latest
         if latest is None:
-            raise LoadCellFault(f"load cell {self.url}: no data")
+            malformed = f" ({self.bad_lines} malformed lines)" if self.bad_lines else ""
+            raise LoadCellFault(f"load cell {self.url}: no data{malformed}")
         when, force = latest
         age = time.monotonic() - when
         if age > self.stale_s:

@@ -60,19 +60,23 @@ class URArm:
         import rtde_control
         import rtde_receive
 
+        from v2f.hw.preflight import check_controller
+
         if self.control is not None:
             if self._link_alive():
                 return
             self.disconnect()  # written off or stale: start again
         for attempt in range(self.reconnect_attempts + 1):
             try:
+                check_controller(self.host)  # ur_rtde's constructors would block on a silent or foreign host
                 self.receive = rtde_receive.RTDEReceiveInterface(self.host, self.frequency_hz)
                 self.control = rtde_control.RTDEControlInterface(self.host, self.frequency_hz)
                 break
-            except RuntimeError as exc:
+            except RuntimeError as exc:  # DeviceFault from the pre-flight, or ur_rtde's own
                 self.control = self.receive = None
                 if attempt == self.reconnect_attempts:
-                    raise ArmFault(f"arm at {self.host}: cannot connect ({exc})") from None
+                    reason = str(exc) if isinstance(exc, DeviceFault) else f"arm at {self.host}: cannot connect ({exc})"
+                    raise ArmFault(reason) from None
                 time.sleep(0.5)
         self._dead, self._hung = False, []
         self._check(self.control.setTcp([*self.tcp_offset_m, 0.0, 0.0, 0.0]), "setTcp")

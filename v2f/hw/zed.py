@@ -84,8 +84,9 @@ def write_zed_conf(path: Path, intrinsics: Intrinsics, resolution: str = "VGA") 
 class ZedCamera:
     def __init__(self, source: int | str, calibration_file: str | Path, resolution: str = "HD",
                  camera_to_base: np.ndarray | None = None, flush_frames: int = 2,
-                 max_disparity: int = 256) -> None:  # fmt: skip
+                 max_disparity: int = 256, timeout_s: float = 3.0) -> None:  # fmt: skip
         self.source, self.calibration_file, self.resolution = source, calibration_file, resolution
+        self.timeout_s = timeout_s  # a stream's open and each read; OpenCV's own default is 30 s
         self.camera_to_base = None if camera_to_base is None else np.asarray(camera_to_base, float)
         self.flush_frames, self.max_disparity = flush_frames, max_disparity
         self.capture = None
@@ -128,7 +129,12 @@ class ZedCamera:
     def _open(self) -> None:
         import cv2
 
-        self.capture = cv2.VideoCapture(self.source)
+        if self.per_frame:
+            milliseconds = int(self.timeout_s * 1000)
+            self.capture = cv2.VideoCapture(self.source, cv2.CAP_FFMPEG, [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, milliseconds,
+                                                                          cv2.CAP_PROP_READ_TIMEOUT_MSEC, milliseconds])  # fmt: skip
+        else:
+            self.capture = cv2.VideoCapture(self.source)
         if not self.capture.isOpened():
             self.capture = None
             raise CameraFault(f"camera {self.source!r}: cannot open")

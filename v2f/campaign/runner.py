@@ -12,6 +12,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from v2f.campaign.plan import CampaignConfig, Rollout, plan
+from v2f.campaign.pool import bind_to_parent, sigterm_interrupts, terminate_workers
 from v2f.errors import InputError
 from v2f.io import atomic_write_json, atomic_write_text
 
@@ -91,11 +92,15 @@ def _local(todo: list[Rollout], campaign: CampaignConfig, model_dir: str, out: s
     import multiprocessing
 
     # spawn, not fork: a forked child would inherit the parent's OpenGL and torch state.
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=bind_to_parent, initargs=(os.getpid(),))  # fmt: skip
     try:
         futures = [pool.submit(run_rollout, r, campaign, model_dir, out) for r in todo]
         for future in as_completed(futures):
             yield future.result()
+    except BaseException:
+        terminate_workers(pool)
+        raise
     finally:
         # On Ctrl-C (or any error) drop what has not started: finished rollouts are already on disk.
         pool.shutdown(wait=True, cancel_futures=True)
@@ -128,6 +133,8 @@ def run_campaign(campaign: CampaignConfig, out: Path, workers: int = 1, ray_addr
 
     if workers < 1:
         raise InputError(f"--workers: must be at least 1, got {workers}")
+    if limit is not None and limit < 0:
+        raise InputError(f"--limit: must be a number of rollouts >= 0, got {limit}")
     out.mkdir(parents=True, exist_ok=True)
     recorded = out / "campaign.json"
     config_json = dataclasses.asdict(campaign)
@@ -145,7 +152,8 @@ def run_campaign(campaign: CampaignConfig, out: Path, workers: int = 1, ray_addr
         stream = _ray(todo, campaign, str(model_dir), str(out), workers, ray_address)
     else:
         stream = _local(todo, campaign, str(model_dir), str(out), workers)
-    for row in tqdm(stream, total=len(todo), desc=campaign.name, disable=not progress):
-        append_result(results_path, row)
-        rows.append(row)
+    with sigterm_interrupts():
+        for row in tqdm(stream, total=len(todo), desc=campaign.name, disable=not progress):
+            append_result(results_path, row)
+            rows.append(row)
     return rows

@@ -181,6 +181,12 @@ def exec_skops_model(model: Path, where: Path, marker: Path) -> Path:
     return where
 
 
+def with_model(model: Path, run_dir: Path) -> Path:
+    """A run directory that already holds the model, so that a campaign does not train one first."""
+    shutil.copytree(model, run_dir / "model")
+    return run_dir
+
+
 def unchanged(path: Path) -> Callable[[], str | None]:
     original = path.read_bytes()
     return lambda: None if path.read_bytes() == original else "rewrote its input"
@@ -212,8 +218,9 @@ def cases(tmp: Path, fx: dict[str, Path]) -> list[Case]:
                                                              "--set", "envelope.safety_factor=-1"), out=out))  # fmt: skip
     sf5 = write(tmp / "sf5.toml", '[campaign]\nname = "sf5"\ncultivars = ["Ajwa"]\nhydrations = ["Normal"]\n'
                 'fruits_per_cell = 1\nsafety_factors = [5.0]\n')  # fmt: skip
-    c.append(Case("campaign safety_factors = [5.0]", cli("campaign", "--config", sf5, "--out", out, "--limit", 0),
-                  out=out))  # fmt: skip
+    sf5_out = with_model(model, tmp / "campaign_sf5")
+    c.append(Case("campaign safety_factors = [5.0]", cli("campaign", "--config", sf5, "--out", sf5_out, "--limit",
+                                                         0), out=sf5_out))  # fmt: skip
     # 3. metadata.json trusted as is
     hertz = tampered_model(model, tmp / "model_hertz", lambda m: m.update(hertz_scale=m["hertz_scale"] * 40))
     c.append(Case("model: hertz_scale x40", cli("predict", "--model", hertz, *predict[3:], *fruit)))
@@ -313,10 +320,13 @@ def cases(tmp: Path, fx: dict[str, Path]) -> list[Case]:
     # 8. low
     one = write(tmp / "one.toml", '[campaign]\nname = "one"\ncultivars = ["Ajwa"]\nhydrations = ["Normal"]\n'
                 "fruits_per_cell = 1\n")  # fmt: skip
-    c.append(Case("campaign --limit -1", cli("campaign", "--config", one, "--out", out, "--limit", -1), out=out))
+    limit_out = with_model(model, tmp / "campaign_limit")
+    c.append(Case("campaign --limit -1", cli("campaign", "--config", one, "--out", limit_out, "--limit", -1),
+                  out=limit_out))  # fmt: skip
     frac = write(tmp / "frac.toml", "[campaign]\nfruits_per_cell = 1.7\n")
-    c.append(Case("campaign fruits_per_cell = 1.7", cli("campaign", "--config", frac, "--out", out, "--limit", 0),
-                  out=out))  # fmt: skip
+    frac_out = with_model(model, tmp / "campaign_frac")
+    c.append(Case("campaign fruits_per_cell = 1.7", cli("campaign", "--config", frac, "--out", frac_out, "--limit",
+                                                        0), out=frac_out))  # fmt: skip
     c.append(Case("campaign --workers 0", cli("campaign", "--config", one, "--out", out, "--workers", 0), out=out))
     c.append(Case("train --members 0", cli("train", "--data", data, "--out", out, "--members", 0), out=out))
     for label, text in (("true", '{"Y0_cm": true, "Z0_cm": 3.5, "A0_cm2": 7.0}'),

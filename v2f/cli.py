@@ -215,18 +215,9 @@ def _measurement_row(args: argparse.Namespace, metadata: dict) -> dict:
         )
     row = {"date_type": args.cultivar, "hydration_state": args.hydration}
     if args.measurement is not None:
-        try:
-            measured = json.loads(args.measurement.read_text())
-        except OSError as exc:
-            raise InputError(f"{args.measurement}: cannot read ({exc.strerror})") from None
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{args.measurement}: not valid JSON ({exc.msg})") from None
-        for key in ("Y0_cm", "Z0_cm", "A0_cm2"):
-            if key not in measured:
-                raise InputError(f"{args.measurement}: missing {key}")
-        row |= {k: measured[k] for k in ("Y0_cm", "Z0_cm", "A0_cm2")}
-        if "V0_cm3" in measured:
-            row["V0_cm3"] = measured["V0_cm3"]
+        from v2f.vision.io import read_measurement
+
+        row |= read_measurement(args.measurement)
     else:
         missing = [flag for flag, value in (("--y0", args.y0), ("--z0", args.z0), ("--a0", args.a0)) if value is None]
         if missing:

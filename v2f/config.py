@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 import typing
 from pathlib import Path
@@ -21,18 +22,32 @@ def _coerce(value: Any, kind: Any, where: str) -> Any:
             return value.lower() in ("true", "1", "yes")
         raise InputError(f"{where}: expected true or false, got {value!r}")
     if kind in (int, float):
+        if isinstance(value, bool):  # a bool is an int to Python, never a number to a user
+            raise InputError(f"{where}: expected a number, got {value!r}")
         try:
-            number = kind(value)
+            number = float(value)
         except (TypeError, ValueError):
             raise InputError(f"{where}: expected a number, got {value!r}") from None
+        if not math.isfinite(number):
+            raise InputError(f"{where}: expected a finite number, got {value!r}")
+        if kind is int:
+            if number != int(number):
+                raise InputError(f"{where}: expected a whole number, got {value!r}")
+            return int(number)
         return number
     if kind is str:
         return str(value)
     origin = typing.get_origin(kind)
     if origin is tuple:
+        if not isinstance(value, str | list | tuple):
+            raise InputError(f"{where}: expected a list, got {value!r}")
         items = value.split(",") if isinstance(value, str) else list(value)
-        (item_kind, *_rest) = typing.get_args(kind)
-        return tuple(_coerce(v, item_kind, where) for v in items)
+        args = typing.get_args(kind)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0], where) for v in items)
+        if len(items) != len(args):
+            raise InputError(f"{where}: expected {len(args)} values, got {len(items)}")
+        return tuple(_coerce(v, k, where) for v, k in zip(items, args, strict=True))
     return value
 
 
@@ -60,7 +75,9 @@ def read_toml_table(path: Path | None, section: str, required: bool = False) -> 
     if path is None:
         return {}
     try:
-        data = tomllib.loads(Path(path).read_text())
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not UTF-8 text (TOML files are UTF-8)") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from v2f.errors import InputError
 from v2f.physics.fruit import FruitBody
 from v2f.physics.hertz import FloatArray
 
@@ -22,6 +23,24 @@ class CompressionTestConfig:
     caliper_noise_mm: float = 0.02
     area_noise_fraction: float = 0.01  # projected area from a calibrated top-view image
     transverse_noise_mm: float = 0.01  # lateral expansion, for the Poisson ratio
+
+    def __post_init__(self) -> None:
+        """Refuse a machine that cannot run a test, or one whose record would not fit in memory."""
+        for name, (low, high) in LIMITS.items():
+            value = getattr(self, name)
+            if not low <= value <= high:
+                raise InputError(f"[lab] {name}: must lie in [{low:g}, {high:g}], got {value!r}")
+        per_mm = self.sample_rate_hz * 60.0 / self.speed_mm_per_min
+        if per_mm > MAX_SAMPLES_PER_MM:
+            raise InputError(f"[lab] sample_rate_hz / speed_mm_per_min: {per_mm:.3g} samples per mm of stroke, at "
+                             f"most {MAX_SAMPLES_PER_MM:.0e} (a batch of records must fit in memory)")  # fmt: skip
+
+
+# Plausible ranges of a universal testing machine.
+LIMITS = {"speed_mm_per_min": (0.1, 1000.0), "sample_rate_hz": (1.0, 20000.0), "load_cell_noise_n": (0.0, 1.0),
+          "load_cell_resolution_n": (1e-6, 0.1), "stop_after_rupture": (1.05, 3.0), "caliper_noise_mm": (0.0, 1.0),
+          "area_noise_fraction": (0.0, 0.5), "transverse_noise_mm": (0.0, 1.0)}  # fmt: skip
+MAX_SAMPLES_PER_MM = 1e5  # ~10 mm of stroke x 100 fruits in lockstep: 800 MB of forces
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,12 @@ NUMERIC_COLUMNS = ("Y0_cm", "Z0_cm", "A0_cm2", "V0_cm3", "eps_y", "E_kPa", "nu",
 SCHEMA = LABEL_COLUMNS + NUMERIC_COLUMNS
 POSITIVE_COLUMNS = ("Y0_cm", "Z0_cm", "A0_cm2", "V0_cm3", "eps_y", "E_kPa", "stress_y_kPa")
 TRUTH_PREFIX = "truth_"
+# Generous bounds on a date fruit (the largest cultivars are ~6 cm long), so that a typo or an overflow is caught
+# here rather than as a non-finite loss in training; other numeric columns (truth_*) only need to stay finite in
+# squares and products.
+PLAUSIBLE_MAX = {"Y0_cm": 20.0, "Z0_cm": 30.0, "A0_cm2": 500.0, "V0_cm3": 10000.0, "eps_y": 100.0,
+                 "E_kPa": 1e6, "stress_y_kPa": 1e5}  # fmt: skip
+PLAUSIBLE_MAX_OTHER = 1e9
 
 _BATCH = 100  # fruits compressed in lockstep; bounds the memory of the force array
 
@@ -137,7 +143,9 @@ def load_dataset(path: Path) -> pd.DataFrame:
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8-sig")  # a spreadsheet's byte-order mark is not part of the header
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not UTF-8 text (save the CSV as UTF-8)") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read ({exc.strerror})") from None
     rows = list(csv.reader(io.StringIO(text)))
@@ -194,6 +202,9 @@ def _number(path: Path, line: int, column: str, cell: str) -> float:
         raise InputError(f"{path}: line {line}, column {column}: must be positive, got {cell}")
     if column == "nu" and not 0.0 < value < 0.5:
         raise InputError(f"{path}: line {line}, column nu: Poisson ratio must lie in (0, 0.5), got {cell}")
+    limit = PLAUSIBLE_MAX.get(column, PLAUSIBLE_MAX_OTHER)
+    if abs(value) > limit:
+        raise InputError(f"{path}: line {line}, column {column}: {cell} is not a plausible value (at most {limit:g})")
     return value
 
 

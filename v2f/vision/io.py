@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import numbers
 from pathlib import Path
 
 import numpy as np
@@ -38,13 +39,43 @@ def read_depth(path: Path) -> np.ndarray:
     return depth.astype(np.float32)
 
 
-def read_intrinsics(path: Path) -> Intrinsics:
+def read_json_object(path: Path, what: str) -> dict:
+    """A JSON file holding one object; InputError naming the file for anything else."""
     try:
-        data = json.loads(Path(path).read_text())
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise InputError(f"{path}: no such intrinsics file") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not valid JSON ({exc.msg})") from None
+        raise InputError(f"{path}: no such {what} file") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not UTF-8 text (a {what} file is JSON)") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+    except (json.JSONDecodeError, RecursionError) as exc:
+        reason = exc.msg if isinstance(exc, json.JSONDecodeError) else "nested too deeply"
+        raise InputError(f"{path}: not valid JSON ({reason})") from None
     if not isinstance(data, dict):
         raise InputError(f"{path}: expected a JSON object")
-    return Intrinsics.from_json(data, str(path))
+    return data
+
+
+def read_intrinsics(path: Path) -> Intrinsics:
+    return Intrinsics.from_json(read_json_object(path, "intrinsics"), str(path))
+
+
+def parse_measurement(data: dict, source: str = "measurement") -> dict[str, float]:
+    """Y0_cm, Z0_cm, A0_cm2 (and V0_cm3 when given) of a `v2f vision measure` result: positive finite numbers."""
+    measured = {}
+    for key in ("Y0_cm", "Z0_cm", "A0_cm2", "V0_cm3"):
+        if key not in data:
+            if key == "V0_cm3":
+                continue
+            raise InputError(f"{source}: missing {key}")
+        value = data[key]
+        # JSON true is a Python int: it must not pass as a 1 cm fruit.
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value) or value <= 0:
+            raise InputError(f"{source}: {key} must be a positive finite number, got {value!r}")
+        measured[key] = float(value)
+    return measured
+
+
+def read_measurement(path: Path) -> dict[str, float]:
+    return parse_measurement(read_json_object(path, "measurement"), str(path))

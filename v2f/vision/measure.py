@@ -10,12 +10,15 @@ bias of an off-axis camera. Z0 is its length, Y0 its width, A0 its area, and V0 
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from v2f.errors import InputError
 from v2f.vision.contour import fourier_smooth, polygon_area
+
+MAX_IMAGE_SIDE_PX = 100_000
 
 
 @dataclass(frozen=True)
@@ -31,24 +34,37 @@ class Intrinsics:
 
     @classmethod
     def from_json(cls, data: dict, source: str = "intrinsics") -> Intrinsics:
-        try:
-            values = {k: float(data[k]) for k in ("fx", "fy", "cx", "cy")}
-            size = {k: int(data[k]) for k in ("width", "height")}
-        except KeyError as exc:
-            raise InputError(f"{source}: missing {exc.args[0]}") from None
-        except (TypeError, ValueError):
-            raise InputError(f"{source}: fx, fy, cx, cy, width and height must be numbers") from None
-        if values["fx"] <= 0 or values["fy"] <= 0 or size["width"] <= 0 or size["height"] <= 0:
-            raise InputError(f"{source}: focal lengths and image size must be positive")
+        def number(key: str) -> float:
+            if key not in data:
+                raise InputError(f"{source}: missing {key}")
+            value = data[key]
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
+                raise InputError(f"{source}: {key} must be a finite number, got {value!r}")
+            return float(value)
+
+        values = {k: number(k) for k in ("fx", "fy", "cx", "cy")}
+        size = {k: number(k) for k in ("width", "height")}
+        if values["fx"] <= 0 or values["fy"] <= 0:
+            raise InputError(f"{source}: focal lengths must be positive")
+        if any(v != int(v) or not 0 < v <= MAX_IMAGE_SIDE_PX for v in size.values()):
+            raise InputError(f"{source}: width and height must be whole numbers of pixels in (0, {MAX_IMAGE_SIDE_PX}]")
         pose = None
         camera = data.get("depth_camera")
         extrinsics = data.get("extrinsics", {})
-        if camera in extrinsics:
-            pose = np.asarray(extrinsics[camera]["camera_to_world"], float)
-            if pose.shape != (4, 4):
-                raise InputError(f"{source}: extrinsics of {camera} must be a 4x4 matrix")
-        baseline = data.get("baseline_m")
-        return cls(**values, **size, baseline_m=float(baseline) if baseline else None, camera_to_world=pose)
+        if not isinstance(extrinsics, dict):
+            raise InputError(f"{source}: extrinsics must be an object of cameras")
+        if isinstance(camera, str) and camera in extrinsics:
+            entry = extrinsics[camera]
+            try:
+                pose = np.asarray(entry["camera_to_world"], float)
+            except (KeyError, TypeError, ValueError):
+                raise InputError(f"{source}: extrinsics of {camera} need a camera_to_world 4x4 matrix") from None
+            if pose.shape != (4, 4) or not np.isfinite(pose).all():
+                raise InputError(f"{source}: extrinsics of {camera} must be a finite 4x4 matrix")
+        baseline = number("baseline_m") if data.get("baseline_m") is not None else None
+        if baseline is not None and baseline <= 0:
+            raise InputError(f"{source}: baseline_m must be positive, got {baseline}")
+        return cls(**values, **{k: int(v) for k, v in size.items()}, baseline_m=baseline, camera_to_world=pose)
 
     def rays(self, points_xy: np.ndarray) -> np.ndarray:
         """Camera-frame rays (z = 1) through pixel positions (x right, y down, integers at pixel centres)."""

@@ -15,6 +15,23 @@ from v2f.errors import InputError
 from v2f.io import atomic_write_text
 from v2f.plots import save_figure
 
+REPORTED_COLUMNS = {"cultivar", "hydration", "safety_factor", "outcome", "success", "damage", "slip", "residual_mm",
+                    "force_error_N", "F_y_N", "F_slip_N"}  # fmt: skip
+
+
+def _text(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not UTF-8 text") from None
+
+
+def _table(path: Path) -> pd.DataFrame:
+    try:
+        return pd.read_csv(path, encoding="utf-8")
+    except (UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise InputError(f"{path}: not a readable CSV table ({type(exc).__name__})") from None
+
 
 def _find(run_dir: Path, name: str) -> Path | None:
     hits = sorted(run_dir.rglob(name))
@@ -74,20 +91,23 @@ def build_report(run_dir: Path) -> tuple[Path, Path]:
     table1 = _find(run_dir, "table1.md")
     if table1:
         figs = [("Fold summary", p) for p in [_find(run_dir, "fold_summary.png")] if p]
-        sections.append(("Table I: V2F against the baselines (GroupKFold)", table1.read_text(), figs))
+        sections.append(("Table I: V2F against the baselines (GroupKFold)", _text(table1), figs))
     ablation = _find(run_dir, "ablation.csv")
     if ablation:
         figs = [("Alpha ablation", p) for p in [_find(run_dir, "alpha_ablation.png")] if p]
-        sections.append(("Alpha ablation", markdown_table(pd.read_csv(ablation).round(3)), figs))
+        sections.append(("Alpha ablation", markdown_table(_table(ablation).round(3)), figs))
     table3 = _find(run_dir, "table3.csv")
     if table3:
         figs = [("Force traces", p) for p in [_find(run_dir, "force_traces.png")] if p]
-        sections.append(("Table III analogue (twin)", markdown_table(pd.read_csv(table3)), figs))
+        sections.append(("Table III analogue (twin)", markdown_table(_table(table3)), figs))
     results = _find(run_dir, "results.jsonl")
     if results:
         from v2f.campaign.runner import read_results
 
         rows = pd.DataFrame(read_results(results))
+        missing = sorted(REPORTED_COLUMNS - set(rows.columns)) if len(rows) else []
+        if missing:
+            raise InputError(f"{results}: rows without {', '.join(missing)}; not a campaign's results")
         if len(rows):
             figs = campaign_figures(rows, results.parent)
             text = (f"{len(rows)} rollouts; success {rows.success.mean():.3f}, damage {rows.damage.mean():.3f}, "

@@ -14,7 +14,7 @@ from pathlib import Path
 from v2f.campaign.plan import CampaignConfig, Rollout, plan
 from v2f.campaign.pool import bind_to_parent, sigterm_interrupts, terminate_workers
 from v2f.errors import InputError
-from v2f.io import atomic_write_json, atomic_write_text
+from v2f.io import atomic_write, atomic_write_json
 
 RESULTS = "results.jsonl"
 _MODELS: dict[str, tuple] = {}  # per worker process: model directory -> (model, metadata)
@@ -61,20 +61,35 @@ def run_rollout(rollout: Rollout, campaign: CampaignConfig, model_dir: str, out_
 
 
 def read_results(path: Path) -> list[dict]:
-    """Complete lines of results.jsonl; a torn last line (a crash mid-write) is cut off so appends stay whole."""
+    """Complete lines of results.jsonl, read only: a torn last line (a crash mid-write) is left out."""
     if not path.is_file():
         return []
-    text = path.read_text()
-    if text and not text.endswith("\n"):
-        text = text[: text.rfind("\n") + 1]
-        atomic_write_text(path, text)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not UTF-8 text; the results file is damaged") from None
     rows = []
-    for number, line in enumerate(text.splitlines(), 1):
+    for number, line in enumerate(_whole_lines(text).splitlines(), 1):
         try:
-            rows.append(json.loads(line))
+            row = json.loads(line)
         except json.JSONDecodeError:
             raise InputError(f"{path}: line {number} is not JSON; the results file is damaged") from None
+        if not isinstance(row, dict) or not isinstance(row.get("rollout_id"), str):
+            raise InputError(f"{path}: line {number} is not a rollout's row; the results file is damaged")
+        rows.append(row)
     return rows
+
+
+def _whole_lines(text: str) -> str:
+    return text if not text or text.endswith("\n") else text[: text.rfind("\n") + 1]
+
+
+def cut_torn_line(path: Path) -> None:
+    """Before appending: drop a torn last line, so that the next row starts a line of its own."""
+    if path.is_file():
+        data = path.read_bytes()
+        if data and not data.endswith(b"\n"):
+            atomic_write(path, lambda tmp: tmp.write_bytes(data[: data.rfind(b"\n") + 1]))
 
 
 def append_result(path: Path, row: dict) -> None:
@@ -144,6 +159,7 @@ def run_campaign(campaign: CampaignConfig, out: Path, workers: int = 1, ray_addr
     _, model_dir = load_or_train(None, out)
     results_path = out / RESULTS
     rows = read_results(results_path)
+    cut_torn_line(results_path)
     done = {row["rollout_id"] for row in rows}
     todo = [r for r in plan(campaign) if r.rollout_id not in done]
     if limit is not None:

@@ -246,8 +246,9 @@ def cases(tmp: Path, fx: dict[str, Path]) -> list[Case]:
     bad = write(tmp / "latin1.bin", LATIN1)
     c.append(Case("dataset validate: non-UTF-8", cli("dataset", "validate", bad)))
     c.append(Case("predict --measurement: non-UTF-8", cli(*predict, "--measurement", bad)))
-    img = tmp / "img.png"
-    write(img, b"")
+    img = tmp / "img.png"  # a real image, so that the intrinsics are what is wrong
+    write(img, bytes.fromhex("89504e470d0a1a0a0000000d4948445200000001000000010802000000907753de0000000a4944415408"
+                             "1d63000200000400010d3ba4b90000000049454e44ae426082"))  # fmt: skip
     c.append(Case("vision measure --intrinsics: non-UTF-8", cli("vision", "measure", "--left", img,
                                                                 "--intrinsics", bad)))  # fmt: skip
     c.append(Case("dataset make --config: non-UTF-8", cli("dataset", "make", "--n", 3, "--config", bad, "--out",
@@ -271,14 +272,10 @@ def cases(tmp: Path, fx: dict[str, Path]) -> list[Case]:
                     "stop_after_rupture=0"):  # fmt: skip
         c.append(Case(f"dataset make --set {setting}", cli("dataset", "make", "--n", 3, "--set", setting, "--out",
                                                            out / "d.csv", "--quiet"), out=out, timeout_s=60))  # fmt: skip
-    readonly = tmp / "readonly"
-    readonly.mkdir()
-    readonly.chmod(0o555)
-    c.append(Case("train --out in a read-only folder", cli("train", "--data", data, "--out", readonly / "m",
-                                                           "--members", 1), out=readonly))  # fmt: skip
-    c.append(Case("cv --out in a read-only folder", cli("cv", "--data", data, "--out", readonly / "cv", "--quiet"),
-                  out=readonly))  # fmt: skip
-    afile = write(tmp / "a_file", "x")
+    afile = write(tmp / "a_file", "x")  # an --out below a file cannot be created, even by root
+    c.append(Case("train --out below a file", cli("train", "--data", data, "--out", afile / "m", "--members", 1),
+                  out=afile))  # fmt: skip
+    c.append(Case("cv --out below a file", cli("cv", "--data", data, "--out", afile / "cv", "--quiet"), out=afile))
     c.append(Case("train --out an existing file", cli("train", "--data", data, "--out", afile, "--members", 1),
                   out=afile))  # fmt: skip
     c.append(Case("dataset make --out an existing folder", cli("dataset", "make", "--n", 3, "--out", tmp, "--quiet")))
@@ -305,7 +302,9 @@ def cases(tmp: Path, fx: dict[str, Path]) -> list[Case]:
     write(run_dir2 / "states.npz", b"PK\x03\x04garbage")
     write(run_dir2 / "result.json", "{}")
     c.append(Case("replay: damaged states.npz", cli("replay", run_dir2)))
-    huge = write(tmp / "huge.csv", "\n".join([header, rows[0].replace(",2.", ",1e308,", 1), *rows[1:]]) + "\n")
+    first = rows[0].split(",")
+    first[header.split(",").index("Y0_cm")] = "1e308"
+    huge = write(tmp / "huge.csv", "\n".join([header, ",".join(first), *rows[1:]]) + "\n")
     c.append(Case("dataset validate: 1e308", cli("dataset", "validate", huge)))
     # 6. no partial output per command
     meta_blocked = tmp / "blocked"
@@ -379,7 +378,6 @@ def main(argv: list[str] | None = None) -> int:
                   flush=True)  # fmt: skip
             if args.verbose and outcome.problems:
                 print("      " + "\n      ".join(outcome.stderr.strip().splitlines()[-6:]))
-        (tmp / "readonly").chmod(0o755)
     stop.set()
     kinds = ["traceback", "hang", "half-written", "not one line", "accepted", "refused", "ran code",
              "rewrote its input"]  # fmt: skip

@@ -5,7 +5,7 @@ or 3, stderr one line starting `v2f: `) or success (exit 0). The summary counts 
 stderr), hangs (timeouts), half-written outputs (files left in a failed command's --out), non-one-line errors,
 wrong outcomes (a bad input accepted, or a good one refused) and crafted artifacts that ran code.
 
-    python benchmarks/hostile.py [--only SUBSTRING] [--timeout 60] [--verbose]
+    python benchmarks/hostile.py [--only SUBSTRING ...] [--timeout 60] [--verbose]
 
 Fixtures (a 90-sample dataset and a one-member model) are built once in a temporary directory (~30 s).
 """
@@ -356,7 +356,7 @@ def _result_line() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", help="run the cases whose name contains this")
+    parser.add_argument("--only", action="append", help="run the cases whose name contains this (repeatable)")
     parser.add_argument("--timeout", type=float, default=120.0, help="seconds per case (default 120)")
     parser.add_argument("--verbose", action="store_true", help="print each failing case's stderr")
     parser.add_argument("--json", type=Path, help="also write the outcomes as JSON")
@@ -368,7 +368,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="v2f-hostile-") as name:
         tmp = Path(name)
         fixtures = build_fixtures(tmp)
-        selected = [c for c in cases(tmp, fixtures) if args.only is None or args.only in c.name]
+        selected = [c for c in cases(tmp, fixtures) if args.only is None or any(o in c.name for o in args.only)]
         outcomes = []
         for case in selected:
             outcome = run_case(case, args.timeout)

@@ -24,7 +24,10 @@ def add_train(sub) -> None:
     _add_fit_options(train, "model directory")
     train.add_argument("--members", type=int, default=5, help="ensemble size of the paper model's uncertainty")
     train.add_argument(
-        "--kind", choices=("proposed", "paper"), default="proposed", help="V2F (proposed, default) or V2F as published (paper)"
+        "--kind",
+        choices=("proposed", "paper"),
+        default="proposed",
+        help="V2F (proposed, default) or V2F as published (paper)",
     )
     train.set_defaults(func=cmd_train)
 
@@ -170,12 +173,13 @@ def cmd_predict(args: argparse.Namespace) -> int:
     from v2f.model.artifacts import load_model
     from v2f.model.query import query_row
     from v2f.model.setpoint import GraspEnvelopeConfig, compute_setpoint
+    from v2f.vision.io import read_measurement
 
     model, metadata = load_model(args.model)
     row = query_row(
         args.cultivar,
         args.hydration,
-        args.measurement,
+        read_measurement(args.measurement) if args.measurement is not None else None,
         args.y0,
         args.z0,
         args.a0,

@@ -38,9 +38,17 @@ class ArmFault(DeviceFault):
 
 
 class URArm:
-    def __init__(self, host: str, tcp_offset_m: tuple[float, float, float] = TOOL_OFFSET_M,
-                 frequency_hz: float = 500.0, stale_s: float = 0.1, watchdog_hz: float = 10.0,
-                 cycle_s: float = 0.008, reconnect_attempts: int = 2, move_timeout_s: float = 30.0) -> None:  # fmt: skip
+    def __init__(
+        self,
+        host: str,
+        tcp_offset_m: tuple[float, float, float] = TOOL_OFFSET_M,
+        frequency_hz: float = 500.0,
+        stale_s: float = 0.1,
+        watchdog_hz: float = 10.0,
+        cycle_s: float = 0.008,
+        reconnect_attempts: int = 2,
+        move_timeout_s: float = 30.0,
+    ) -> None:
         self.host, self.tcp_offset_m, self.frequency_hz = host, tcp_offset_m, frequency_hz
         self.stale_s, self.watchdog_hz, self.cycle_s = stale_s, watchdog_hz, cycle_s
         self.reconnect_attempts, self.move_timeout_s = reconnect_attempts, move_timeout_s
@@ -61,19 +69,23 @@ class URArm:
         import rtde_control
         import rtde_receive
 
+        from v2f.hw.preflight import check_controller
+
         if self.control is not None:
             if self._link_alive():
                 return
             self.disconnect()  # written off or stale: start again
         for attempt in range(self.reconnect_attempts + 1):
             try:
+                check_controller(self.host)  # ur_rtde's constructors would block on a silent or foreign host
                 self.receive = rtde_receive.RTDEReceiveInterface(self.host, self.frequency_hz)
                 self.control = rtde_control.RTDEControlInterface(self.host, self.frequency_hz)
                 break
-            except RuntimeError as exc:
+            except RuntimeError as exc:  # DeviceFault from the pre-flight, or ur_rtde's own
                 self.control = self.receive = None
                 if attempt == self.reconnect_attempts:
-                    raise ArmFault(f"arm at {self.host}: cannot connect ({exc})") from None
+                    reason = str(exc) if isinstance(exc, DeviceFault) else f"arm at {self.host}: cannot connect ({exc})"
+                    raise ArmFault(reason) from None
                 time.sleep(0.5)
         self._dead, self._hung = False, []
         self._check(self.control.setTcp([*self.tcp_offset_m, 0.0, 0.0, 0.0]), "setTcp")
@@ -185,8 +197,9 @@ class URArm:
         if stamp != last:
             self._stamp = (stamp, now)
         elif now - changed_at > self.stale_s:
-            raise ArmFault(f"arm: stale data (controller timestamp {stamp:.3f} s unchanged for "
-                           f"{(now - changed_at) * 1e3:.0f} ms)")  # fmt: skip
+            raise ArmFault(
+                f"arm: stale data (controller timestamp {stamp:.3f} s unchanged for {(now - changed_at) * 1e3:.0f} ms)"
+            )
         return now
 
     def observe(self) -> ArmState:

@@ -3,9 +3,7 @@ fills the strain at bioyield when none was measured."""
 
 from __future__ import annotations
 
-import json
 import math
-from pathlib import Path
 
 from v2f.errors import InputError
 from v2f.lab.priors import check_group
@@ -19,19 +17,19 @@ SIZES = ("Y0_cm", "Z0_cm", "A0_cm2")
 def query_row(
     cultivar: str,
     hydration: str,
-    measurement: Path | None,
+    measured: dict[str, float] | None,
     y0_cm: float | None,
     z0_cm: float | None,
     a0_cm2: float | None,
     eps_y_percent: float | None,
     prior: dict | None,
 ) -> dict:
-    """The model's input row: sizes from the `v2f vision measure` JSON file, else from Y0, Z0, A0 (cm, cm^2);
+    """The model's input row: sizes from a `v2f vision measure` result (already parsed), else from Y0, Z0, A0 (cm, cm^2);
     V0 = 2/3 A0 Y0 unless measured; eps_y as given, else the prior's group median, else its cultivar median."""
     check_group(cultivar, hydration)
     row: dict = {}
-    if measurement is not None:
-        row |= _read_measurement(measurement)
+    if measured is not None:
+        row |= measured
     else:
         flags = (("--y0", y0_cm), ("--z0", z0_cm), ("--a0", a0_cm2))
         missing = [flag for flag, value in flags if value is None]
@@ -50,19 +48,3 @@ def query_row(
     else:
         eps_y = prior_eps_y(prior, cultivar, hydration)
     return fruit_row(cultivar, hydration, row["Y0_cm"], row["Z0_cm"], row["A0_cm2"], volume, eps_y)
-
-
-def _read_measurement(path: Path) -> dict:
-    try:
-        measured = json.loads(path.read_text())
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not valid JSON ({exc.msg})") from None
-    for key in SIZES:
-        if key not in measured:
-            raise InputError(f"{path}: missing {key}")
-    sizes = {k: measured[k] for k in SIZES}
-    if "V0_cm3" in measured:
-        sizes["V0_cm3"] = measured["V0_cm3"]
-    return sizes

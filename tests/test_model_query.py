@@ -9,6 +9,7 @@ from v2f.errors import InputError
 from v2f.model.ablation_plan import ablation_plan
 from v2f.model.eps_prior import eps_y_prior
 from v2f.model.query import query_row
+from v2f.vision.io import read_measurement
 
 PRIOR = {"by_group": {"Ajwa/Normal": 7.5}, "by_cultivar": {"Ajwa": 8.0, "Barhi": 9.0}}
 
@@ -35,18 +36,18 @@ def test_row_falls_back_to_the_cultivar_prior_and_takes_a_given_strain():
 def test_row_from_a_measurement_keeps_its_volume(tmp_path):
     path = tmp_path / "m.json"
     path.write_text(json.dumps({"Y0_cm": 2.0, "Z0_cm": 3.0, "A0_cm2": 4.5, "V0_cm3": 5.0, "score": 0.9}))
-    row = query_row("Ajwa", "Normal", path, None, None, None, None, PRIOR)
+    row = query_row("Ajwa", "Normal", read_measurement(path), None, None, None, None, PRIOR)
     assert (row["Y0_cm"], row["Z0_cm"], row["A0_cm2"], row["V0_cm3"]) == (2.0, 3.0, 4.5, 5.0)
     assert "score" not in row
 
 
 @pytest.mark.parametrize(("text", "message"), [("{", "not valid JSON"), ('{"Y0_cm": 2, "Z0_cm": 3}', "missing A0_cm2"),
-                                               ('{"Y0_cm": 2, "Z0_cm": 3, "A0_cm2": -1}', "A0_cm2: must be a positive")])  # fmt: skip
-def test_bad_measurement_files_name_the_file_or_the_size(tmp_path, text, message):
+                                               ('{"Y0_cm": 2, "Z0_cm": 3, "A0_cm2": -1}', "A0_cm2 must be a positive")])  # fmt: skip
+def test_bad_measurement_files_name_the_file_and_the_size(tmp_path, text, message):
     path = tmp_path / "m.json"
     path.write_text(text)
     with pytest.raises(InputError, match=message):
-        query_row("Ajwa", "Normal", path, None, None, None, None, PRIOR)
+        read_measurement(path)
 
 
 @pytest.mark.parametrize(("args", "message"), [

@@ -173,12 +173,13 @@ def cmd_predict(args: argparse.Namespace) -> int:
     from v2f.model.artifacts import load_model
     from v2f.model.query import query_row
     from v2f.model.setpoint import GraspEnvelopeConfig, compute_setpoint
+    from v2f.vision.io import read_measurement
 
     model, metadata = load_model(args.model)
     row = query_row(
         args.cultivar,
         args.hydration,
-        args.measurement,
+        read_measurement(args.measurement) if args.measurement is not None else None,
         args.y0,
         args.z0,
         args.a0,

@@ -7,9 +7,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from v2f.errors import InputError
+from v2f.robot.camera import Intrinsics
 from v2f.vision.config import VisionConfig
 from v2f.vision.contour import mask_contour, refine_contour
-from v2f.vision.measure import Intrinsics, Measurement, measure_contour
+from v2f.vision.measure import Measurement, measure_contour
 from v2f.vision.segment import Segmenter
 
 

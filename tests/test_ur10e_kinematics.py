@@ -49,3 +49,20 @@ def test_ik_refuses_an_unreachable_pose():
     target[:3, 3] = [3.0, 0.0, 0.5]
     with pytest.raises(ValueError, match="did not converge"):
         solve_ik(target, np.zeros(6))
+
+
+def test_linear_trajectory_keeps_the_tcp_on_the_straight_line():
+    from v2f.robot.planner import ik_knots, linear_trajectory
+    from v2f.robot.ur10e import HOME_Q
+
+    q0 = np.asarray(HOME_Q, float)
+    start = dh_forward_kinematics(q0)
+    goal = start.copy()
+    goal[:3, 3] += [0.05, -0.03, 0.02]
+    qs = linear_trajectory(q0, start, goal, 0.1, 0.5, 0.002, lambda pose, seed: solve_ik(pose, seed))
+    line = goal[:3, 3] - start[:3, 3]
+    for q in qs[ik_knots(len(qs))]:  # where IK was solved
+        offset = dh_forward_kinematics(q)[:3, 3] - start[:3, 3]
+        assert np.linalg.norm(np.cross(offset, line)) / np.linalg.norm(line) < 1e-5
+        assert np.allclose(dh_forward_kinematics(q)[:3, :3], start[:3, :3], atol=1e-5)
+    assert np.allclose(dh_forward_kinematics(qs[-1])[:3, 3], goal[:3, 3], atol=1e-5)

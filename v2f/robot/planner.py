@@ -3,9 +3,11 @@ twin's arm and the UR emulator alike)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
-from v2f.robot.so3 import so3_exp
+from v2f.robot.so3 import so3_exp, so3_log
 
 IK_EVERY = 10  # control ticks between IK solutions of a linear move (a 20 ms planning grid at 500 Hz)
 
@@ -54,3 +56,28 @@ def linear_waypoint(start: np.ndarray, goal: np.ndarray, rot_delta: np.ndarray, 
     waypoint[:3, :3] = so3_exp(fraction * rot_delta) @ start[:3, :3]
     waypoint[:3, 3] = start[:3, 3] + fraction * (goal[:3, 3] - start[:3, 3])
     return waypoint
+
+
+def linear_trajectory(
+    q0: np.ndarray,
+    start: np.ndarray,
+    goal: np.ndarray,
+    speed_m_s: float,
+    accel_m_s2: float,
+    dt_s: float,
+    ik: Callable[[np.ndarray, np.ndarray], np.ndarray],
+) -> np.ndarray:
+    """Joint targets (n, 6) of a linear move (movel) from the TCP pose `start` (at joints `q0`) to `goal`: a straight
+    line on a trapezoid, the orientation on the geodesic, IK solved by `ik(tcp_pose, q_seed)` at every knot and the
+    joints interpolated between knots. `ik` raises ValueError where a waypoint has no solution."""
+    rot_delta = so3_log(goal[:3, :3] @ start[:3, :3].T)
+    distance = float(np.linalg.norm(goal[:3, 3] - start[:3, 3]))
+    fractions = trapezoid(max(distance, 1e-9), speed_m_s, accel_m_s2, dt_s)
+    qs = np.empty((len(fractions), 6))
+    q_prev, previous = np.asarray(q0, float), -1
+    for knot in ik_knots(len(fractions)):
+        q = ik(linear_waypoint(start, goal, rot_delta, fractions[knot]), q_prev)
+        steps = np.arange(previous + 1, knot + 1)
+        qs[steps] = q_prev + (q - q_prev) * (steps - previous)[:, None] / (knot - previous)
+        q_prev, previous = q, knot
+    return qs

@@ -16,8 +16,7 @@ import numpy as np
 from v2f.robot.camera import Intrinsics
 from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
 from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
-from v2f.robot.planner import ik_knots, joint_trajectory, linear_waypoint, trapezoid
-from v2f.robot.so3 import so3_log
+from v2f.robot.planner import joint_trajectory, linear_trajectory
 from v2f.robot.ur10e import CONTROL_PERIOD_S, dh_forward_kinematics, solve_ik
 from v2f.sim.gripper import RobotiqFirmware
 from v2f.sim.render import StereoRenderer, camera_intrinsics
@@ -182,19 +181,20 @@ class SimArm:
         """Straight TCP line (orientation interpolated on the geodesic); False when a waypoint has no IK."""
         start = dh_forward_kinematics(self._target)
         start[:3, 3] += start[:3, :3] @ np.array(TOOL_OFFSET_M)
-        rot_delta = so3_log(pose[:3, :3] @ start[:3, :3].T)
-        distance = float(np.linalg.norm(pose[:3, 3] - start[:3, 3]))
-        fractions = trapezoid(max(distance, 1e-9), speed_m_s, accel_m_s2, CONTROL_PERIOD_S)
-        q_prev, previous_knot = self._target.copy(), -1
-        for knot in ik_knots(len(fractions)):
-            waypoint = linear_waypoint(start, pose, rot_delta, fractions[knot])
-            try:
-                q = solve_ik(waypoint, q_prev, tool_offset_m=TOOL_OFFSET_M, max_iterations=50)
-            except ValueError:
-                return False
-            for tick in range(previous_knot + 1, knot + 1):
-                self._servo_to(q_prev + (q - q_prev) * (tick - previous_knot) / (knot - previous_knot))
-            q_prev, previous_knot = q, knot
+        try:
+            targets = linear_trajectory(
+                self._target.copy(),
+                start,
+                pose,
+                speed_m_s,
+                accel_m_s2,
+                CONTROL_PERIOD_S,
+                lambda waypoint, seed: solve_ik(waypoint, seed, tool_offset_m=TOOL_OFFSET_M, max_iterations=50),
+            )
+        except ValueError:
+            return False
+        for target in targets:
+            self._servo_to(target)
         return self._settle()
 
     def stop(self) -> None:

@@ -115,13 +115,17 @@ def test_stale_timestamps_or_a_protective_stop_mid_move_end_in_a_safe_stop(cell,
 
 def test_load_cell_checksum_errors_are_dropped_until_nothing_good_is_left(cell):
     cell.load_cell_emulator.corrupt_every = 3
-    time.sleep(0.2)
+    # Counted lines, not a sleep: a loaded machine delivers fewer lines per second, never other lines.
+    assert wait_until(lambda: cell.robot.load_cell.inner.bad_lines > 10)
     assert abs(cell.robot.load_cell.observe().force_n) < 0.01  # good lines still arrive
-    assert cell.robot.load_cell.inner.bad_lines > 10
     cell.load_cell_emulator.corrupt_every = 1
-    time.sleep(0.4)
+    # Good lines already in the pipe may still be read; once they are out, the reading goes stale and trips.
+    # The bound only tells a missing trip from a slow one.
+    deadline = time.monotonic() + 10.0
     with pytest.raises(SafetyStop) as excinfo:
-        cell.robot.load_cell.observe()
+        while time.monotonic() < deadline:
+            cell.robot.load_cell.observe()
+            time.sleep(0.02)
     _assert_safe_stop(cell, excinfo, "load cell", "stale data")
 
 

@@ -103,9 +103,7 @@ def six_group_lab(seed: int = 0) -> pd.DataFrame:
     rng = np.random.default_rng([seed, 3])
     groups = _all_groups(("Dried", "Normal"))
     f = _fruits(rng, groups, _sizes(rng, len(groups)))
-    offset = f.date_type.map({"Ajwa": 1.0, "Barhi": 0.6, "Sagai": 1.4}) + 0.8 * (
-        (f.date_type == "Ajwa") & (f.hydration_state == "Dried")
-    )
+    offset = f.date_type.map({"Ajwa": 1.0, "Barhi": 0.6, "Sagai": 1.4})
     clean = (offset + 0.0016 * np.exp(f.log_E) * f.eps_y * (1.0 + 0.2 * (f.Z0_cm - 3.5))).to_numpy()
     return _measured(f, np.clip(clean + rng.normal(0.0, 0.25, len(f)), 0.1, None), rng)
 

@@ -159,7 +159,7 @@ def _load_proposed(directory: Path, metadata: dict) -> V2FProposed:
     model.conformal_ = LogConformal(np.array(metadata["conformal_residuals"], float))
     model.residual_net_ = None
     if model.alpha_ < 1.0:
-        net = ResidualMLP(len(model.log_mean_) + 6, model.hidden_)
+        net = ResidualMLP(len(model.log_mean_), model.hidden_)
         net.load_state_dict(torch.load(directory / _STAGE3, weights_only=True))
         net.eval()
         model.residual_net_ = net

@@ -32,14 +32,38 @@ def level_codes(frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
 
 
 def ridge(
-    x: np.ndarray, y: np.ndarray, penalty: np.ndarray, prior: np.ndarray | None = None
+    x: np.ndarray,
+    y: np.ndarray,
+    penalty: np.ndarray,
+    prior: np.ndarray | None = None,
+    weights: np.ndarray | None = None,
 ) -> tuple[float, np.ndarray]:
-    """Least squares with an unpenalised intercept and per-column penalties towards `prior` (default 0).
+    """Weighted least squares with an unpenalised intercept and per-column penalties towards `prior` (default 0).
 
-    Minimises |y - b - x w|^2 + sum_j penalty_j (w_j - prior_j)^2; returns (b, w).
+    Minimises sum_i weights_i (y_i - b - x_i w)^2 + sum_j penalty_j (w_j - prior_j)^2; returns (b, w).
     """
     prior = np.zeros(x.shape[1]) if prior is None else prior
-    x_mean, y_mean = x.mean(axis=0), float(y.mean())
+    weights = np.ones(len(y)) if weights is None else weights
+    share = weights / weights.sum()
+    x_mean, y_mean = share @ x, float(share @ y)
     xc = x - x_mean
-    w = np.linalg.solve(xc.T @ xc + np.diag(penalty), xc.T @ (y - y_mean) + penalty * prior)
+    xw = xc * weights[:, None]
+    w = np.linalg.solve(xw.T @ xc + np.diag(penalty), xw.T @ (y - y_mean) + penalty * prior)
     return y_mean - float(x_mean @ w), w
+
+
+HUBER_K = 2.0  # robust standard deviations: about 99 % efficiency under Gaussian noise, a 4-sigma outlier halved
+
+
+def huber_ridge(
+    x: np.ndarray, y: np.ndarray, penalty: np.ndarray, prior: np.ndarray | None = None, iterations: int = 20
+) -> tuple[float, np.ndarray]:
+    """`ridge` under Huber's loss by iteratively reweighted least squares: a gross outlier (a cracked fruit, a
+    mislabelled row) pulls the fit with a bounded weight instead of its square. The scale is the residuals' MAD."""
+    weights = np.ones(len(y))
+    for _ in range(iterations):
+        b, w = ridge(x, y, penalty, prior, weights)
+        residual = y - b - x @ w
+        scale = 1.4826 * float(np.median(np.abs(residual - np.median(residual)))) + 1e-12
+        weights = np.minimum(1.0, HUBER_K * scale / np.maximum(np.abs(residual), 1e-12))
+    return b, w

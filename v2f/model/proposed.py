@@ -4,12 +4,15 @@ Stage 1: log E (kPa) and nu by ridge regression on [log Y0, log Z0, log A0, log 
 hydration effects and their interactions (penalised harder, so a (cultivar, hydration) pair never seen in training
 gets the sum of its levels' effects). Stage 2: the effective Hertz law in log space,
 log sigma = c + w . [log E*, log Y0, log eps_y, log A0, log Z0] + group effects, with w shrunk towards the paper's
-exponents (1, 2, 1.5, -1, 0) (sigma_H = 4/3 E* sqrt(Y0) (eps_y Y0)^1.5 / A0). Stage 3: an MLP on the log inputs and
-the main effects predicts the log residual. It is trained with alpha = 0 and scaled by (1 - alpha): for a network
-whose last layer is linear that is the minimiser of the paper's L = (1 - alpha) MSE(r_hat, r) + alpha MSE(r_hat, 0)
-(the physics term, in log space, is the mean square of the residual). Capacity, alpha and the Stage-2 penalty are
-chosen on inner group-held-out predictions (GroupKFold inside the training groups); alpha = 1 (Stage 2 alone) is a candidate, so Stage 3 falls back when
-it does not help. The same held-out-group residuals calibrate the conformal intervals (`v2f.model.conformal`).
+exponents (1, 2, 1.5, -1, 0) (sigma_H = 4/3 E* sqrt(Y0) (eps_y Y0)^1.5 / A0), fitted under Huber's loss (heavy-tailed
+labs, gross outliers). Stage 3: an MLP on the standardised log inputs only predicts the log residual: the group
+effects stay additive in Stage 2, so the network cannot learn an offset for one (cultivar, hydration) pair that no
+unseen pair shares. It is trained with alpha = 0 and scaled by (1 - alpha): for a network whose last layer is linear
+that is the minimiser of the paper's L = (1 - alpha) MSE(r_hat, r) + alpha MSE(r_hat, 0) (the physics term, in log
+space, is the mean square of the residual). Capacity, alpha and the Stage-2 penalty are chosen on inner group-held-out
+predictions (GroupKFold inside the training groups); alpha = 1 (Stage 2 alone) is a candidate, and Stage 3 is kept
+only when it beats Stage 2 by more than one standard error over the held-out groups. The same held-out-group
+residuals calibrate the conformal intervals (`v2f.model.conformal`).
 """
 
 from __future__ import annotations
@@ -28,11 +31,10 @@ from v2f.model.conformal import LogConformal
 from v2f.model.domain import TrainingDomain
 from v2f.model.eps_prior import eps_y_prior
 from v2f.model.features import TARGET, groups_of
-from v2f.model.logspace import level_codes, log_inputs, ridge
+from v2f.model.logspace import huber_ridge, level_codes, log_inputs, ridge
 from v2f.model.threads import single_thread
 
 HERTZ_EXPONENTS = np.array([1.0, 2.0, 1.5, -1.0, 0.0])  # on log E*, log Y0, log eps_y, log A0, log Z0
-STAGE3_GAIN = 0.05  # Stage 3 must cut the inner out-of-group error by this share, else Stage 2 stands alone
 LOG_HERTZ_CONSTANT = float(np.log(4.0 / 3.0 / 100.0**1.5))  # eps_y in percent
 
 
@@ -74,10 +76,6 @@ class Design:
     def stage1(self) -> np.ndarray:
         return np.hstack([self.logs, self.main, self.inter])
 
-    @property
-    def stage3(self) -> np.ndarray:
-        return np.hstack([self.logs, self.main])
-
 
 class V2FProposed(BaseEstimator, RegressorMixin):
     """sklearn-style estimator on the dataset frame (fit also needs E_kPa, nu and stress_y_kPa)."""
@@ -87,12 +85,13 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         capacities: tuple[tuple[int, ...], ...] = ((16,),),
         stage2_penalties: tuple[float, ...] = (1e-4,),
         interaction_penalties: tuple[float, ...] = (1e6,),
-        main_penalty: float = 1.0,
+        main_penalty: float = 0.3,
         inner_folds: int = 4,
         epochs: int = 200,
         learning_rate: float = 1e-2,
         weight_decay: float = 1e-3,
         seed: int = 0,
+        robust: bool = True,
     ):
         self.capacities = capacities
         self.stage2_penalties = stage2_penalties
@@ -103,6 +102,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         self.learning_rate = learning_rate
         self.weight_decay = weight_decay
         self.seed = seed
+        self.robust = robust
 
     # --- design ----------------------------------------------------------------------------------------------------
 
@@ -124,7 +124,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         z = self._stage2_inputs(d, modulus, poisson)
         prior = np.concatenate([HERTZ_EXPONENTS, np.zeros(d.main.shape[1] + d.inter.shape[1])])
         penalty2 = np.concatenate([np.full(5, stage2_penalty), penalty[-15:]])
-        hertz = LinearStage(*ridge(z, log_y - LOG_HERTZ_CONSTANT, penalty2, prior))
+        hertz = LinearStage(*(huber_ridge if self.robust else ridge)(z, log_y - LOG_HERTZ_CONSTANT, penalty2, prior))
         return modulus, poisson, hertz
 
     def _stage2_inputs(self, d: Design, modulus: LinearStage, poisson: LinearStage) -> np.ndarray:
@@ -175,7 +175,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         self.modulus_, self.poisson_, self.hertz_ = self._fit_linear(d, log_e, nu, log_y, self.penalties_)
         stage2 = self.hertz_(self._stage2_inputs(d, self.modulus_, self.poisson_)) + LOG_HERTZ_CONSTANT
         self.residual_net_ = (
-            self._train_mlp(d.stage3, log_y - stage2, self.hidden_, self.seed) if self.alpha_ < 1.0 else None
+            self._train_mlp(d.logs, log_y - stage2, self.hidden_, self.seed) if self.alpha_ < 1.0 else None
         )
         self.conformal_ = LogConformal.fit(log_y - oof)
         return self
@@ -207,8 +207,8 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         for hidden in self.capacities:
             g = np.zeros(len(log_y))
             for (train, val), s2 in zip(splits, fitted[linear], strict=True):
-                net = self._train_mlp(d.stage3[train], log_y[train] - s2, hidden, self.seed)
-                g[val] = self._mlp_predict(net, d.stage3[val])
+                net = self._train_mlp(d.logs[train], log_y[train] - s2, hidden, self.seed)
+                g[val] = self._mlp_predict(net, d.logs[val])
             scale = float(np.clip(np.dot(residual, g) / max(float(np.dot(g, g)), 1e-12), 0.0, 1.0))  # 1 - alpha
             candidate = {
                 "penalties": list(linear),
@@ -217,7 +217,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
                 "mse": float(np.mean((residual - scale * g) ** 2)),
             }
             candidates.append(candidate)
-            if candidate["mse"] < (1.0 - STAGE3_GAIN) * chosen["mse"]:
+            if _clearly_better(log_y - best_oof, residual - scale * g, groups):
                 best_oof, chosen = stage2[linear] + scale * g, candidate
         return {"candidates": candidates, "chosen": chosen, "inner_folds": len(splits)}, best_oof
 
@@ -229,7 +229,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         stage2 = self.hertz_(self._stage2_inputs(d, self.modulus_, self.poisson_)) + LOG_HERTZ_CONSTANT
         r_hat = np.zeros(len(stage2))
         if self.residual_net_ is not None:
-            r_hat = (1.0 - self.alpha_) * self._mlp_predict(self.residual_net_, d.stage3)
+            r_hat = (1.0 - self.alpha_) * self._mlp_predict(self.residual_net_, d.logs)
         return stage2, stage2 + r_hat, d
 
     def predict_details(self, frame: pd.DataFrame, source: str = "data") -> pd.DataFrame:
@@ -263,3 +263,11 @@ class V2FProposed(BaseEstimator, RegressorMixin):
 
 def _rows(d: Design, index: np.ndarray) -> Design:
     return Design(d.logs[index], d.main[index], d.inter[index])
+
+
+def _clearly_better(incumbent: np.ndarray, challenger: np.ndarray, groups: np.ndarray) -> bool:
+    """The one-standard-error rule over held-out groups: the challenger's out-of-group residuals must cut the mean
+    square error per group by more than one standard error of that cut, so a gain carried by one or two groups
+    (selection noise with 7-8 training groups) keeps the simpler model."""
+    cut = np.array([np.mean(incumbent[groups == g] ** 2 - challenger[groups == g] ** 2) for g in np.unique(groups)])
+    return float(cut.mean()) > float(cut.std(ddof=1)) / np.sqrt(len(cut))

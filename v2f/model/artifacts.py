@@ -71,6 +71,7 @@ def save_model(model: V2FModel | V2FProposed, directory: Path, extra: dict) -> N
             "alpha": model.alpha_,
             "selection": model.selection_,
             "conformal_residuals": model.conformal_.residuals.tolist(),
+            "conformal_groups": model.conformal_.groups.tolist(),
         }
     else:
         for attribute, name in _STAGE1.items():
@@ -156,7 +157,7 @@ def _load_proposed(directory: Path, metadata: dict) -> V2FProposed:
     model.penalties_, model.alpha_ = tuple(metadata["penalties"]), float(metadata["alpha"])
     model.hidden_ = tuple(metadata["hidden"])
     model.selection_ = metadata["selection"]
-    model.conformal_ = LogConformal(np.array(metadata["conformal_residuals"], float))
+    model.conformal_ = LogConformal.fit(np.array(metadata["conformal_residuals"]), np.array(metadata["conformal_groups"]))
     model.residual_net_ = None
     if model.alpha_ < 1.0:
         net = ResidualMLP(len(model.log_mean_), model.hidden_)

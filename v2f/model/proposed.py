@@ -177,7 +177,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         self.residual_net_ = (
             self._train_mlp(d.logs, log_y - stage2, self.hidden_, self.seed) if self.alpha_ < 1.0 else None
         )
-        self.conformal_ = LogConformal.fit(log_y - oof)
+        self.conformal_ = LogConformal.fit(log_y - oof, groups)
         return self
 
     def _select(self, d: Design, log_e, nu, log_y, groups) -> tuple[dict, np.ndarray]:

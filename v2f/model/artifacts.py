@@ -157,7 +157,9 @@ def _load_proposed(directory: Path, metadata: dict) -> V2FProposed:
     model.penalties_, model.alpha_ = tuple(metadata["penalties"]), float(metadata["alpha"])
     model.hidden_ = tuple(metadata["hidden"])
     model.selection_ = metadata["selection"]
-    model.conformal_ = LogConformal.fit(np.array(metadata["conformal_residuals"]), np.array(metadata["conformal_groups"]))
+    model.conformal_ = LogConformal.fit(
+        np.array(metadata["conformal_residuals"]), np.array(metadata["conformal_groups"])
+    )
     model.residual_net_ = None
     if model.alpha_ < 1.0:
         net = ResidualMLP(len(model.log_mean_), model.hidden_)

@@ -167,7 +167,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         log_e, nu = np.log(frame["E_kPa"].to_numpy(float)), frame["nu"].to_numpy(float)
         log_y = np.log(frame[TARGET].to_numpy(float))
         groups = groups_of(frame)
-        self.selection_, oof = self._select(d, log_e, nu, log_y, groups)
+        self.selection_, oof, seen = self._select(d, log_e, nu, log_y, groups)
         best = self.selection_["chosen"]
         self.penalties_ = tuple(best["penalties"])
         self.hidden_ = tuple(best["hidden"])
@@ -177,14 +177,16 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         self.residual_net_ = (
             self._train_mlp(d.logs, log_y - stage2, self.hidden_, self.seed) if self.alpha_ < 1.0 else None
         )
-        self.conformal_ = LogConformal.fit(log_y - oof, groups)
+        self.conformal_ = LogConformal.fit((log_y - oof)[seen], groups[seen])
         return self
 
-    def _select(self, d: Design, log_e, nu, log_y, groups) -> tuple[dict, np.ndarray]:
+    def _select(self, d: Design, log_e, nu, log_y, groups) -> tuple[dict, np.ndarray, np.ndarray]:
         """Inner group folds: the linear stages' penalties first (cheap), then Stage 3's capacity and alpha.
 
         Returns the candidates with their out-of-group mean square log error, the chosen one, and the chosen model's
-        out-of-group log predictions (the conformal calibration set).
+        out-of-group log predictions. Scores and the conformal calibration set use only the held-out rows whose
+        cultivar and hydration levels the split's training rows hold: a fruit of an unseen level is refused in use
+        (`v2f.model.domain`), so its error would only mislead the choice and widen the bounds.
         """
         n_groups = len(set(groups))
         if n_groups < 2:
@@ -193,13 +195,15 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         grid = [(p, q) for p in self.stage2_penalties for q in self.interaction_penalties]
         stage2 = {g: np.zeros(len(log_y)) for g in grid}
         fitted = {g: [] for g in grid}  # per split: Stage 2 on its own training rows
+        seen = np.zeros(len(log_y), bool)
         for train, val in splits:
+            seen[val] = (d.main[val] <= d.main[train].max(axis=0)).all(axis=1)
             dt, dv = _rows(d, train), _rows(d, val)
             for g in grid:
                 modulus, poisson, hertz = self._fit_linear(dt, log_e[train], nu[train], log_y[train], g)
                 stage2[g][val] = hertz(self._stage2_inputs(dv, modulus, poisson)) + LOG_HERTZ_CONSTANT
                 fitted[g].append(hertz(self._stage2_inputs(dt, modulus, poisson)) + LOG_HERTZ_CONSTANT)
-        mse = {g: float(np.mean((log_y - stage2[g]) ** 2)) for g in grid}
+        mse = {g: float(np.mean((log_y - stage2[g])[seen] ** 2)) for g in grid}
         linear = min(mse, key=mse.get)
         residual = log_y - stage2[linear]
         candidates = [{"penalties": list(g), "hidden": [], "alpha": 1.0, "mse": m} for g, m in mse.items()]
@@ -209,17 +213,18 @@ class V2FProposed(BaseEstimator, RegressorMixin):
             for (train, val), s2 in zip(splits, fitted[linear], strict=True):
                 net = self._train_mlp(d.logs[train], log_y[train] - s2, hidden, self.seed)
                 g[val] = self._mlp_predict(net, d.logs[val])
-            scale = float(np.clip(np.dot(residual, g) / max(float(np.dot(g, g)), 1e-12), 0.0, 1.0))  # 1 - alpha
+            r, h = residual[seen], g[seen]
+            scale = float(np.clip(np.dot(r, h) / max(float(np.dot(h, h)), 1e-12), 0.0, 1.0))  # 1 - alpha
             candidate = {
                 "penalties": list(linear),
                 "hidden": list(hidden),
                 "alpha": 1.0 - scale,
-                "mse": float(np.mean((residual - scale * g) ** 2)),
+                "mse": float(np.mean((r - scale * h) ** 2)),
             }
             candidates.append(candidate)
-            if _clearly_better(log_y - best_oof, residual - scale * g, groups):
+            if _clearly_better((log_y - best_oof)[seen], r - scale * h, groups[seen]):
                 best_oof, chosen = stage2[linear] + scale * g, candidate
-        return {"candidates": candidates, "chosen": chosen, "inner_folds": len(splits)}, best_oof
+        return {"candidates": candidates, "chosen": chosen, "inner_folds": len(splits)}, best_oof, seen
 
     # --- prediction ------------------------------------------------------------------------------------------------
 

@@ -6,10 +6,12 @@ import numpy as np
 import pandas as pd
 import pytest
 from labs import LOGLINEAR_COEFFICIENTS, loglinear_lab, six_group_lab, skin_lab
+from scipy import stats
 
 from v2f.cli import main
 from v2f.errors import InputError
 from v2f.model.artifacts import load_model, save_model
+from v2f.model.conformal import LogConformal
 from v2f.model.eps_prior import eps_y_prior
 from v2f.model.evaluate import cross_validate, group_folds, interval_calibration
 from v2f.model.proposed import V2FProposed
@@ -38,7 +40,16 @@ def test_intervals_hold_on_held_out_groups_of_a_foreign_lab(lab):
     _, details = cross_validate(frame, lambda: V2FProposed(**LINEAR), group_folds(frame))
     calibration = interval_calibration(pd.concat(details))
     assert 0.85 <= calibration["coverage"] <= 0.97
-    assert calibration["above_lower_bound"] >= 0.90
+    assert calibration["above_lower_bound"] >= 0.95
+
+
+def test_lower_bound_takes_a_new_groups_offset_from_the_t_prediction_interval():
+    # No within-group spread: the bound is the textbook 95 % one-sided prediction bound for one more group offset.
+    offsets = np.array([-0.1, -0.05, 0.0, 0.02, 0.08, 0.12])
+    residuals, groups = np.repeat(offsets, 10), np.repeat([f"g{i}" for i in range(6)], 10)
+    expected = offsets.mean() - stats.t.ppf(0.95, 5) * offsets.std(ddof=1) * np.sqrt(1 + 1 / 6)
+    bound = LogConformal.fit(residuals, groups).lower_bound(np.zeros(1))
+    np.testing.assert_allclose(np.log(bound), expected, atol=0.01)
 
 
 @pytest.fixture(scope="module")

@@ -148,16 +148,24 @@ def build_fixtures(tmp: Path) -> dict[str, Path]:
     subprocess.run(
         cli("train", "--data", data, "--out", model, "--members", 1), check=True, env=env, capture_output=True
     )
-    lines = data.read_text().splitlines()
-    one_group = [lines[0]] + [line for line in lines[1:] if ",Sagai,Normal," in line]
-    write(tmp / "one_group.csv", "\n".join(one_group) + "\n")
     subprocess.run(
-        cli("train", "--data", tmp / "one_group.csv", "--out", tmp / "model_one", "--members", 1),
+        cli("train", "--data", data, "--out", tmp / "model_paper", "--kind", "paper", "--members", 1),
         check=True,
         env=env,
         capture_output=True,
     )
-    return {"data": data, "model": model, "model_one": tmp / "model_one"}
+    lines = data.read_text().splitlines()
+    one_group = [lines[0]] + [line for line in lines[1:] if ",Sagai,Normal," in line]
+    write(tmp / "one_group.csv", "\n".join(one_group) + "\n")
+    no_ajwa_dried = [lines[0]] + [line for line in lines[1:] if ",Ajwa,Dried," not in line]
+    write(tmp / "no_ajwa_dried.csv", "\n".join(no_ajwa_dried) + "\n")
+    subprocess.run(
+        cli("train", "--data", tmp / "no_ajwa_dried.csv", "--out", tmp / "model_one", "--members", 1),
+        check=True,
+        env=env,
+        capture_output=True,
+    )
+    return {"data": data, "model": model, "model_paper": tmp / "model_paper", "model_one": tmp / "model_one"}
 
 
 def tampered_model(model: Path, where: Path, edit: Callable[[dict], None]) -> Path:
@@ -207,8 +215,44 @@ def exec_skops_model(model: Path, where: Path, marker: Path) -> Path:
     files = meta.get("files")
     if isinstance(files, dict) and isinstance(files.get(target.name), str):
         files[target.name] = hashlib.sha256(target.read_bytes()).hexdigest()
-    (where / "metadata.json").write_text(json.dumps(meta))
+    (where / "metadata.json").write_text(json.dumps(reseal(meta)))
     return where
+
+
+class _Payload:
+    """Pickles as a call of builtins.exec: whoever unpickles it runs the code."""
+
+    def __init__(self, code: str):
+        self.code = code
+
+    def __reduce__(self):
+        return (exec, (self.code,))
+
+
+def pickle_weights_model(model: Path, where: Path, marker: Path) -> Path:
+    """A model whose Stage-3 weights file is a pickle that calls exec (checksums and manifest rewritten to match)."""
+    import hashlib
+    import pickle
+
+    shutil.copytree(model, where)
+    weights = [p for p in sorted(where.iterdir()) if p.name.startswith("stage3")]
+    target = weights[0] if weights else where / "stage3.pt"  # a model without Stage 3 must not read one either
+    target.write_bytes(pickle.dumps(_Payload(f"open({str(marker)!r}, 'w').write('ran')")))
+    meta = json.loads((where / "metadata.json").read_text())
+    files = meta.get("files")
+    if isinstance(files, dict) and target.name in files:
+        files[target.name] = hashlib.sha256(target.read_bytes()).hexdigest()
+    (where / "metadata.json").write_text(json.dumps(reseal(meta)))
+    return where
+
+
+def reseal(meta: dict) -> dict:
+    """What an attacker who can write every file does: recompute the manifest too (when this v2f has one)."""
+    try:
+        from v2f.model.artifacts import seal
+    except ImportError:
+        return meta
+    return seal(meta)
 
 
 def with_model(model: Path, run_dir: Path) -> Path:
@@ -237,7 +281,7 @@ def cases(tmp: Path, fx: dict[str, Path]) -> list[Case]:
 
     # 1. a crafted model runs code
     marker = tmp / "exec_ran"
-    evil = exec_skops_model(model, tmp / "model_exec", marker)
+    evil = exec_skops_model(fx["model_paper"], tmp / "model_exec", marker)
     c.append(
         Case(
             "model: skops builtins.exec",
@@ -245,6 +289,16 @@ def cases(tmp: Path, fx: dict[str, Path]) -> list[Case]:
             check=absent(marker, "ran code"),
         )
     )
+    for kind in ("model_paper", "model"):
+        pickle_marker = tmp / f"pickle_ran_{kind}"
+        evil = pickle_weights_model(fx[kind], tmp / f"{kind}_pickle", pickle_marker)
+        c.append(
+            Case(
+                f"model: pickle in the Stage-3 weights ({kind})",
+                cli(*predict[:1], "--model", evil, *predict[3:], *fruit),
+                check=absent(pickle_marker, "ran code"),
+            )
+        )
     # 2. the envelope talked out of its guarantee
     for setting in ("safety_factor=5", "safety_factor=-1", "friction_coefficient=-1", "density_g_cm3=-1"):
         c.append(Case(f"predict --set {setting}", cli(*predict, *fruit, "--set", setting)))
@@ -270,8 +324,15 @@ def cases(tmp: Path, fx: dict[str, Path]) -> list[Case]:
         )
     )
     # 3. metadata.json trusted as is
-    hertz = tampered_model(model, tmp / "model_hertz", lambda m: m.update(hertz_scale=m["hertz_scale"] * 40))
+    paper = fx["model_paper"]
+    hertz = tampered_model(paper, tmp / "model_hertz", lambda m: m.update(hertz_scale=m["hertz_scale"] * 40))
     c.append(Case("model: hertz_scale x40", cli("predict", "--model", hertz, *predict[3:], *fruit)))
+    shifted = tampered_model(
+        model,
+        tmp / "model_shifted",
+        lambda m: m.update(conformal_residuals=[r + 3.0 for r in m["conformal_residuals"]]),
+    )
+    c.append(Case("model: conformal residuals shifted", cli("predict", "--model", shifted, *predict[3:], *fruit)))
     nofiles = tampered_model(model, tmp / "model_nofiles", lambda m: m.update(files={}))
     c.append(Case('model: "files": {}', cli("predict", "--model", nofiles, *predict[3:], *fruit)))
     outside = tampered_model(
@@ -281,7 +342,7 @@ def cases(tmp: Path, fx: dict[str, Path]) -> list[Case]:
     listmeta = write(tmp / "model_list" / "metadata.json", "[]")
     shutil.copytree(model, listmeta.parent, dirs_exist_ok=True, ignore=shutil.ignore_patterns("metadata.json"))
     c.append(Case("model: metadata.json is a list", cli("predict", "--model", listmeta.parent, *predict[3:], *fruit)))
-    nokeys = tampered_model(model, tmp / "model_nokeys", lambda m: m.pop("scaler"))
+    nokeys = tampered_model(paper, tmp / "model_nokeys", lambda m: m.pop("scaler"))
     c.append(Case("model: metadata.json without scaler", cli("predict", "--model", nokeys, *predict[3:], *fruit)))
     # 4. devices that accept and stay silent, or send garbage
     for kind, host in HOSTS.items():

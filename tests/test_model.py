@@ -93,7 +93,7 @@ def test_tampered_or_truncated_artifacts_are_refused(saved, tmp_path):
 
     _, directory = saved
     for name, damage in (
-        ("stage3_member0.pt", lambda b: b[: len(b) // 2]),
+        ("stage3_member0.safetensors", lambda b: b[: len(b) // 2]),
         ("stage1_E.skops", lambda b: b[:-10] + b"0123456789"),
     ):
         copy = tmp_path / name

@@ -1,9 +1,14 @@
 """Save and load a trained V2F model (proposed or paper) without executing code from the files.
 
-torch weights are loaded with weights_only=True; the paper model's Stage-1 boosters are skops files loaded against an
-allow-list of sklearn types; the proposed model's linear stages and conformal residuals are plain JSON numbers.
-metadata.json holds the kind, the feature order, category levels, parameters, the training domain, the eps_y prior,
-the data hash, the library versions and a sha256 of every file, so a tampered or truncated artifact is refused.
+No file of a model directory can run code when loaded: the Stage-3 networks are safetensors (tensors and a JSON
+header, nothing else), the proposed model's linear stages and conformal residuals are plain JSON numbers, and the
+paper model's Stage-1 boosters are skops files whose every type must be on an exact list (STAGE1_TYPES; a type not on
+it, say builtins.exec, is refused before skops builds anything). metadata.json holds the kind, the feature order,
+category levels, parameters, the training domain, the eps_y prior, the data hash, the library versions, a sha256 of
+every file the loader reads and a manifest hash over all of it; it is checked against a schema
+(`v2f.model.artifact_schema`) and the files it lists must be exactly the ones this kind of model reads, inside the
+directory. A tampered, truncated or hand-edited directory is refused with one line naming the file. What integrity
+does and does not protect against: docs/security.md.
 """
 
 from __future__ import annotations
@@ -14,33 +19,81 @@ import platform
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
+import safetensors.torch
 import sklearn
 import skops.io as sio
 import torch
+from safetensors import SafetensorError
 
 from v2f import __version__
 from v2f.errors import InputError
 from v2f.io import atomic_write, atomic_write_json
 from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
+from v2f.model.artifact_schema import check, schema_of
 from v2f.model.conformal import LogConformal
 from v2f.model.domain import TrainingDomain
 from v2f.model.features import FEATURE_NAMES
 from v2f.model.proposed import LinearStage, ResidualMLP, V2FProposed
 from v2f.model.v2f_model import ResidualNet, TrainingLog, V2FModel
 
-FORMAT = "v2f-model/2"
-_STAGE3 = "stage3.pt"
+FORMAT = "v2f-model/3"
+_STAGE3 = "stage3.safetensors"
 _STAGE1 = {"modulus_model_": "stage1_E.skops", "poisson_model_": "stage1_nu.skops"}
-_TRUSTED_PREFIXES = ("sklearn.", "numpy.", "builtins.", "collections.", "scipy.")
+# Every type a fitted GradientBoostingRegressor's skops file names, exactly (no prefixes): anything else is refused.
+STAGE1_TYPES = frozenset(
+    {
+        "builtins.dict",
+        "builtins.list",
+        "builtins.str",
+        "builtins.tuple",
+        "numpy.float64",
+        "numpy.ndarray",
+        "numpy.random.mtrand.RandomState",
+        "sklearn._loss._loss.CyHalfSquaredError",
+        "sklearn._loss.link.IdentityLink",
+        "sklearn._loss.link.Interval",
+        "sklearn._loss.loss.HalfSquaredError",
+        "sklearn.dummy.DummyRegressor",
+        "sklearn.ensemble._gb.GradientBoostingRegressor",
+        "sklearn.tree._classes.DecisionTreeRegressor",
+        "sklearn.tree._tree.Tree",
+    }
+)
 
 
 def sha256_file(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def _member(i: int) -> str:
+    return f"stage3_member{i}.safetensors"
+
+
+def _canonical(metadata: dict) -> bytes:
+    body = {k: v for k, v in metadata.items() if k != "manifest_sha256"}
+    return json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
+
+
+def seal(metadata: dict) -> dict:
+    """`metadata` with its manifest: a sha256 over every other field, the files' own digests included."""
+    return {**metadata, "manifest_sha256": hashlib.sha256(_canonical(metadata)).hexdigest()}
+
+
+def expected_files(metadata: dict) -> set[str]:
+    """The files the loader reads for this metadata: exactly these must be listed."""
+    if metadata["kind"] == "proposed":
+        return {_STAGE3} if metadata["alpha"] < 1.0 else set()
+    return set(_STAGE1.values()) | {_member(i) for i in range(metadata["params"]["n_members"])}
+
+
 def _write(directory: Path, name: str, write, files: dict[str, str]) -> None:
     atomic_write(directory / name, write)
     files[name] = sha256_file(directory / name)
+
+
+def _save_net(net: torch.nn.Module):
+    return lambda tmp: safetensors.torch.save_file(net.state_dict(), str(tmp))
 
 
 def _linear(stage: LinearStage) -> dict:
@@ -55,7 +108,7 @@ def save_model(model: V2FModel | V2FProposed, directory: Path, extra: dict) -> N
     params = model.get_params()
     if isinstance(model, V2FProposed):
         if model.residual_net_ is not None:
-            _write(directory, _STAGE3, lambda tmp: torch.save(model.residual_net_.state_dict(), tmp), files)
+            _write(directory, _STAGE3, _save_net(model.residual_net_), files)
         params["capacities"] = [list(c) for c in model.capacities]
         params["stage2_penalties"] = list(model.stage2_penalties)
         params["interaction_penalties"] = list(model.interaction_penalties)
@@ -76,7 +129,7 @@ def save_model(model: V2FModel | V2FProposed, directory: Path, extra: dict) -> N
         for attribute, name in _STAGE1.items():
             _write(directory, name, lambda tmp, a=attribute: sio.dump(getattr(model, a), tmp), files)
         for i, net in enumerate(model.members_):
-            _write(directory, f"stage3_member{i}.pt", lambda tmp, net=net: torch.save(net.state_dict(), tmp), files)
+            _write(directory, _member(i), _save_net(net), files)
         params["hidden"] = list(model.hidden)
         state = {
             "kind": "paper",
@@ -106,6 +159,8 @@ def save_model(model: V2FModel | V2FProposed, directory: Path, extra: dict) -> N
         "files": files,
         **extra,
     }
+    metadata = seal(json.loads(json.dumps(metadata)))  # as load_model will read it back: lists, not tuples
+    check(metadata, schema_of(metadata["kind"]), "metadata")  # never write what load_model would refuse
     atomic_write_json(directory / "metadata.json", metadata)
 
 
@@ -116,28 +171,83 @@ def _skops_version() -> str:
 
 
 def load_model(directory: Path) -> tuple[V2FModel | V2FProposed, dict]:
+    """The model in `directory`, after its metadata, manifest and every file's checksum are verified."""
     directory = Path(directory)
+    metadata = read_metadata(directory)
+    try:
+        model = (
+            _load_proposed(directory, metadata) if metadata["kind"] == "proposed" else _load_paper(directory, metadata)
+        )
+        model.domain_ = TrainingDomain.from_json(metadata["domain"])
+        model.eps_y_prior_ = metadata["eps_y_prior"]
+        _probe(model)
+    except (ValueError, RuntimeError, KeyError, IndexError) as exc:  # shapes that do not fit each other
+        raise InputError(f"{directory / 'metadata.json'}: inconsistent model ({str(exc).splitlines()[0]})") from None
+    return model, metadata
+
+
+def read_metadata(directory: Path) -> dict:
+    """metadata.json checked against its schema and manifest, and its files against their checksums."""
     meta_path = directory / "metadata.json"
     if not meta_path.is_file():
         raise InputError(f"{directory}: not a model directory (no metadata.json); train one with `v2f train`")
+    _inside(directory, meta_path)
     try:
-        metadata = json.loads(meta_path.read_text())
+        metadata = json.loads(meta_path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise InputError(f"{meta_path}: corrupt metadata (not UTF-8)") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"{meta_path}: corrupt metadata ({exc.msg})") from None
+    if not isinstance(metadata, dict):
+        raise InputError(f"{meta_path}: corrupt metadata (expected an object, got {type(metadata).__name__})")
     if metadata.get("format") != FORMAT:
         raise InputError(f"{meta_path}: unknown model format {metadata.get('format')!r} (expected {FORMAT})")
-    if metadata.get("feature_order") != list(FEATURE_NAMES):
-        raise InputError(f"{meta_path}: feature order differs from this version of v2f")
+    if metadata.get("kind") not in ("proposed", "paper"):
+        raise InputError(f"{meta_path}: kind: expected 'proposed' or 'paper', got {metadata.get('kind')!r}")
+    check(metadata, schema_of(metadata["kind"]), str(meta_path))
+    if seal(metadata)["manifest_sha256"] != metadata["manifest_sha256"]:
+        raise InputError(f"{meta_path}: manifest mismatch, the metadata was edited after training")
+    expected = expected_files(metadata)
+    if set(metadata["files"]) != expected:
+        raise InputError(f"{meta_path}: files must list exactly {', '.join(sorted(expected)) or 'nothing'}")
+    if metadata["kind"] == "paper" and len(metadata["training"]) != metadata["params"]["n_members"]:
+        raise InputError(f"{meta_path}: training: expected one log per member")
     for name, digest in metadata["files"].items():
         path = directory / name
         if not path.is_file():
             raise InputError(f"{path}: missing model file")
+        _inside(directory, path)
         if sha256_file(path) != digest:
             raise InputError(f"{path}: checksum mismatch, the file was changed or truncated")
-    model = _load_proposed(directory, metadata) if metadata["kind"] == "proposed" else _load_paper(directory, metadata)
-    model.domain_ = TrainingDomain.from_json(metadata["domain"])
-    model.eps_y_prior_ = metadata["eps_y_prior"]
-    return model, metadata
+    return metadata
+
+
+def _inside(directory: Path, path: Path) -> None:
+    """Refuse a file that resolves (through a link) outside the model directory."""
+    if not path.resolve().is_relative_to(directory.resolve()):
+        raise InputError(f"{path}: points outside the model directory")
+
+
+def _probe(model: V2FModel | V2FProposed) -> None:
+    """One prediction at the training domain's lower corner: the stored arrays must fit each other."""
+    cultivar, hydration = model.domain_.groups[0].split("/")
+    row = {"date_type": cultivar, "hydration_state": hydration, **model.domain_.minimum}
+    detail = model.predict_details(pd.DataFrame([row]), source="model probe")
+    if not np.isfinite(detail.select_dtypes("number").to_numpy()).all():
+        raise ValueError("a probe prediction is not finite")
+
+
+def _load_net(net: torch.nn.Module, path: Path) -> torch.nn.Module:
+    try:
+        state = safetensors.torch.load_file(str(path))
+    except (SafetensorError, OSError) as exc:
+        raise InputError(f"{path}: not a safetensors file ({exc})") from None
+    try:
+        net.load_state_dict(state)
+    except RuntimeError:
+        raise InputError(f"{path}: weights do not fit the network in metadata.json") from None
+    net.eval()
+    return net
 
 
 def _stage(data: dict) -> LinearStage:
@@ -160,10 +270,22 @@ def _load_proposed(directory: Path, metadata: dict) -> V2FProposed:
     model.residual_net_ = None
     if model.alpha_ < 1.0:
         net = ResidualMLP(len(model.log_mean_) + 6, model.hidden_)
-        net.load_state_dict(torch.load(directory / _STAGE3, weights_only=True))
-        net.eval()
-        model.residual_net_ = net
+        model.residual_net_ = _load_net(net, directory / _STAGE3)
     return model
+
+
+def _load_skops(path: Path):
+    try:
+        untrusted = sio.get_untrusted_types(file=path)
+    except Exception as exc:  # skops raises whatever its zip and JSON readers raise on a damaged file
+        raise InputError(f"{path}: not a skops file ({type(exc).__name__})") from None
+    foreign = sorted(set(untrusted) - STAGE1_TYPES)
+    if foreign:
+        raise InputError(f"{path}: refuses to load untrusted type(s) {', '.join(foreign)}")
+    try:
+        return sio.load(path, trusted=list(untrusted))
+    except Exception as exc:  # a schema that names only allowed types can still be malformed
+        raise InputError(f"{path}: not a valid Stage-1 model ({type(exc).__name__})") from None
 
 
 def _load_paper(directory: Path, metadata: dict) -> V2FModel:
@@ -171,23 +293,15 @@ def _load_paper(directory: Path, metadata: dict) -> V2FModel:
     params["hidden"] = tuple(params["hidden"])
     model = V2FModel(**params)
     for attribute, name in _STAGE1.items():
-        path = directory / name
-        untrusted = sio.get_untrusted_types(file=path)
-        foreign = [t for t in untrusted if not t.startswith(_TRUSTED_PREFIXES)]
-        if foreign:
-            raise InputError(f"{path}: refuses to load untrusted type(s) {', '.join(foreign)}")
-        setattr(model, attribute, sio.load(path, trusted=untrusted))
+        setattr(model, attribute, _load_skops(directory / name))
     model.x_mean_ = np.array(metadata["scaler"]["mean"])
     model.x_scale_ = np.array(metadata["scaler"]["scale"])
     model.residual_scale_ = float(metadata["residual_scale_kPa"])
     model.hertz_scale_ = float(metadata["hertz_scale"])
     model.aleatoric_relative_ = float(metadata["aleatoric_relative"])
     model.logs_ = [TrainingLog(**log) for log in metadata["training"]]
-    model.members_ = []
-    for i in range(params["n_members"]):
-        net = ResidualNet(len(FEATURE_NAMES), params["hidden"])
-        state = torch.load(directory / f"stage3_member{i}.pt", weights_only=True)
-        net.load_state_dict(state)
-        net.eval()
-        model.members_.append(net)
+    model.members_ = [
+        _load_net(ResidualNet(len(FEATURE_NAMES), params["hidden"]), directory / _member(i))
+        for i in range(params["n_members"])
+    ]
     return model

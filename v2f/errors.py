@@ -3,3 +3,8 @@
 
 class InputError(Exception):
     """Bad input: a file, a column, a value or an option; the message names it and says what is wrong."""
+
+
+class Refusal(Exception):
+    """A request the safety envelope will not carry out (settings that break its guarantee): the CLI prints
+    `v2f: refused: ...` and exits with status 3, as `predict` does for a fruit it refuses."""

@@ -44,6 +44,11 @@ class CampaignConfig:
         for lo, hi in (self.friction_range, self.mass_scale_range, self.stiffness_scale_range):
             if not 0 < lo <= hi:
                 raise InputError(f"{source}: randomisation ranges must be (low, high) with 0 < low <= high")
+        # Every rollout's envelope before the first one runs: each safety factor at both ends of the friction range.
+        from v2f.model.setpoint import GraspEnvelopeConfig, check_envelope
+
+        for safety, friction in itertools.product(self.safety_factors, self.friction_range):
+            check_envelope(GraspEnvelopeConfig(safety_factor=safety, friction_coefficient=friction), source)
 
 
 @dataclass(frozen=True)

@@ -52,14 +52,16 @@ def _lab_config(args: argparse.Namespace):
 
 
 def cmd_dataset_make(args: argparse.Namespace) -> int:
-    from v2f.io import atomic_write_json, atomic_write_text
+    from v2f.io import atomic_write_json, atomic_write_text, check_out, staged_dir
     from v2f.lab.dataset import dataset_metadata, make_dataset, to_csv_text
 
     config = _lab_config(args)
+    check_out(args.out, "file")
     frame = make_dataset(args.n, args.seed, config, progress=not args.quiet)
     metadata = dataset_metadata(args.n, args.seed, config)
-    atomic_write_text(args.out, to_csv_text(frame))
-    atomic_write_json(args.out.with_suffix(args.out.suffix + ".meta.json"), metadata)
+    with staged_dir(args.out.parent) as stage:  # the CSV and its .meta.json arrive together or not at all
+        atomic_write_text(stage / args.out.name, to_csv_text(frame))
+        atomic_write_json(stage / (args.out.name + ".meta.json"), metadata)
     print(f"wrote {len(frame)} samples to {args.out} (seed {args.seed})")
     return 0
 

@@ -7,8 +7,9 @@ import json
 from pathlib import Path
 
 from v2f.cli.hw import run_hw
-from v2f.cli.options import add_emulate_options, add_episode_options, add_fruit, add_model, add_out, add_seed, out_dir
+from v2f.cli.options import add_emulate_options, add_episode_options, add_fruit, add_model, add_out, add_seed
 from v2f.errors import InputError
+from v2f.io import check_out, staged_dir
 
 
 def add_demo(sub) -> None:
@@ -46,19 +47,21 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from v2f.plots import plot_force_traces
     from v2f.viz.rerun_log import write_recording
 
-    out = out_dir(args.out)
+    out = args.out
+    configs = {c: episode_config(c, "Normal", args.seed, args.config, args.set) for c in ("Ajwa", "Barhi", "Sagai")}
+    check_out(out)
     (model, metadata), model_dir = load_or_train(args.model, out)
     results, rows = {}, []
-    for cultivar in ("Ajwa", "Barhi", "Sagai"):
-        config = episode_config(cultivar, "Normal", args.seed, args.config, args.set)
-        result = run_episode(config, model, metadata)
-        results[cultivar] = result
-        rows.append(result.table_row())
-        atomic_write_json(out / "episodes" / f"{cultivar}.json", result.to_json())
-        print(f"{cultivar}: {result.log.outcome}" + (f" ({result.log.reason})" if result.log.reason else ""))
-    atomic_write_text(out / "table3.csv", table3_csv(rows))
-    write_recording(out / "demo.rrd", results)
-    plot_force_traces(results, out / "force_traces.png")
+    with staged_dir(out) as stage:
+        for cultivar, config in configs.items():
+            result = run_episode(config, model, metadata)
+            results[cultivar] = result
+            rows.append(result.table_row())
+            atomic_write_json(stage / "episodes" / f"{cultivar}.json", result.to_json())
+            print(f"{cultivar}: {result.log.outcome}" + (f" ({result.log.reason})" if result.log.reason else ""))
+        atomic_write_text(stage / "table3.csv", table3_csv(rows))
+        write_recording(stage / "demo.rrd", results)
+        plot_force_traces(results, stage / "force_traces.png")
     print("Table III (twin analogue):")
     print(table3_csv(rows), end="")
     print(
@@ -81,10 +84,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         return run_hw(config, args.out, args.model, args.config, hw_overrides, args.emulate, args.emulator_host)
     if hw_overrides or args.emulate:
         raise InputError("--backend sim: hardware settings and --emulate belong to --backend hw")
-    out = out_dir(args.out)
+    out = args.out
+    check_out(out)
     (model, metadata), model_dir = load_or_train(args.model, out)
-    result = run_episode(config, model, metadata)
-    save_run(result, model_dir, out)
+    with staged_dir(out) as stage:
+        result = run_episode(config, model, metadata)
+        save_run(result, model_dir, stage)
     print(json.dumps(result.table_row()))
     print(f"wrote {out}: run.json, result.json, states.npz, episode.rrd")
     return 0 if result.checks.success else 1

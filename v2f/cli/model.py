@@ -14,9 +14,10 @@ from v2f.cli.options import (
     add_quiet,
     add_seed,
     add_table_options,
-    out_dir,
     table_config,
 )
+from v2f.errors import InputError
+from v2f.io import check_out, staged_dir
 
 
 def add_train(sub) -> None:
@@ -86,6 +87,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     from v2f.model.proposed import V2FProposed
     from v2f.model.v2f_model import V2FModel
 
+    if args.members < 1:
+        raise InputError(f"--members {args.members}: expected at least 1 (Stage 3 is the ensemble)")
+    check_out(args.out)
     frame = load_dataset(args.data)
     check_groups(frame)
     if args.kind == "paper":
@@ -94,7 +98,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     else:
         model = V2FProposed(seed=args.seed).fit(frame)
         what = f"V2F (proposed; chosen alpha {model.alpha_:.2f}, Stage 3 {list(model.hidden_) or 'off'})"
-    save_model(model, args.out, {"data": {"path": str(args.data), "sha256": _data_hash(args.data), "rows": len(frame)}})
+    data = {"path": str(args.data), "sha256": _data_hash(args.data), "rows": len(frame)}
+    with staged_dir(args.out) as stage:
+        save_model(model, stage, {"data": data})
     print(f"trained {what}, seed {args.seed}, on {len(frame)} samples -> {args.out}")
     return 0
 
@@ -126,14 +132,12 @@ def cmd_cv(args: argparse.Namespace) -> int:
     from v2f.lab.dataset import load_dataset
     from v2f.model.evaluate import evaluate, table1_markdown
 
-    frame = load_dataset(args.data)
-    evaluation = evaluate(frame, alpha=args.alpha, seed=args.seed, progress=not args.quiet)
-    out = out_dir(args.out)
-    write_evaluation(
-        evaluation,
-        out,
-        {"data": str(args.data), "data_sha256": _data_hash(args.data), "alpha": args.alpha, "seed": args.seed},
-    )
+    out = args.out
+    with staged_dir(out) as stage:
+        frame = load_dataset(args.data)
+        evaluation = evaluate(frame, alpha=args.alpha, seed=args.seed, progress=not args.quiet)
+        meta = {"data": str(args.data), "data_sha256": _data_hash(args.data), "alpha": args.alpha, "seed": args.seed}
+        write_evaluation(evaluation, stage, meta)
     print(table1_markdown(evaluation, with_folds=False), end="")
     print(f"wrote {out}/table1.csv, table1.md, folds.csv, results.json, fold_summary.png")
     return 0
@@ -147,23 +151,24 @@ def cmd_ablate_alpha(args: argparse.Namespace) -> int:
     from v2f.plots import plot_alpha_ablation
 
     plan = ablation_plan(args.config, args.alphas, args.seeds, args.members, args.seed)
-    frame = load_dataset(args.data)
-    runs = ablate_alpha(frame, plan.alphas, plan.seeds, n_members=plan.members, progress=not args.quiet)
-    summary = summarise(runs)
-    out = out_dir(args.out)
-    atomic_write_text(out / "ablation_runs.csv", runs.to_csv(index=False, float_format="%.4f"))
-    atomic_write_text(out / "ablation.csv", summary.to_csv(index=False, float_format="%.4f"))
-    atomic_write_json(
-        out / "ablation.json",
-        {
-            "data": str(args.data),
-            "data_sha256": _data_hash(args.data),
-            "seeds": plan.seeds,
-            "members": plan.members,
-            "summary": summary.to_dict(orient="records"),
-        },
-    )
-    plot_alpha_ablation(summary, out / "alpha_ablation.png")
+    out = args.out
+    with staged_dir(out) as stage:
+        frame = load_dataset(args.data)
+        runs = ablate_alpha(frame, plan.alphas, plan.seeds, n_members=plan.members, progress=not args.quiet)
+        summary = summarise(runs)
+        atomic_write_text(stage / "ablation_runs.csv", runs.to_csv(index=False, float_format="%.4f"))
+        atomic_write_text(stage / "ablation.csv", summary.to_csv(index=False, float_format="%.4f"))
+        atomic_write_json(
+            stage / "ablation.json",
+            {
+                "data": str(args.data),
+                "data_sha256": _data_hash(args.data),
+                "seeds": plan.seeds,
+                "members": plan.members,
+                "summary": summary.to_dict(orient="records"),
+            },
+        )
+        plot_alpha_ablation(summary, stage / "alpha_ablation.png")
     print(summary.round(4).to_string(index=False))
     print(f"wrote {out}/ablation.csv, ablation_runs.csv, ablation.json, alpha_ablation.png")
     return 0

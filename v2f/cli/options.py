@@ -33,8 +33,19 @@ def add_out(
     p.add_argument("--out", type=Path, required=required, default=default, help=help)
 
 
+def seed(text: str) -> int:
+    """A --seed: a whole number >= 0 (numpy's seed sequences take no negative entropy)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {value}")
+    return value
+
+
 def add_seed(p: argparse.ArgumentParser, help: str | None = None, default: int | None = 0) -> None:
-    p.add_argument("--seed", type=int, default=default, help=help)
+    p.add_argument("--seed", type=seed, default=default, help=help)
 
 
 def add_model(p: argparse.ArgumentParser, help: str | None = DEFAULT_MODEL_HELP, required: bool = False) -> None:

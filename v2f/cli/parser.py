@@ -24,8 +24,16 @@ COMMANDS = (
 )
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with the CLI's one-line errors: `v2f: error: ...` and status 2, no usage block (--help has it)."""
+
+    def error(self, message: str):
+        command = self.prog.removeprefix("v2f").strip()
+        self.exit(2, f"v2f: error: {command + ': ' if command else ''}{message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="v2f", description="V2F: vision-to-force grasping of date fruits")
+    parser = Parser(prog="v2f", description="V2F: vision-to-force grasping of date fruits")
     sub = parser.add_subparsers(dest="command", required=True)
     for add in COMMANDS:
         add(sub)

@@ -13,10 +13,10 @@ from v2f.cli.options import (
     add_set,
     add_table_options,
     config_source,
-    out_dir,
     table_config,
 )
 from v2f.errors import InputError
+from v2f.io import check_out, staged_dir
 
 
 def add_sim(sub) -> None:
@@ -58,8 +58,9 @@ def _scene_config(args: argparse.Namespace):
 def cmd_sim_render(args: argparse.Namespace) -> int:
     from v2f.sim.snapshot import make_twin, render_to_dir
 
-    twin = make_twin(_scene_config(args), args.cultivar, args.hydration, args.seed)
-    written = render_to_dir(twin, args.seed, args.out)
+    with staged_dir(args.out) as stage:
+        twin = make_twin(_scene_config(args), args.cultivar, args.hydration, args.seed)
+        written = render_to_dir(twin, args.seed, stage)
     print(f"wrote {', '.join(p.name for p in written)} to {args.out}")
     return 0
 
@@ -67,8 +68,9 @@ def cmd_sim_render(args: argparse.Namespace) -> int:
 def cmd_sim_export(args: argparse.Namespace) -> int:
     from v2f.sim.snapshot import export_scene, make_twin
 
-    twin = make_twin(_scene_config(args), args.cultivar, args.hydration, args.seed)
-    path = export_scene(twin, args.out)
+    with staged_dir(args.out) as stage:
+        twin = make_twin(_scene_config(args), args.cultivar, args.hydration, args.seed)
+        path = args.out / export_scene(twin, stage).name
     print(f"wrote {path} and {len(twin.assets)} asset files; open it with: python -m mujoco.viewer --mjcf {path}")
     return 0
 
@@ -84,20 +86,22 @@ def cmd_sim_rollout(args: argparse.Namespace) -> int:
         raise InputError(f"--episodes {args.episodes}: expected at least 1")
     rollouts.check_policy(args.policy, args.hold_force)
     parts = rollout_sections(args.config, args.set)
-    out = out_dir(args.out)
+    out = args.out
+    check_out(out)
     model = metadata = model_dir = None
     if args.policy == "v2f":
         (model, metadata), model_dir = load_or_train(args.model, out)
-    env = load(parts["task"], parts["scene"], seed=args.seed)
-    results = rollouts.run_env_rollouts(
-        env, args.policy, args.episodes, args.seed, args.hold_force, model, metadata, parts["envelope"], progress=True
-    )
-    atomic_write_text(out / "episodes.csv", rollouts.episodes_csv(results))
-    config = rollouts.rollout_config(
-        env, args.policy, args.episodes, args.seed, args.hold_force, model_dir, parts["envelope"]
-    )
-    atomic_write_json(out / "results.json", {"config": config, "summary": rollouts.summary(results)})
-    rollouts.plot_env_rollouts(results, out / "rollouts.png")
+    with staged_dir(out) as stage:
+        env = load(parts["task"], parts["scene"], seed=args.seed)
+        results = rollouts.run_env_rollouts(
+            env, args.policy, args.episodes, args.seed, args.hold_force, model, metadata, parts["envelope"], True
+        )
+        atomic_write_text(stage / "episodes.csv", rollouts.episodes_csv(results))
+        config = rollouts.rollout_config(
+            env, args.policy, args.episodes, args.seed, args.hold_force, model_dir, parts["envelope"]
+        )
+        atomic_write_json(stage / "results.json", {"config": config, "summary": rollouts.summary(results)})
+        rollouts.plot_env_rollouts(results, stage / "rollouts.png")
     print(rollouts.episodes_csv(results), end="")
     print(f"wrote {out}: episodes.csv, results.json, rollouts.png")
     return 0

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ from v2f.control.episode import EpisodeConfig, EpisodeResult, run_episode
 from v2f.errors import InputError
 from v2f.io import atomic_write, atomic_write_json
 from v2f.lab.priors import check_group
-from v2f.model.setpoint import GraspEnvelopeConfig
+from v2f.model.setpoint import GraspEnvelopeConfig, check_envelope
 from v2f.sim.config import SceneConfig
 from v2f.vision.config import VisionConfig
 
@@ -41,6 +42,7 @@ def episode_config(
     source = str(toml) if toml else "config"
     parts["vision"].validate(source)
     parts["controller"].validate()
+    check_envelope(parts["envelope"], source)
     return EpisodeConfig(cultivar=cultivar, hydration=hydration, seed=seed, **parts)
 
 
@@ -107,14 +109,20 @@ def replay(run_dir: Path) -> tuple[bool, str]:
     """Re-run a recorded episode; (identical, message)."""
     from v2f.model.artifacts import load_model
 
+    run, result_json = (_read_json(run_dir / name) for name in ("run.json", "result.json"))
     try:
-        run = json.loads((run_dir / "run.json").read_text())
-        recorded = np.load(run_dir / "states.npz")
-        result_json = json.loads((run_dir / "result.json").read_text())
-    except FileNotFoundError as exc:
-        raise InputError(f"{run_dir}: not a run directory ({Path(exc.filename).name} missing)") from None
-    model, metadata = load_model(Path(run["model"]))
-    result = run_episode(config_from_json(run["episode"]), model, metadata)
+        with np.load(run_dir / "states.npz", allow_pickle=False) as npz:
+            recorded = {"time_s": npz["time_s"], "state": npz["state"]}
+    except FileNotFoundError:
+        raise InputError(f"{run_dir}: not a run directory (states.npz missing)") from None
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        raise InputError(f"{run_dir / 'states.npz'}: damaged ({type(exc).__name__})") from None
+    try:
+        model_dir, episode = Path(run["model"]), config_from_json(run["episode"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"{run_dir / 'run.json'}: not a recorded episode ({type(exc).__name__}: {exc})") from None
+    model, metadata = load_model(model_dir)
+    result = run_episode(episode, model, metadata)
     states = np.stack([s.state for s in result.world.samples])
     if states.shape != recorded["state"].shape:
         return False, f"different length: {states.shape[0]} states against {recorded['state'].shape[0]} recorded"
@@ -128,6 +136,18 @@ def replay(run_dir: Path) -> tuple[bool, str]:
         differing = sorted(k for k in fresh["checks"] if fresh["checks"][k] != result_json["checks"].get(k))
         return False, f"states agree but the result differs (checks: {', '.join(differing) or 'none'})"
     return True, f"identical: {states.shape[0]} states and the result, bit for bit"
+
+
+def _read_json(path: Path) -> dict:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{path.parent}: not a run directory ({path.name} missing)") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path}: damaged ({type(exc).__name__})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: damaged (expected an object)")
+    return data
 
 
 def table3_csv(rows: list[dict]) -> str:

@@ -3,7 +3,8 @@
 F_y = sigma A0 with A0 the projected area (the paper's sigma = F / A0). The set-point F_set = safety_factor * F_y
 at the one-sided 95 % lower bound of sigma; it must clear the Coulomb minimum F_slip = m (g + a_max) / (2 mu) by the
 required margin, else the grasp is refused. A fruit outside the model's training domain (a group it never saw, a size
-far beyond its data) is refused before any force is set.
+or eps_y beyond RANGE_FACTOR x its data's range) or envelope settings outside LIMITS are refused before any force is
+set.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from dataclasses import asdict, dataclass
 
 import pandas as pd
 
+from v2f.errors import Refusal
 from v2f.model.proposed import V2FProposed
 from v2f.model.v2f_model import V2FModel
 from v2f.physics.slip import coulomb_min_grip_force_n
@@ -24,6 +26,34 @@ class GraspEnvelopeConfig:
     friction_coefficient: float = 0.3  # the paper's conservative mu_s
     max_acceleration_m_s2: float = 0.5  # transport a_max (slow pick-and-place)
     slip_margin_required: float = 1.5  # F_set must exceed this multiple of F_slip
+
+
+# Plausible bounds of each envelope setting: outside them the set-point's guarantee (F_slip margin <= F_set <= F_y)
+# no longer follows from the envelope's arithmetic. A date's flesh is 1.0-1.4 g/cm3; rubber pads on a waxy skin
+# grip with mu 0.1-1.5.
+LIMITS = {
+    "safety_factor": (0.0, 1.0),  # (0, 1]: never above the lower-bound yield force
+    "density_g_cm3": (0.5, 2.0),
+    "friction_coefficient": (0.05, 1.5),
+    "max_acceleration_m_s2": (0.0, 20.0),  # (0, 20]
+    "slip_margin_required": (1.0, 10.0),
+}
+
+
+def envelope_problem(config: GraspEnvelopeConfig) -> str | None:
+    """Why these envelope settings cannot keep the set-point's guarantee, or None when they can."""
+    for name, (low, high) in LIMITS.items():
+        value = getattr(config, name)
+        open_low = name in ("safety_factor", "max_acceleration_m_s2")
+        if not (low < value <= high if open_low else low <= value <= high):
+            return f"unsafe envelope: {name} {value:g} lies outside {'(' if open_low else '['}{low:g}, {high:g}]"
+    return None
+
+
+def check_envelope(config: GraspEnvelopeConfig, source: str = "envelope") -> None:
+    """The one validation of the envelope at every boundary (predict, run, demo, campaign, the hw backend)."""
+    if problem := envelope_problem(config):
+        raise Refusal(f"{source}: {problem}")
 
 
 @dataclass(frozen=True)
@@ -57,7 +87,9 @@ class SetPoint:
 def compute_setpoint(model: V2FModel | V2FProposed, row: dict, config: GraspEnvelopeConfig) -> SetPoint:
     """Set-point for one fruit described by the dataset's feature columns; infeasible (F_set 0) out of the domain."""
     detail = model.predict_details(pd.DataFrame([row]), source="measurement").iloc[0]
-    out_of_domain = model.domain_.reason(row)
+    out_of_domain = envelope_problem(config) or model.domain_.reason(
+        row
+    )  # the first guard; the twin's abort the second
     area_cm2 = float(row["A0_cm2"])
     mass_kg = config.density_g_cm3 * float(row["V0_cm3"]) / 1000.0
     f_y = float(detail["sigma_hat_kPa"]) * area_cm2 * 0.1  # kPa x cm^2 = 0.1 N

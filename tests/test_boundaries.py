@@ -1,0 +1,150 @@
+"""Issue #16, defects 2, 5 and 6: the envelope's settings are validated once at every boundary (exit 3), a command's
+run directory is staged and arrives whole or not at all, --out is checked before the work, and the CLI's errors are
+one line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from v2f.cli import main
+from v2f.errors import InputError, Refusal
+from v2f.io import atomic_write_text, check_out, staged_dir
+from v2f.model.setpoint import GraspEnvelopeConfig, check_envelope, compute_setpoint, envelope_problem
+
+UNSAFE = [
+    {"safety_factor": 5.0},
+    {"safety_factor": -1.0},
+    {"safety_factor": 0.0},
+    {"friction_coefficient": -1.0},
+    {"friction_coefficient": 50.0},
+    {"density_g_cm3": -1.0},
+    {"max_acceleration_m_s2": 0.0},
+    {"slip_margin_required": 0.5},
+]
+
+
+@pytest.mark.parametrize("change", UNSAFE)
+def test_unsafe_envelope_settings_are_refused_by_name(change):
+    config = GraspEnvelopeConfig(**change)
+    (name,) = change
+    assert name in envelope_problem(config)
+    with pytest.raises(Refusal, match=name):
+        check_envelope(config)
+
+
+def test_the_defaults_and_the_limits_themselves_are_accepted():
+    assert envelope_problem(GraspEnvelopeConfig()) is None
+    assert envelope_problem(GraspEnvelopeConfig(safety_factor=1.0, friction_coefficient=1.5)) is None
+
+
+@pytest.mark.parametrize("change", UNSAFE[:1] + UNSAFE[3:4] + UNSAFE[5:6])
+def test_compute_setpoint_never_sets_a_force_under_an_unsafe_envelope(small_model, change):
+    model, metadata = small_model
+    row = {"date_type": "Ajwa", "hydration_state": "Normal", "Y0_cm": 2.5, "Z0_cm": 3.5, "A0_cm2": 7.0}
+    row |= {"V0_cm3": 11.7, "eps_y": metadata["eps_y_prior"]["by_group"]["Ajwa/Normal"]}
+    assert compute_setpoint(model, row, GraspEnvelopeConfig()).feasible  # the fruit itself is fine
+    setpoint = compute_setpoint(model, row, GraspEnvelopeConfig(**change))
+    assert not setpoint.feasible and setpoint.F_set_N == 0.0 and "unsafe envelope" in setpoint.reason
+
+
+def test_predict_run_and_campaign_refuse_with_status_3(small_model_dir, tmp_path, capsys):
+    fruit = ["--cultivar", "Ajwa", "--hydration", "Normal", "--y0", "2.5", "--z0", "3.5", "--a0", "7"]
+    assert main(["predict", "--model", str(small_model_dir), *fruit, "--set", "safety_factor=5"]) == 3
+    out = tmp_path / "run"
+    assert main(["run", "--model", str(small_model_dir), "--out", str(out), "--set", "envelope.safety_factor=-1"]) == 3
+    assert not out.exists()
+    toml = tmp_path / "c.toml"
+    toml.write_text('[campaign]\ncultivars = ["Ajwa"]\nhydrations = ["Normal"]\nsafety_factors = [5.0]\n')
+    assert main(["campaign", "--config", str(toml), "--out", str(out), "--limit", "0"]) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all(line.startswith("v2f: refused:") and "safety_factor" in line for line in err)
+
+
+def test_a_staged_directory_arrives_whole_or_not_at_all(tmp_path):
+    out = tmp_path / "a" / "run"
+    with pytest.raises(RuntimeError), staged_dir(out) as stage:
+        atomic_write_text(stage / "one.txt", "1")
+        raise RuntimeError("the second output fails")
+    assert not (tmp_path / "a").exists() and list(tmp_path.iterdir()) == []
+    with staged_dir(out) as stage:
+        atomic_write_text(stage / "one.txt", "1")
+        atomic_write_text(stage / "sub" / "two.txt", "2")
+    assert sorted(p.name for p in out.rglob("*")) == ["one.txt", "sub", "two.txt"]
+    (out / "blocked.txt").mkdir()  # an existing run directory: a clash is found before anything moves
+    with pytest.raises(InputError, match=r"blocked\.txt"), staged_dir(out) as stage:
+        atomic_write_text(stage / "one.txt", "new")
+        atomic_write_text(stage / "blocked.txt", "x")
+    assert (out / "one.txt").read_text() == "1"
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["a", "blocked.txt", "one.txt", "run", "sub", "two.txt"]
+
+
+def test_out_is_checked_before_the_work(tmp_path):
+    a_file = tmp_path / "f"
+    a_file.write_text("x")
+    with pytest.raises(InputError, match="is a file"):
+        check_out(a_file)
+    with pytest.raises(InputError, match="is a file, not a directory"):
+        check_out(a_file / "below")
+    with pytest.raises(InputError, match="is a directory"):
+        check_out(tmp_path, "file")
+    check_out(tmp_path / "new" / "deeper")
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["train"],
+        ["frobnicate"],
+        ["sim", "render", "--seed", "-1", "--out", "X"],
+        ["dataset", "make", "--seed", "-1", "--out", "X.csv"],
+        ["predict", "--model", "m", "--cultivar", "Ajwa", "--hydration", "Normal", "--y0", "abc"],
+    ],
+)
+def test_argparse_errors_are_one_line(argv, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert info.value.code == 2 and len(err) == 1 and err[0].startswith("v2f: error: "), err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_train_members_zero_and_a_file_out_are_refused_before_training(tmp_path, capsys):
+    data = tmp_path / "d.csv"
+    data.write_text("not read\n")
+    assert main(["train", "--data", str(data), "--out", str(tmp_path / "m"), "--members", "0"]) == 2
+    assert main(["train", "--data", str(data), "--out", str(data), "--members", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "--members 0" in err[0] and "is a file" in err[1]
+
+
+def test_dataset_make_leaves_no_csv_when_its_metadata_cannot_be_written(tmp_path):
+    (tmp_path / "d.csv.meta.json").mkdir()
+    assert main(["dataset", "make", "--n", "3", "--out", str(tmp_path / "d.csv"), "--quiet"]) == 2
+    assert [p.name for p in tmp_path.iterdir()] == ["d.csv.meta.json"]
+
+
+@pytest.mark.parametrize(
+    ("files", "says"),
+    [
+        ({"run.json": "{not json", "result.json": "{}"}, "run.json: damaged"),
+        ({"run.json": "[1]", "result.json": "{}"}, "run.json: damaged"),
+        ({"run.json": '{"model": "m", "episode": {}}', "result.json": "{}"}, "run.json: not a recorded episode"),
+    ],
+)
+def test_replay_of_a_damaged_run_is_a_one_line_error(tmp_path, files, says):
+    from v2f.control.runs import replay
+
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    np.savez(tmp_path / "states.npz", time_s=np.zeros(1), state=np.zeros((1, 2)))
+    with pytest.raises(InputError, match=says):
+        replay(tmp_path)
+    (tmp_path / "states.npz").write_bytes(b"PK\x03\x04garbage")
+    (tmp_path / "run.json").write_text(json.dumps({"model": "m", "episode": {}}))
+    with pytest.raises(InputError, match=r"states\.npz: damaged"):
+        replay(Path(tmp_path))

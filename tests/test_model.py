@@ -141,7 +141,7 @@ def test_predict_cli_setpoint_is_safe_by_construction(frame, saved, capsys, tmp_
     assert main([*fruit, "--measurement", str(measurement)]) == 0
     assert json.loads(capsys.readouterr().out)["F_set_N"] == pytest.approx(out["F_set_N"])
     # A heavy, slippery load makes the envelope infeasible: refused with a reason and a non-zero exit.
-    code = main([*argv, "--set", "friction_coefficient=0.02", "--set", "max_acceleration_m_s2=20"])
+    code = main([*argv, "--set", "friction_coefficient=0.1", "--set", "max_acceleration_m_s2=20"])
     captured = capsys.readouterr()
     assert code == 3
     assert json.loads(captured.out)["feasible"] is False

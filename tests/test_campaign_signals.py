@@ -87,8 +87,8 @@ def test_a_stopped_campaign_leaves_no_process_and_resumes(signum, small_model_di
             process.wait()
         request.addfinalizer(lambda: [os.kill(pid, signal.SIGKILL) for pid in spawned if alive(pid)])
     if signum == signal.SIGTERM:
-        assert process.returncode == 130
-        assert "Traceback" not in stderr and stderr.strip().splitlines()[-1] == "v2f: interrupted", stderr
+        assert process.returncode == 143  # 128 + SIGTERM, as a shell reports it
+        assert "Traceback" not in stderr and stderr.strip().splitlines()[-1] == "v2f: terminated", stderr
     survivors = lambda: [pid for pid in spawned if alive(pid)]  # noqa: E731
     assert wait_for(lambda: not survivors(), 10), f"still running: {survivors()}"
     done_before = len(read_results(out / RESULTS))

@@ -291,11 +291,13 @@ def cases(tmp: Path, fx: dict[str, Path]) -> list[Case]:
     )
     for kind in ("model_paper", "model"):
         pickle_marker = tmp / f"pickle_ran_{kind}"
+        has_stage3 = any(p.name.startswith("stage3") for p in fx[kind].iterdir())
         evil = pickle_weights_model(fx[kind], tmp / f"{kind}_pickle", pickle_marker)
         c.append(
             Case(
                 f"model: pickle in the Stage-3 weights ({kind})",
                 cli(*predict[:1], "--model", evil, *predict[3:], *fruit),
+                expect="error" if has_stage3 else "ok",  # a model without Stage 3 never opens the planted file
                 check=absent(pickle_marker, "ran code"),
             )
         )

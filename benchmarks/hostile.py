@@ -335,10 +335,10 @@ def cases(tmp: Path, fx: dict[str, Path]) -> list[Case]:
         lambda m: m.update(conformal_residuals=[r + 3.0 for r in m["conformal_residuals"]]),
     )
     c.append(Case("model: conformal residuals shifted", cli("predict", "--model", shifted, *predict[3:], *fruit)))
-    nofiles = tampered_model(model, tmp / "model_nofiles", lambda m: m.update(files={}))
+    nofiles = tampered_model(paper, tmp / "model_nofiles", lambda m: m.update(files={}))
     c.append(Case('model: "files": {}', cli("predict", "--model", nofiles, *predict[3:], *fruit)))
     outside = tampered_model(
-        model, tmp / "model_outside", lambda m: m.update(files={"../data.csv": "0" * 64, **(m.get("files") or {})})
+        paper, tmp / "model_outside", lambda m: m.update(files={"../data.csv": "0" * 64, **(m.get("files") or {})})
     )
     c.append(Case("model: files entry outside the directory", cli("predict", "--model", outside, *predict[3:], *fruit)))
     listmeta = write(tmp / "model_list" / "metadata.json", "[]")

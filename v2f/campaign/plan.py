@@ -1,15 +1,24 @@
-"""A campaign's configuration and its rollouts: a deterministic list, each with its own id and seed."""
+"""A campaign's configuration and its rollouts: a deterministic list, each with its own id and seed.
+
+The campaign is paired: a fruit (its seed and its randomisation) depends only on its cell (cultivar, hydration) and
+its index k, so every policy, safety factor and misstated assumption meets exactly the same fruits and noise.
+"""
 
 from __future__ import annotations
 
 import itertools
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from v2f.control.policy import resolve_policy
 from v2f.errors import InputError
 from v2f.lab.priors import CULTIVARS, HYDRATION_STATES, check_group
+from v2f.model.setpoint import GraspEnvelopeConfig
+
+_ASSUMPTION = re.compile(r"^(friction|density)([+-]\d+(?:\.\d+)?)%$")
 
 
 @dataclass(frozen=True)
@@ -20,6 +29,9 @@ class CampaignConfig:
     hydrations: tuple[str, ...] = HYDRATION_STATES
     fruits_per_cell: int = 10
     safety_factors: tuple[float, ...] = (0.9,)
+    policies: tuple[str, ...] = ("v2f",)  # v2f.control.policy names
+    # The envelope's assumptions against the twin's truth: "none", or "friction-30%", "density+15%", ...
+    assumption_errors: tuple[str, ...] = ("none",)
     # Domain randomisation: uniform ranges (low, high).
     friction_range: tuple[float, float] = (0.4, 0.6)
     mass_scale_range: tuple[float, float] = (0.9, 1.1)
@@ -39,11 +51,30 @@ class CampaignConfig:
     def validate(self, source: str = "campaign") -> None:
         for c, h in itertools.product(self.cultivars, self.hydrations):
             check_group(c, h, source)
-        if self.fruits_per_cell < 1 or not self.safety_factors:
-            raise InputError(f"{source}: fruits_per_cell must be at least 1 and safety_factors not empty")
+        if self.fruits_per_cell < 1 or not self.safety_factors or not self.policies or not self.assumption_errors:
+            raise InputError(
+                f"{source}: fruits_per_cell must be at least 1 and safety_factors, policies, assumption_errors "
+                "not empty"
+            )
         for lo, hi in (self.friction_range, self.mass_scale_range, self.stiffness_scale_range):
             if not 0 < lo <= hi:
                 raise InputError(f"{source}: randomisation ranges must be (low, high) with 0 < low <= high")
+        for name in self.policies:
+            resolve_policy(name, source)
+        for error in self.assumption_errors:
+            assumption_error(error, source)
+
+
+def assumption_error(text: str, source: str = "campaign") -> tuple[str, float]:
+    """("friction" | "density", relative error) of an assumption_errors entry; ("none", 0) for the truth."""
+    if text == "none":
+        return "none", 0.0
+    match = _ASSUMPTION.fullmatch(text)
+    if not match or not -100 < float(match.group(2)) < 1000:
+        raise InputError(
+            f"{source}: assumption_errors entry {text!r}: expected none, friction+N% or density+N% (N > -100)"
+        )
+    return match.group(1), float(match.group(2)) / 100.0
 
 
 @dataclass(frozen=True)
@@ -52,44 +83,65 @@ class Rollout:
     seed: int
     cultivar: str
     hydration: str
+    k: int  # the fruit's index in its cell
+    policy: str
     safety_factor: float
+    assumption_error: str
     friction: float
     mass_scale: float
     stiffness_scale: float
 
     def overrides(self, campaign: CampaignConfig) -> list[str]:
+        quantity, error = assumption_error(self.assumption_error)
+        friction = self.friction * (1.0 + error) if quantity == "friction" else self.friction
+        density = GraspEnvelopeConfig().density_g_cm3 * ((1.0 + error) if quantity == "density" else 1.0)
         return [
             *campaign.episode_overrides,
             f"scene.pad_friction={self.friction}",
-            f"envelope.friction_coefficient={self.friction}",
             f"scene.density_scale={self.mass_scale}",
             f"scene.stiffness_scale={self.stiffness_scale}",
             f"scene.camera_jitter_m={campaign.camera_jitter_m}",
+            # The envelope's assumptions: the twin's truth unless this rollout misstates one.
+            f"envelope.friction_coefficient={friction:.6g}",
+            f"envelope.density_g_cm3={density:.6g}",
             f"envelope.safety_factor={self.safety_factor}",
         ]
 
 
+def fruit_rng(seed: int, cultivar: str, hydration: str, k: int) -> np.random.Generator:
+    """The stream of fruit k of a cell: the same whatever the campaign's other axes or its list of cells."""
+    key = (CULTIVARS.index(cultivar), HYDRATION_STATES.index(hydration), k)
+    return np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=key))
+
+
 def plan(campaign: CampaignConfig) -> list[Rollout]:
-    """Every rollout of the campaign, in a fixed order; each draws from its own seed stream."""
+    """Every rollout of the campaign, in a fixed order: fruit k of every cell before fruit k + 1, each fruit under
+    every policy, safety factor and assumption error, so a partial run (`--limit`) is a paired, balanced sample."""
     rollouts = []
-    index = 0
-    for cultivar in campaign.cultivars:
-        for hydration in campaign.hydrations:
-            for safety in campaign.safety_factors:
-                for k in range(campaign.fruits_per_cell):
-                    rng = np.random.default_rng(np.random.SeedSequence(entropy=campaign.seed, spawn_key=(index,)))
-                    seed = int(rng.integers(0, 2**31 - 1))
-                    rollouts.append(
-                        Rollout(
-                            rollout_id=f"{cultivar}-{hydration}-sf{safety:g}-{k:03d}",
-                            seed=seed,
-                            cultivar=cultivar,
-                            hydration=hydration,
-                            safety_factor=float(safety),
-                            friction=round(float(rng.uniform(*campaign.friction_range)), 4),
-                            mass_scale=round(float(rng.uniform(*campaign.mass_scale_range)), 4),
-                            stiffness_scale=round(float(rng.uniform(*campaign.stiffness_scale_range)), 4),
-                        )
+    for k in range(campaign.fruits_per_cell):
+        for cultivar, hydration in itertools.product(campaign.cultivars, campaign.hydrations):
+            rng = fruit_rng(campaign.seed, cultivar, hydration, k)
+            seed = int(rng.integers(0, 2**31 - 1))
+            friction = round(float(rng.uniform(*campaign.friction_range)), 4)
+            mass_scale = round(float(rng.uniform(*campaign.mass_scale_range)), 4)
+            stiffness_scale = round(float(rng.uniform(*campaign.stiffness_scale_range)), 4)
+            for policy, safety, error in itertools.product(
+                campaign.policies, campaign.safety_factors, campaign.assumption_errors
+            ):
+                suffix = "" if error == "none" else f"-{error}"
+                rollouts.append(
+                    Rollout(
+                        rollout_id=f"{cultivar}-{hydration}-{policy}-sf{safety:g}{suffix}-{k:03d}",
+                        seed=seed,
+                        cultivar=cultivar,
+                        hydration=hydration,
+                        k=k,
+                        policy=policy,
+                        safety_factor=float(safety),
+                        assumption_error=error,
+                        friction=friction,
+                        mass_scale=mass_scale,
+                        stiffness_scale=stiffness_scale,
                     )
-                    index += 1
+                )
     return rollouts

@@ -19,26 +19,30 @@ RESULTS = "results.jsonl"
 _MODELS: dict[str, tuple] = {}  # per worker process: model directory -> (model, metadata)
 
 
-def run_rollout(rollout: Rollout, campaign: CampaignConfig, model_dir: str, out_dir: str) -> dict:
-    """One episode of the campaign (runs in a worker); returns its results row."""
+def run_rollout(rollout: Rollout, campaign: CampaignConfig, model_dirs: dict[str, str], out_dir: str) -> dict:
+    """One episode of the campaign (runs in a worker) under its policy, on the model that policy starts from
+    (`model_dirs`: policy.model -> directory); returns its results row."""
     import torch
 
     import v2f.sim  # noqa: F401  (GL backend before mujoco)
     from v2f.control.episode import run_episode
+    from v2f.control.policy import resolve_policy
     from v2f.control.runs import episode_config, save_run
     from v2f.model.artifacts import load_model
 
     # One thread everywhere: a pool worker and a Ray worker then compute the same floats, bit for bit.
     torch.set_num_threads(1)
+    policy = resolve_policy(rollout.policy)
+    model_dir = model_dirs[policy.model]
     if model_dir not in _MODELS:
         _MODELS[model_dir] = load_model(Path(model_dir))
     model, metadata = _MODELS[model_dir]
     start = time.perf_counter()
     config = episode_config(rollout.cultivar, rollout.hydration, rollout.seed, None, rollout.overrides(campaign))
-    result = run_episode(config, model, metadata, rescan_deformed=False)
+    result = run_episode(config, model, metadata, rescan_deformed=False, policy=policy)
     if campaign.recordings:
         save_run(result, Path(model_dir), Path(out_dir) / "rollouts" / rollout.rollout_id)
-    c, s = result.checks, result.log.setpoint
+    c, s, r = result.checks, result.log.setpoint, result.log.refinement
     return {
         **dataclasses.asdict(rollout),
         "outcome": result.log.outcome,
@@ -50,6 +54,11 @@ def run_rollout(rollout: Rollout, campaign: CampaignConfig, model_dir: str, out_
         "F_set_N": s.F_set_N if s else None,
         "F_y_N": s.F_y_N if s else None,
         "F_slip_N": s.F_slip_N if s else None,
+        "F_y_true_N": c.bioyield_force_N,
+        "F_y_refined_N": r.F_y_posterior_N if r else None,
+        "F_y_refined_lower_N": r.F_y_lower_N if r else None,
+        "E_star_hat_kPa": r.e_star_hat_pa / 1e3 if r else None,
+        "E_star_measured_kPa": r.e_star_pa / 1e3 if r else None,
         "hold_force_N": result.log.hold_force_n or None,
         "force_error_N": (result.log.hold_force_n - s.F_set_N) if s and result.log.hold_force_n else None,
         "slip_margin": c.slip_margin,
@@ -87,13 +96,15 @@ def append_result(path: Path, row: dict) -> None:
         os.close(fd)
 
 
-def _local(todo: list[Rollout], campaign: CampaignConfig, model_dir: str, out: str, workers: int) -> Iterator[dict]:
+def _local(
+    todo: list[Rollout], campaign: CampaignConfig, model_dirs: dict[str, str], out: str, workers: int
+) -> Iterator[dict]:
     import multiprocessing
 
     # spawn, not fork: a forked child would inherit the parent's OpenGL and torch state.
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
     try:
-        futures = [pool.submit(run_rollout, r, campaign, model_dir, out) for r in todo]
+        futures = [pool.submit(run_rollout, r, campaign, model_dirs, out) for r in todo]
         for future in as_completed(futures):
             yield future.result()
     finally:
@@ -102,7 +113,7 @@ def _local(todo: list[Rollout], campaign: CampaignConfig, model_dir: str, out: s
 
 
 def _ray(
-    todo: list[Rollout], campaign: CampaignConfig, model_dir: str, out: str, workers: int, address: str
+    todo: list[Rollout], campaign: CampaignConfig, model_dirs: dict[str, str], out: str, workers: int, address: str
 ) -> Iterator[dict]:
     try:
         import ray
@@ -114,7 +125,7 @@ def _ray(
         else:
             ray.init(address=address, include_dashboard=False, log_to_driver=False)
     remote = ray.remote(num_cpus=1)(run_rollout)
-    pending = [remote.remote(r, campaign, model_dir, out) for r in todo]
+    pending = [remote.remote(r, campaign, model_dirs, out) for r in todo]
     while pending:
         done, pending = ray.wait(pending, num_returns=1)
         yield ray.get(done[0])
@@ -131,7 +142,9 @@ def run_campaign(
     """Run what is left of the campaign; returns all its rows. `limit` stops after that many new rollouts."""
     from tqdm import tqdm
 
-    from v2f.control.runs import load_or_train
+    from v2f.control.policy import resolve_policy
+    from v2f.control.runs import load_or_train, train_default_model
+    from v2f.model.v2f_model import V2FModel
 
     if workers < 1:
         raise InputError(f"--workers: must be at least 1, got {workers}")
@@ -142,6 +155,12 @@ def run_campaign(
         raise InputError(f"{out}: holds another campaign's results (campaign.json differs); use a new --out")
     atomic_write_json(recorded, config_json)
     _, model_dir = load_or_train(None, out)
+    model_dirs = {"proposed": str(model_dir)}
+    if any(resolve_policy(name).model == "paper" for name in campaign.policies):
+        paper = out / "model-paper"  # the paper-faithful model, on the same lab data as the proposed one
+        if not (paper / "metadata.json").is_file():
+            train_default_model(paper, alpha=V2FModel().alpha)
+        model_dirs["paper"] = str(paper)
     results_path = out / RESULTS
     rows = read_results(results_path)
     done = {row["rollout_id"] for row in rows}
@@ -149,9 +168,9 @@ def run_campaign(
     if limit is not None:
         todo = todo[:limit]
     if ray_address:
-        stream = _ray(todo, campaign, str(model_dir), str(out), workers, ray_address)
+        stream = _ray(todo, campaign, model_dirs, str(out), workers, ray_address)
     else:
-        stream = _local(todo, campaign, str(model_dir), str(out), workers)
+        stream = _local(todo, campaign, model_dirs, str(out), workers)
     for row in tqdm(stream, total=len(todo), desc=campaign.name, disable=not progress):
         append_result(results_path, row)
         rows.append(row)

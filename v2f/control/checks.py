@@ -26,6 +26,7 @@ class EpisodeChecks:
     peak_contact_force_N: float | None = None
     peak_pressure_kPa: float | None = None
     bioyield_pressure_kPa: float | None = None
+    bioyield_force_N: float | None = None  # the fruit's true F_y (the twin's constitutive model)
     bioyield_margin: float | None = None  # bioyield over peak pressure
     damage: bool | None = None
     residual_mm: float | None = None

@@ -13,6 +13,8 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from v2f.control.policy import FruitTruth, Policy, resolve_policy
+from v2f.control.refine import Refinement, fit_stiffness, refine_bioyield
 from v2f.errors import InputError
 from v2f.model.eps_prior import prior_eps_y
 from v2f.model.features import fruit_row
@@ -45,10 +47,15 @@ class ControllerConfig:
     near_gap_m: float = 0.002  # single counts once the pads are this close to the measured width
     rescan_delay_s: float = 1.0
     force_override_n: float = 0.0  # experiments only: grip at this force, bypassing the envelope (0: off)
+    # The foam layer between each pad and its load cell (the twin's PAD_LAYER_STIFFNESS_N_M; calibrate on the cell):
+    # in-hand refinement subtracts its compression from the closing distance.
+    pad_stiffness_n_m: float = 500.0
 
     def validate(self) -> None:
         if self.linear_speed_m_s <= 0 or self.joint_speed_rad_s <= 0 or self.close_settle_s <= 0:
             raise InputError("controller: speeds and the settle time must be positive")
+        if self.pad_stiffness_n_m <= 0:
+            raise InputError("controller: pad_stiffness_n_m must be positive")
 
 
 @dataclass
@@ -61,9 +68,11 @@ class EpisodeLog:
     measurement: Measurement | None = None
     rescan: Measurement | None = None
     setpoint: SetPoint | None = None
+    policy: str = "v2f"
+    refinement: Refinement | None = None  # v2f-refine: the last in-hand update of F_y
     hold_force_n: float = 0.0
     peak_force_n: float = 0.0
-    outcome: str = "not run"  # "placed", "refused", "aborted"
+    outcome: str = "not run"  # "placed", "refused", "released" (refused in hand), "aborted"
     reason: str = ""
     grasp_pose: list[list[float]] | None = None
     contour: list[list[float]] | None = None
@@ -77,7 +86,12 @@ class EpisodeLog:
         data["measurement"] = self.measurement.to_json() if self.measurement else None
         data["rescan"] = self.rescan.to_json() if self.rescan else None
         data["setpoint"] = self.setpoint.to_json() if self.setpoint else None
+        data["refinement"] = self.refinement.to_json() if self.refinement else None
         return data
+
+
+class InHandRefusal(Abort):
+    """The closing curve's evidence leaves no safe force: release the fruit."""
 
 
 def grasp_pose(measurement: Measurement) -> np.ndarray:
@@ -103,12 +117,17 @@ class GraspController:
         envelope: GraspEnvelopeConfig,
         config: ControllerConfig,
         eps_y_prior: dict,
+        policy: Policy | None = None,
+        truth: FruitTruth | None = None,
     ) -> None:
+        """`truth` is the oracle's alone; every other policy sees only the devices."""
         config.validate()
         self.robot, self.model, self.segmenter = robot, model, segmenter
         self.vision, self.envelope, self.config = vision, envelope, config
         self.eps_y_prior = eps_y_prior
-        self.log = EpisodeLog()
+        self.policy = policy or resolve_policy("v2f")
+        self.truth = truth
+        self.log = EpisodeLog(policy=self.policy.name)
 
     # --- helpers ------------------------------------------------------------------------------------------------
 
@@ -181,6 +200,7 @@ class GraspController:
                 feasible=True,
                 reason=f"override: F_set {self.config.force_override_n} N, envelope bypassed",
             )
+        setpoint = self.policy.decide(setpoint, self.envelope, self.truth)
         self._event(f"F_set {setpoint.F_set_N:.3f} N, F_slip {setpoint.F_slip_N:.3f} N, F_y {setpoint.F_y_N:.3f} N")
         return setpoint
 
@@ -205,7 +225,9 @@ class GraspController:
         self._mark("close")
         c = self.config
         gripper, cell, clock = self.robot.gripper, self.robot.load_cell, self.robot.clock
-        limit = c.hard_force_limit_n or setpoint.F_y_N
+        limit = c.hard_force_limit_n or self.policy.force_limit_n(setpoint, self.truth)
+        target = setpoint.F_set_N
+        touched: list[tuple[int, float]] = []  # (POS, force) in contact: the refinement's evidence
         pos = int(np.floor(pos_of_width(self.open_width)))
         near = pos_of_width(self.log.measurement.Y0_cm / 100 + c.near_gap_m)  # fine steps from here on
         deadline = clock.now() + c.close_timeout_s
@@ -225,10 +247,32 @@ class GraspController:
             if touching:
                 increment = max(force - last, 0.0)
             last = force
-            if force + 0.5 * increment >= setpoint.F_set_N:
+            if self.policy.refine and force > c.contact_force_n:
+                touched.append((pos, force))
+                target = self._refined_target(setpoint, touched, target)
+            if force + 0.5 * increment >= target:
                 break
         self.log.hold_force_n = last
         self._event(f"holding at POS {pos}: {last:.3f} N (set-point {setpoint.F_set_N:.3f} N)")
+
+    def _refined_target(self, setpoint: SetPoint, touched: list[tuple[int, float]], target: float) -> float:
+        """Lower the target force when the posterior's lower bound says so; release when no safe force is left."""
+        m = self.log.measurement
+        pos, force = np.array(touched, float).T
+        fit = fit_stiffness(pos, force, m.Y0_cm / 100, m.Z0_cm / 100, self.config.pad_stiffness_n_m)
+        if fit is None:
+            return target
+        r = refine_bioyield(fit, setpoint.E_kPa * 1e3, setpoint.nu, setpoint.F_y_N, setpoint.F_y_lower_N)
+        self.log.refinement = r
+        refined = min(target, self.envelope.safety_factor * r.F_y_lower_N)
+        if refined < self.envelope.slip_margin_required * setpoint.F_slip_N:
+            raise InHandRefusal(
+                f"in-hand refinement: F_y lower bound {r.F_y_lower_N:.3f} N leaves no force above "
+                f"{self.envelope.slip_margin_required} x the Coulomb minimum {setpoint.F_slip_N:.3f} N"
+            )
+        if refined < target:
+            self._event(f"refined: F_y {r.F_y_posterior_N:.3f} N (lower {r.F_y_lower_N:.3f} N), target {refined:.3f} N")
+        return refined
 
     def transport_and_place(self, target: np.ndarray) -> None:
         c = self.config
@@ -296,6 +340,8 @@ class GraspController:
             self.rescan()
         except Abort as exc:
             self._safe_stop(str(exc))
+            if isinstance(exc, InHandRefusal):
+                self.log.outcome = "released"
         self._mark("end")
         self.log.peak_force_n = max((f for _, _, f in self.log.force_trace), default=0.0)
         return self.log

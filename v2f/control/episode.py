@@ -15,6 +15,7 @@ import numpy as np
 import v2f.sim  # noqa: F401  (GL backend first)
 from v2f.control.checks import EpisodeChecks, grip_checks
 from v2f.control.controller import ControllerConfig, EpisodeLog, GraspController
+from v2f.control.policy import FruitTruth, Policy
 from v2f.lab.sampling import material_of
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.fruit import FruitBody
@@ -137,15 +138,40 @@ def rescan_residual_mm(
     return widths[0] - widths[1]
 
 
-def run_episode(config: EpisodeConfig, model, metadata: dict, segmenter=None, rescan_deformed: bool = True):
-    """Build the twin for the episode's fruit, run the controller on the sim backend, judge the result."""
+def fruit_truth(twin: Twin) -> FruitTruth:
+    """The twin's fruit as the oracle knows it: the quasi-static force at its bioyield deformation (below the loading
+    curve the contact is calibrated to, so a conservative bound), its simulated mass and the pads' friction."""
+    sample = twin.date.sample
+    fruit = FruitBody(sample.width_m, sample.length_m, material_of([sample]))
+    f_y = float(fruit.quasi_static_force_n(fruit.bioyield_deformation_m)[0])
+    return FruitTruth(f_y, sample.mass_kg * twin.config.density_scale, twin.config.pad_friction)
+
+
+def run_episode(
+    config: EpisodeConfig,
+    model,
+    metadata: dict,
+    segmenter=None,
+    rescan_deformed: bool = True,
+    policy: Policy | None = None,
+):
+    """Build the twin for the episode's fruit, run the controller (with `policy`, v2f by default) on the sim
+    backend, judge the result."""
     segmenter = segmenter or make_segmenter(config.vision)
     twin = make_twin(config.scene, config.cultivar, config.hydration, config.seed)
     world = SimWorld(twin, seed=config.seed)
     robot = sim_robot(world)
-    controller_config = config.controller
+    truth = fruit_truth(twin)
     controller = GraspController(
-        robot, model, segmenter, config.vision, config.envelope, controller_config, metadata["eps_y_prior"]
+        robot,
+        model,
+        segmenter,
+        config.vision,
+        config.envelope,
+        config.controller,
+        metadata["eps_y_prior"],
+        policy,
+        truth if policy is not None and policy.oracle else None,
     )
     log = controller.run(config.cultivar, config.hydration)
     robot.disconnect()
@@ -159,8 +185,10 @@ def judge(
     sample = twin.date.sample
     fruit = FruitBody(sample.width_m, sample.length_m, material_of([sample]))
     checks = grip_checks(log, config.envelope)
+    bioyield_force = fruit_truth(twin).bioyield_force_n
     if not checks:
-        return EpisodeChecks(log.outcome, log.reason)
+        return EpisodeChecks(log.outcome, log.reason, bioyield_force_N=bioyield_force)
+    checks["bioyield_force_N"] = bioyield_force
     slip_max, slip_end = simulated_slip_m(log, world)
     checks["simulated_slip_mm"] = slip_max * 1e3
     checks["slip"] = slip_max > SLIP_THRESHOLD_M

@@ -1,0 +1,95 @@
+"""Grasp policies, resolved from their names in one place: the campaign, `v2f run --policy` and the hardware
+backend all call `resolve_policy`.
+
+- `v2f`: the proposed model's set-point (safety factor x lower-bound F_y, refused below the Coulomb margin).
+- `v2f-paper`: the same envelope on the paper-faithful model (`V2FModel`), open loop.
+- `v2f-refine`: `v2f`, then in-hand refinement of F_y from the closing curve (`v2f.control.refine`).
+- `fixed:<N>`: vision-blind, N newtons for every fruit; only the gripper's own force limit stops it.
+- `oracle`: knows the fruit's true bioyield force, mass and pad friction (the twin only): an upper bound.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from v2f.errors import InputError
+from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint
+from v2f.physics.slip import coulomb_min_grip_force_n
+from v2f.robot.gripper_2f85 import FORCE_RANGE_N
+
+MODELS = ("proposed", "paper")  # the trained models a policy can start from
+NAMES = ("v2f", "v2f-paper", "v2f-refine", "fixed:<N>", "oracle")
+
+
+@dataclass(frozen=True)
+class FruitTruth:
+    """What only the twin knows about a fruit: the oracle's inputs."""
+
+    bioyield_force_n: float  # the constitutive model's quasi-static force at its bioyield deformation
+    mass_kg: float
+    friction_coefficient: float
+
+
+@dataclass(frozen=True)
+class Policy:
+    name: str
+    model: str = "proposed"  # which trained model predicts (every policy records the prediction)
+    fixed_force_n: float = 0.0  # > 0: vision-blind, this force for every fruit
+    oracle: bool = False
+    refine: bool = False
+
+    def decide(self, predicted: SetPoint, envelope: GraspEnvelopeConfig, truth: FruitTruth | None) -> SetPoint:
+        """The set-point this policy grips at, from the model's prediction (and the truth, for the oracle)."""
+        if self.fixed_force_n > 0:
+            return replace(
+                predicted,
+                F_set_N=self.fixed_force_n,
+                feasible=True,
+                reason=f"{self.name}: {self.fixed_force_n} N for every fruit",
+            )
+        if self.oracle:
+            if truth is None:
+                raise InputError("--policy oracle: needs the twin's truth (the sim backend only)")
+            f_set, reason = oracle_force_n(truth, envelope)
+            return replace(predicted, F_set_N=f_set, feasible=f_set > 0, reason=reason)
+        return predicted
+
+    def force_limit_n(self, setpoint: SetPoint, truth: FruitTruth | None) -> float:
+        """Abort and open above this force while closing."""
+        if self.fixed_force_n > 0:
+            return FORCE_RANGE_N[0]  # a vision-blind gripper knows no yield force: the 2F-85's lowest FOR limit
+        if self.oracle and truth is not None:
+            return truth.bioyield_force_n
+        return setpoint.F_y_N
+
+
+def oracle_force_n(truth: FruitTruth, envelope: GraspEnvelopeConfig) -> tuple[float, str]:
+    """(F_set, reason): the geometric mean of the true Coulomb minimum x the slip margin and the safety factor x the
+    true F_y (equal ratios to slip and to bioyield); 0 when that interval is empty."""
+    f_slip = float(coulomb_min_grip_force_n(truth.mass_kg, truth.friction_coefficient, envelope.max_acceleration_m_s2))
+    low = envelope.slip_margin_required * f_slip
+    high = envelope.safety_factor * truth.bioyield_force_n
+    if low > high:
+        return 0.0, f"oracle: no force between {low:.3f} N (slip) and {high:.3f} N (bioyield)"
+    return math.sqrt(low * high), f"oracle: between {low:.3f} N (slip) and {high:.3f} N (bioyield)"
+
+
+def resolve_policy(name: str, source: str = "--policy") -> Policy:
+    if name == "v2f":
+        return Policy(name)
+    if name == "v2f-paper":
+        return Policy(name, model="paper")
+    if name == "v2f-refine":
+        return Policy(name, refine=True)
+    if name == "oracle":
+        return Policy(name, oracle=True)
+    if name.startswith("fixed:"):
+        try:
+            force = float(name.removeprefix("fixed:"))
+        except ValueError:
+            force = math.nan
+        if not 0 < force < FORCE_RANGE_N[0]:
+            raise InputError(f"{source}: {name!r}: fixed:<N> needs a force 0 < N < {FORCE_RANGE_N[0]:g} newtons")
+        return Policy(name, fixed_force_n=force)
+    raise InputError(f"{source}: unknown policy {name!r}; expected one of {', '.join(NAMES)}")

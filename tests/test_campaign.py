@@ -104,9 +104,23 @@ def test_shipped_experiment_configs_parse():
     root = Path(__file__).resolve().parents[1] / "experiments"
     sizes = {
         name: len(plan(CampaignConfig.from_toml(root / name)))
-        for name in ("campaign_smoke.toml", "campaign_cells.toml", "campaign.toml")
+        for name in (
+            "campaign_smoke.toml",
+            "campaign_cells.toml",
+            "campaign.toml",
+            "policy_smoke.toml",
+            "policy_compare.toml",
+            "policy_robustness.toml",
+        )
     }
-    assert sizes == {"campaign_smoke.toml": 8, "campaign_cells.toml": 90, "campaign.toml": 270}
+    assert sizes == {
+        "campaign_smoke.toml": 8,
+        "campaign_cells.toml": 90,
+        "campaign.toml": 270,
+        "policy_smoke.toml": 14,
+        "policy_compare.toml": 630,
+        "policy_robustness.toml": 855,
+    }
     assert read_toml_table(root / "alpha_ablation.toml", "ablation")["seeds"] == 3
 
 

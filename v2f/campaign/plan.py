@@ -30,7 +30,8 @@ class CampaignConfig:
     fruits_per_cell: int = 10
     safety_factors: tuple[float, ...] = (0.9,)
     policies: tuple[str, ...] = ("v2f",)  # v2f.control.policy names
-    # The envelope's assumptions against the twin's truth: "none", or "friction-30%", "density+15%", ...
+    # The envelope's assumptions against the twin's truth: "none", or "friction-30%", "density+15%", ... (only the
+    # policies that use the envelope run under a misstated one)
     assumption_errors: tuple[str, ...] = ("none",)
     # Domain randomisation: uniform ranges (low, high).
     friction_range: tuple[float, float] = (0.4, 0.6)
@@ -128,6 +129,8 @@ def plan(campaign: CampaignConfig) -> list[Rollout]:
             for policy, safety, error in itertools.product(
                 campaign.policies, campaign.safety_factors, campaign.assumption_errors
             ):
+                if error != "none" and not resolve_policy(policy).uses_envelope:
+                    continue  # a misstated envelope cannot change a vision-blind force or the oracle's
                 suffix = "" if error == "none" else f"-{error}"
                 rollouts.append(
                     Rollout(

@@ -1,7 +1,9 @@
 """`v2f report RUN_DIR`: a self-contained HTML report and a markdown one from whatever the run directory holds:
 Table I and the fold summary (`v2f cv`), the alpha ablation (`v2f ablate-alpha`), Table III (`v2f demo`), a
-campaign's success and damage against the safety factor, the envelope (Coulomb minimum against bioyield force per
-cultivar and hydration), and links to the .rrd recordings."""
+campaign's policies compared (success, damage, slip and refusal with Wilson 95 % intervals, overall and per cell,
+paired against `v2f`; damage against success), the in-hand refinement's error against the twin's truth, success and
+damage against the safety factor, the envelope (Coulomb minimum against bioyield force per cultivar and hydration),
+and links to the .rrd recordings."""
 
 from __future__ import annotations
 
@@ -9,8 +11,10 @@ import base64
 import html
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
+from v2f.campaign.stats import paired_against, rate_with_interval, wilson_interval
 from v2f.errors import InputError
 from v2f.io import atomic_write_text
 from v2f.plots import save_figure
@@ -21,12 +25,109 @@ def _find(run_dir: Path, name: str) -> Path | None:
     return hits[0] if hits else None
 
 
+REFERENCE = "v2f"
+OUTCOMES = ("success", "damage", "slip", "refused")
+
+
+def campaign_rows(records: list[dict]) -> pd.DataFrame:
+    """results.jsonl as a frame; rows from before the policy axis are the v2f policy with true assumptions."""
+    rows = pd.DataFrame(records)
+    for column, default in (("policy", REFERENCE), ("assumption_error", "none"), ("k", -1)):
+        if column not in rows:
+            rows[column] = default
+    refused = rows.outcome.isin(["refused", "released"])  # released: refused in hand, after the closing curve
+    return rows.assign(
+        refused=refused,
+        damage=rows.damage.fillna(False).astype(bool),
+        slip=rows.slip.fillna(False).astype(bool),
+        success=rows.success.astype(bool),
+        arm=rows.policy + rows.assumption_error.map(lambda e: "" if e == "none" else f" ({e})"),
+    )
+
+
+def _arm_keys(rows: pd.DataFrame) -> list[str]:
+    return ["arm"] + (["safety_factor"] if rows.safety_factor.nunique() > 1 else [])
+
+
+def policy_table(rows: pd.DataFrame, by: list[str]) -> pd.DataFrame:
+    """Per group: n, then each outcome's rate with its Wilson 95 % interval."""
+    records = []
+    for key, group in rows.groupby(by, sort=False):
+        key = key if isinstance(key, tuple) else (key,)
+        records.append(
+            {**dict(zip(by, key, strict=True)), "n": len(group)}
+            | {name: rate_with_interval(group[name]) for name in OUTCOMES}
+        )
+    return pd.DataFrame(records)
+
+
+def paired_table(rows: pd.DataFrame) -> pd.DataFrame:
+    """Each policy against v2f on the same fruits: saved (placed intact where v2f damaged or dropped it) and lost."""
+    records = []
+    for policy in rows.policy.unique():
+        if policy == REFERENCE or REFERENCE not in set(rows.policy):
+            continue
+        records.append({"policy": policy, "reference": REFERENCE, **paired_against(rows, policy, REFERENCE)})
+    return pd.DataFrame(records)
+
+
+def refinement_table(rows: pd.DataFrame) -> pd.DataFrame:
+    """The in-hand estimate of F_y against the twin's truth, next to the vision prior's, per cell: the median
+    absolute log error (0.1 is about 10 %) and the median signed ratio."""
+    refined = rows.dropna(subset=["F_y_refined_N", "F_y_true_N"]) if "F_y_refined_N" in rows else rows.iloc[:0]
+    records = []
+    for (cultivar, hydration), g in refined.groupby(["cultivar", "hydration"]):
+        prior = np.log(g.F_y_N / g.F_y_true_N)
+        post = np.log(g.F_y_refined_N / g.F_y_true_N)
+        records.append(
+            {
+                "cultivar": cultivar,
+                "hydration": hydration,
+                "n": len(g),
+                "prior_abs_log_error": round(float(np.median(np.abs(prior))), 3),
+                "refined_abs_log_error": round(float(np.median(np.abs(post))), 3),
+                "prior_ratio": round(float(np.exp(np.median(prior))), 3),
+                "refined_ratio": round(float(np.exp(np.median(post))), 3),
+                "E_measured_over_predicted": round(float(np.median(g.E_star_measured_kPa / g.E_star_hat_kPa)), 3),
+            }
+        )
+    return pd.DataFrame(records)
+
+
+def policy_figure(rows: pd.DataFrame, out: Path) -> Path:
+    """Damage against success per policy (and misstated assumption), with Wilson 95 % intervals on both axes."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for arm, group in rows.groupby("arm", sort=False):
+        n = len(group)
+        s, d = int(group.success.sum()), int(group.damage.sum())
+        (s_lo, s_hi), (d_lo, d_hi) = wilson_interval(s, n), wilson_interval(d, n)
+        ax.errorbar(
+            s / n,
+            d / n,
+            xerr=[[s / n - s_lo], [s_hi - s / n]],
+            yerr=[[d / n - d_lo], [d_hi - d / n]],
+            fmt="o",
+            capsize=2,
+            label=arm,
+        )
+    ax.set_xlabel("success rate")
+    ax.set_ylabel("damage rate")
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_ylim(-0.02, max(0.2, float(rows.groupby("arm").damage.mean().max()) * 1.3))
+    ax.legend(fontsize=6, ncol=2)
+    ax.set_title("Policies: damage against success (95 % Wilson intervals)", fontsize=9)
+    path = out / "policies.png"
+    save_figure(fig, path)
+    return path
+
+
 def campaign_figures(rows: pd.DataFrame, out: Path) -> list[tuple[str, Path]]:
     import matplotlib.pyplot as plt
 
-    figures = []
-    rows = rows.assign(refused=rows.outcome == "refused")
-    by_sf = rows.groupby("safety_factor")[["success", "damage", "slip", "refused"]].mean()
+    figures = [("Damage against success per policy", policy_figure(rows, out))]
+    by_sf = rows[rows.policy == rows.policy.iloc[0]].groupby("safety_factor")[list(OUTCOMES)].mean()
     fig, ax = plt.subplots(figsize=(5, 3.2))
     for column, style in (("success", "o-"), ("damage", "s--"), ("slip", "^:"), ("refused", "x-.")):
         ax.plot(by_sf.index, by_sf[column], style, label=column)
@@ -34,22 +135,34 @@ def campaign_figures(rows: pd.DataFrame, out: Path) -> list[tuple[str, Path]]:
     ax.set_ylabel("rate")
     ax.set_ylim(-0.05, 1.05)
     ax.legend(fontsize=8)
-    ax.set_title("Campaign: success, damage and slip against the safety factor", fontsize=9)
+    ax.set_title(f"{rows.policy.iloc[0]}: success, damage and slip against the safety factor", fontsize=9)
     path = out / "campaign_safety_factor.png"
     save_figure(fig, path)
     figures.append(("Success and damage against the safety factor", path))
 
-    cells = rows.dropna(subset=["F_y_N", "F_slip_N"]).groupby(["cultivar", "hydration"])[["F_y_N", "F_slip_N"]]
-    medians = cells.median()
+    # The envelope as the model sees it: one point per fruit (the reference policy's, with true assumptions).
+    seen = rows[(rows.policy == rows.policy.iloc[0]) & (rows.assumption_error == "none")]
+    cells = seen.dropna(subset=["F_y_N", "F_slip_N"]).groupby(["cultivar", "hydration"])
     fig, ax = plt.subplots(figsize=(5, 4))
     markers = {"Dried": "s", "Moistened": "^", "Normal": "o"}
-    for (cultivar, hydration), row in medians.iterrows():
-        ax.scatter(row.F_slip_N, row.F_y_N, marker=markers.get(hydration, "o"), s=40, label=f"{cultivar} / {hydration}")
-    top = float(max(medians.max().max(), 0.1)) * 1.2
-    ax.plot([0, top], [0, top], "k:", lw=0.8, label="F_y = F_slip")
+    for (cultivar, hydration), cell in cells:
+        ax.scatter(
+            cell.F_slip_N, cell.F_y_N, marker=markers.get(hydration, "o"), s=18, label=f"{cultivar} / {hydration}"
+        )
+    values = seen[["F_y_N", "F_slip_N"]].to_numpy(float)
+    values = values[np.isfinite(values) & (values > 0)]
+    # Log axes on the points' own span: F_slip lies near 0.05 N and F_y near 1 N, so linear axes hide both.
+    low, high = (float(values.min()) / 1.5, float(values.max()) * 1.5) if values.size else (0.01, 10.0)
+    line = np.geomspace(low, high, 50)
+    ax.plot(line, line, "k:", lw=0.8, label="F_y = F_slip")
+    ax.plot(line, 1.5 * line, "k--", lw=0.6, label="F_y = 1.5 F_slip")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlim(low, high)
+    ax.set_ylim(low, high)
     ax.set_xlabel("Coulomb minimum F_slip (N)")
     ax.set_ylabel("predicted bioyield force F_y (N)")
-    ax.set_title("Grasp envelope per cultivar and hydration (medians)", fontsize=9)
+    ax.set_title("Grasp envelope per fruit, by cultivar and hydration", fontsize=9)
     ax.legend(fontsize=6, ncol=2)
     path = out / "envelope.png"
     save_figure(fig, path)
@@ -76,6 +189,41 @@ def _cell_table(rows: pd.DataFrame) -> pd.DataFrame:
     )
 
 
+def campaign_sections(rows: pd.DataFrame, out: Path) -> list[tuple[str, str, list[tuple[str, Path]]]]:
+    figs = campaign_figures(rows, out)
+    arms = _arm_keys(rows)
+    rate = "rate [95 % Wilson interval]"
+    text = (
+        f"{len(rows)} rollouts, {rows.groupby(['cultivar', 'hydration', 'k']).ngroups} fruits; each cell: {rate}; "
+        "refused counts a release in hand.\n\n" + markdown_table(policy_table(rows, arms))
+    )
+    sections = [("Campaign: policies compared", text, figs[:1])]
+    paired = paired_table(rows)
+    if len(paired):
+        sections.append(
+            (
+                "Paired against v2f",
+                "Same fruit, same condition: saved = placed intact where v2f damaged or dropped it; lost = the "
+                "reverse.\n\n" + markdown_table(paired),
+                [],
+            )
+        )
+    sections.append(("Policies per cell", markdown_table(policy_table(rows, [*arms, "cultivar", "hydration"])), []))
+    refinement = refinement_table(rows)
+    if len(refinement):
+        sections.append(
+            (
+                "In-hand refinement: F_y against the twin's truth",
+                "Median |log(F_y estimate / true F_y)| of the vision prior and of the refined posterior (v2f-refine), "
+                "and the median ratios.\n\n" + markdown_table(refinement),
+                [],
+            )
+        )
+    reference = rows[(rows.policy == rows.policy.iloc[0]) & (rows.assumption_error == "none")]
+    sections.append((f"Campaign cells ({rows.policy.iloc[0]})", markdown_table(_cell_table(reference)), figs[1:]))
+    return sections
+
+
 def build_report(run_dir: Path) -> tuple[Path, Path]:
     if not run_dir.is_dir():
         raise InputError(f"{run_dir}: no such run directory")
@@ -96,14 +244,9 @@ def build_report(run_dir: Path) -> tuple[Path, Path]:
     if results:
         from v2f.campaign.runner import read_results
 
-        rows = pd.DataFrame(read_results(results))
-        if len(rows):
-            figs = campaign_figures(rows, results.parent)
-            text = (
-                f"{len(rows)} rollouts; success {rows.success.mean():.3f}, damage {rows.damage.mean():.3f}, "
-                f"slip {rows.slip.mean():.3f}.\n\n" + markdown_table(_cell_table(rows))
-            )
-            sections.append(("Campaign", text, figs))
+        records = read_results(results)
+        if records:
+            sections += campaign_sections(campaign_rows(records), results.parent)
     recordings = sorted(run_dir.rglob("*.rrd"))
     if not sections and not recordings:
         raise InputError(f"{run_dir}: nothing to report (no table1.md, ablation.csv, table3.csv, results.jsonl, .rrd)")

@@ -39,6 +39,11 @@ class Policy:
     oracle: bool = False
     refine: bool = False
 
+    @property
+    def uses_envelope(self) -> bool:
+        """Whether the envelope's assumptions (density, friction) enter this policy's force."""
+        return self.fixed_force_n <= 0 and not self.oracle
+
     def decide(self, predicted: SetPoint, envelope: GraspEnvelopeConfig, truth: FruitTruth | None) -> SetPoint:
         """The set-point this policy grips at, from the model's prediction (and the truth, for the oracle)."""
         if self.fixed_force_n > 0:

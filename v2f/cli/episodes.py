@@ -29,6 +29,11 @@ def add_run(sub) -> None:
     add_out(run)
     add_model(run)
     add_episode_options(run)
+    run.add_argument(
+        "--policy",
+        default="v2f",
+        help="v2f (default), v2f-paper (with --model of a paper-faithful model), v2f-refine, fixed:<N>, oracle (sim)",
+    )
     run.set_defaults(func=cmd_run)
 
 
@@ -70,6 +75,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from v2f.control.episode import run_episode
+    from v2f.control.policy import resolve_policy
     from v2f.control.runs import episode_config, load_or_train, save_run
     from v2f.hw.config import split_overrides
 
@@ -77,13 +83,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise InputError(f"--backend {args.backend}: expected sim (the twin) or hw (the workcell, or its emulators)")
     hw_overrides, episode_overrides = split_overrides(args.set)
     config = episode_config(args.cultivar, args.hydration, args.seed, args.config, episode_overrides)
+    policy = resolve_policy(args.policy)
+    if policy.model == "paper" and args.model is None:
+        raise InputError("--policy v2f-paper: give --model DIR of a paper-faithful model (v2f train --kind paper)")
     if args.backend == "hw":
-        return run_hw(config, args.out, args.model, args.config, hw_overrides, args.emulate, args.emulator_host)
+        return run_hw(config, args.out, args.model, args.config, hw_overrides, args.emulate, args.emulator_host, policy)
     if hw_overrides or args.emulate:
         raise InputError("--backend sim: hardware settings and --emulate belong to --backend hw")
     out = out_dir(args.out)
     (model, metadata), model_dir = load_or_train(args.model, out)
-    result = run_episode(config, model, metadata)
+    result = run_episode(config, model, metadata, policy=policy)
     save_run(result, model_dir, out)
     print(json.dumps(result.table_row()))
     print(f"wrote {out}: run.json, result.json, states.npz, episode.rrd")

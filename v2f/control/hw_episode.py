@@ -16,6 +16,7 @@ import numpy as np
 from v2f.control.checks import EpisodeChecks, grip_checks
 from v2f.control.controller import EpisodeLog, GraspController
 from v2f.control.episode import EpisodeConfig
+from v2f.control.policy import Policy
 from v2f.errors import InputError
 from v2f.hw.config import HardwareConfig
 from v2f.robot.gripper_2f85 import TCP_OFFSET_M, TOOL_OFFSET_M
@@ -46,9 +47,14 @@ class HwEpisodeResult:
         }
 
 
-def run_hw_episode(hw: HardwareConfig, episode: EpisodeConfig, model, metadata: dict) -> HwEpisodeResult:
-    """The controller on the hardware backend behind the safety layer."""
+def run_hw_episode(
+    hw: HardwareConfig, episode: EpisodeConfig, model, metadata: dict, policy: Policy | None = None
+) -> HwEpisodeResult:
+    """The controller on the hardware backend behind the safety layer, with `policy` (v2f by default)."""
     from v2f.hw.backend import hw_robot
+
+    if policy is not None and policy.oracle:
+        raise InputError("--policy oracle: needs the twin's truth; the hardware backend has none")
 
     robot, monitor = hw_robot(hw, stereo_depth)
     controller = GraspController(
@@ -59,6 +65,7 @@ def run_hw_episode(hw: HardwareConfig, episode: EpisodeConfig, model, metadata: 
         episode.envelope,
         episode.controller,
         metadata["eps_y_prior"],
+        policy,
     )
     try:
         log = controller.run(episode.cultivar, episode.hydration)

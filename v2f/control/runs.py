@@ -92,7 +92,10 @@ def load_or_train(model_dir: Path | None, out: Path):
 
 def save_run(result: EpisodeResult, model_dir: Path, out: Path, recording: bool = True) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out / "run.json", {"episode": dataclasses.asdict(result.config), "model": str(model_dir)})
+    atomic_write_json(
+        out / "run.json",
+        {"episode": dataclasses.asdict(result.config), "model": str(model_dir), "policy": result.log.policy},
+    )
     atomic_write_json(out / "result.json", result.to_json())
     times = np.array([s.time_s for s in result.world.samples])
     states = np.stack([s.state for s in result.world.samples])
@@ -113,8 +116,11 @@ def replay(run_dir: Path) -> tuple[bool, str]:
         result_json = json.loads((run_dir / "result.json").read_text())
     except FileNotFoundError as exc:
         raise InputError(f"{run_dir}: not a run directory ({Path(exc.filename).name} missing)") from None
+    from v2f.control.policy import resolve_policy
+
     model, metadata = load_model(Path(run["model"]))
-    result = run_episode(config_from_json(run["episode"]), model, metadata)
+    policy = resolve_policy(run.get("policy", "v2f"), f"{run_dir / 'run.json'}: policy")
+    result = run_episode(config_from_json(run["episode"]), model, metadata, policy=policy)
     states = np.stack([s.state for s in result.world.samples])
     if states.shape != recorded["state"].shape:
         return False, f"different length: {states.shape[0]} states against {recorded['state'].shape[0]} recorded"

@@ -21,6 +21,7 @@ from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.fruit import FruitBody
 from v2f.sim.backend import SimWorld, sim_robot
 from v2f.sim.config import SceneConfig
+from v2f.sim.contact import LAB_RATE_M_S
 from v2f.sim.scene import DateInstance, Twin
 from v2f.sim.snapshot import make_twin
 from v2f.vision.config import VisionConfig
@@ -139,11 +140,11 @@ def rescan_residual_mm(
 
 
 def fruit_truth(twin: Twin) -> FruitTruth:
-    """The twin's fruit as the oracle knows it: the quasi-static force at its bioyield deformation (below the loading
-    curve the contact is calibrated to, so a conservative bound), its simulated mass and the pads' friction."""
+    """The twin's fruit as the oracle knows it: the force at its bioyield deformation on the loading curve the pad
+    contact is calibrated to (the lab's rate), where the twin counts damage; its simulated mass; the pads' friction."""
     sample = twin.date.sample
     fruit = FruitBody(sample.width_m, sample.length_m, material_of([sample]))
-    f_y = float(fruit.quasi_static_force_n(fruit.bioyield_deformation_m)[0])
+    f_y = float(fruit.ramp_force_n(np.linspace(0.0, fruit.bioyield_deformation_m[0], 201)[1:], LAB_RATE_M_S)[-1, 0])
     return FruitTruth(f_y, sample.mass_kg * twin.config.density_scale, twin.config.pad_friction)
 
 

@@ -196,28 +196,32 @@ def bench_env(seed: int) -> dict:
 
 
 def bench_campaign(seed: int) -> dict:
-    """Campaign throughput (rollouts/s, including worker start-up) with 1 and 2 workers on the CI campaign."""
+    """Campaign throughput (rollouts/s, including worker start-up) with 1 and 2 workers on the CI policy campaign
+    (every policy, both trained models copied in first so only the rollouts are timed)."""
     import shutil
     import tempfile
 
     from v2f.campaign.plan import CampaignConfig
     from v2f.campaign.runner import run_campaign
     from v2f.control.runs import train_default_model
+    from v2f.model.v2f_model import V2FModel
 
-    campaign = CampaignConfig.from_toml(Path("experiments/campaign_smoke.toml"))
+    campaign = CampaignConfig.from_toml(Path("experiments/policy_smoke.toml"))
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
-        model = Path(tmp) / "trained" / "model"
-        train_default_model(model, n=300, seed=seed)
+        trained = Path(tmp) / "trained"
+        train_default_model(trained / "model", n=300, seed=seed)
+        train_default_model(trained / "model-paper", n=300, seed=seed, alpha=V2FModel().alpha)
         for workers in (1, 2):
             out = Path(tmp) / f"w{workers}"
-            shutil.copytree(model, out / "model")
+            for name in ("model", "model-paper"):
+                shutil.copytree(trained / name, out / name)
             start = time.perf_counter()
             rows = run_campaign(campaign, out, workers=workers, progress=False)
             seconds = time.perf_counter() - start
             results[workers] = len(rows) / seconds
             _row(f"campaign: {workers} worker(s) (rollouts/s)", results[workers])
-    _row("campaign: 2 workers / 1 worker", results[2] / results[1], 2.0)
+    _row("campaign: 2 workers / 1 worker", results[2] / results[1], 1.6)
     return {"rollouts_per_second": results, "speedup": results[2] / results[1]}
 
 

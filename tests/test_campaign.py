@@ -33,10 +33,11 @@ def uninterrupted(small_model_dir, tmp_path_factory):
     return out, run_campaign(CAMPAIGN, out, workers=2, progress=False)
 
 
-def test_plan_is_deterministic_with_a_seed_per_rollout():
+def test_plan_is_deterministic_with_a_seed_per_fruit():
     first, second = plan(CAMPAIGN), plan(CAMPAIGN)
     assert first == second and len(first) == 4
-    assert len({r.rollout_id for r in first}) == 4 and len({r.seed for r in first}) == 4
+    # Two fruits, each under both safety factors: a paired comparison.
+    assert len({r.rollout_id for r in first}) == 4 and len({r.seed for r in first}) == 2
 
 
 @pytest.mark.slow  # runs a campaign

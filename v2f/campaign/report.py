@@ -36,13 +36,25 @@ def campaign_rows(records: list[dict]) -> pd.DataFrame:
         if column not in rows:
             rows[column] = default
     refused = rows.outcome.isin(["refused", "released"])  # released: refused in hand, after the closing curve
+    arm = rows.policy + rows.assumption_error.map(lambda e: "" if e == "none" else f" ({e})")
+    order = sorted(set(arm), key=lambda a: _arm_rank(rows.policy[arm == a].iloc[0], a))
     return rows.assign(
         refused=refused,
         damage=rows.damage.fillna(False).astype(bool),
         slip=rows.slip.fillna(False).astype(bool),
         success=rows.success.astype(bool),
-        arm=rows.policy + rows.assumption_error.map(lambda e: "" if e == "none" else f" ({e})"),
+        arm=pd.Categorical(arm, categories=order, ordered=True),
     )
+
+
+def _arm_rank(policy: str, arm: str) -> tuple:
+    """v2f first, then the other model policies, the fixed forces by force, the oracle; truth before misstatements."""
+    named = ["v2f", "v2f-paper", "v2f-refine"]
+    if policy in named:
+        return (named.index(policy), 0.0, arm != policy, arm)
+    if policy.startswith("fixed:"):
+        return (3, float(policy.removeprefix("fixed:")), arm != policy, arm)
+    return (4, 0.0, arm != policy, arm)
 
 
 def _arm_keys(rows: pd.DataFrame) -> list[str]:
@@ -52,7 +64,7 @@ def _arm_keys(rows: pd.DataFrame) -> list[str]:
 def policy_table(rows: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     """Per group: n, then each outcome's rate with its Wilson 95 % interval."""
     records = []
-    for key, group in rows.groupby(by, sort=False):
+    for key, group in rows.groupby(by, observed=True):
         key = key if isinstance(key, tuple) else (key,)
         records.append(
             {**dict(zip(by, key, strict=True)), "n": len(group)}
@@ -64,7 +76,7 @@ def policy_table(rows: pd.DataFrame, by: list[str]) -> pd.DataFrame:
 def paired_table(rows: pd.DataFrame) -> pd.DataFrame:
     """Each policy against v2f on the same fruits: saved (placed intact where v2f damaged or dropped it) and lost."""
     records = []
-    for policy in rows.policy.unique():
+    for policy in dict.fromkeys(rows.sort_values("arm").policy):
         if policy == REFERENCE or REFERENCE not in set(rows.policy):
             continue
         records.append({"policy": policy, "reference": REFERENCE, **paired_against(rows, policy, REFERENCE)})
@@ -99,7 +111,7 @@ def policy_figure(rows: pd.DataFrame, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5.5, 4))
-    for arm, group in rows.groupby("arm", sort=False):
+    for arm, group in rows.groupby("arm", observed=True):
         n = len(group)
         s, d = int(group.success.sum()), int(group.damage.sum())
         (s_lo, s_hi), (d_lo, d_hi) = wilson_interval(s, n), wilson_interval(d, n)
@@ -115,7 +127,7 @@ def policy_figure(rows: pd.DataFrame, out: Path) -> Path:
     ax.set_xlabel("success rate")
     ax.set_ylabel("damage rate")
     ax.set_xlim(-0.02, 1.02)
-    ax.set_ylim(-0.02, max(0.2, float(rows.groupby("arm").damage.mean().max()) * 1.3))
+    ax.set_ylim(-0.02, max(0.2, float(rows.groupby("arm", observed=True).damage.mean().max()) * 1.3))
     ax.legend(fontsize=6, ncol=2)
     ax.set_title("Policies: damage against success (95 % Wilson intervals)", fontsize=9)
     path = out / "policies.png"
@@ -208,7 +220,7 @@ def campaign_sections(rows: pd.DataFrame, out: Path) -> list[tuple[str, str, lis
                 [],
             )
         )
-    sections.append(("Policies per cell", markdown_table(policy_table(rows, [*arms, "cultivar", "hydration"])), []))
+    sections.append(("Policies per cell", markdown_table(policy_table(rows, ["cultivar", "hydration", *arms])), []))
     refinement = refinement_table(rows)
     if len(refinement):
         sections.append(

@@ -17,7 +17,8 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
     p = successes / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return max(centre - half, 0.0), min(centre + half, 1.0)
+    # The interval always holds p; the min/max keep that true through rounding at p = 0 or 1.
+    return min(max(centre - half, 0.0), p), max(min(centre + half, 1.0), p)
 
 
 def rate_with_interval(flags: pd.Series) -> str:

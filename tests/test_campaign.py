@@ -13,7 +13,13 @@ from v2f.campaign.runner import RESULTS, read_results, run_campaign
 from v2f.errors import InputError
 
 CAMPAIGN = CampaignConfig(
-    name="test", seed=4, cultivars=("Barhi",), hydrations=("Normal",), fruits_per_cell=2, safety_factors=(0.6, 0.9)
+    name="test",
+    seed=4,
+    cultivars=("Barhi",),
+    hydrations=("Normal",),
+    fruits_per_cell=1,
+    safety_factors=(0.6, 0.9),
+    policies=("v2f", "fixed:0.5"),
 )
 
 
@@ -36,8 +42,8 @@ def uninterrupted(small_model_dir, tmp_path_factory):
 def test_plan_is_deterministic_with_a_seed_per_fruit():
     first, second = plan(CAMPAIGN), plan(CAMPAIGN)
     assert first == second and len(first) == 4
-    # Two fruits, each under both safety factors: a paired comparison.
-    assert len({r.rollout_id for r in first}) == 4 and len({r.seed for r in first}) == 2
+    # One fruit under both safety factors and both policies: a paired comparison.
+    assert len({r.rollout_id for r in first}) == 4 and len({r.seed for r in first}) == 1
 
 
 @pytest.mark.slow  # runs a campaign
@@ -47,7 +53,7 @@ def test_resumed_campaign_equals_the_uninterrupted_one(uninterrupted, small_mode
     partial = run_campaign(CAMPAIGN, out, workers=1, limit=2, progress=False)
     assert len(partial) == 2
     with (out / RESULTS).open("a") as f:  # a crash mid-write leaves a torn line
-        f.write('{"rollout_id": "Barhi-Normal-sf0.9-0')
+        f.write('{"rollout_id": "Barhi-Normal-fixed:0.5-sf0.9-0')
     resumed = run_campaign(CAMPAIGN, out, workers=2, progress=False)
     assert len(resumed) == 4 and len(read_results(out / RESULTS)) == 4
     assert _comparable(resumed) == _comparable(full)
@@ -73,7 +79,7 @@ def test_report_builds_from_a_small_run(uninterrupted):
     html_path, md_path = build_report(out)
     page, md = html_path.read_text(), md_path.read_text()
     assert "Campaign" in page and page.count("data:image/png;base64,") >= 2
-    assert "envelope.png" in md and "| Barhi | Normal |" in md
+    assert "envelope.png" in md and "| Barhi | Normal | v2f |" in md and "Paired against v2f" in md
 
 
 @pytest.mark.slow  # runs a campaign

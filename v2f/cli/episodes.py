@@ -87,6 +87,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if policy.model == "paper" and args.model is None:
         raise InputError("--policy v2f-paper: give --model DIR of a paper-faithful model (v2f train --kind paper)")
     if args.backend == "hw":
+        if policy.oracle:  # before any device or emulator starts
+            raise InputError("--policy oracle: needs the twin's truth; the hardware backend has none")
         return run_hw(config, args.out, args.model, args.config, hw_overrides, args.emulate, args.emulator_host, policy)
     if hw_overrides or args.emulate:
         raise InputError("--backend sim: hardware settings and --emulate belong to --backend hw")

@@ -101,6 +101,11 @@ def _local(
 ) -> Iterator[dict]:
     import multiprocessing
 
+    # One thread per worker, the workers sharing the cores: otherwise OpenBLAS, OpenMP and the software GL
+    # (llvmpipe) each start one thread per core in every worker, and 2 workers ran slower than 1 (benchmarks/run.py).
+    # The spawned workers read these at start-up; a value the user set is kept.
+    for variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "LP_NUM_THREADS"):
+        os.environ.setdefault(variable, "1")
     # spawn, not fork: a forked child would inherit the parent's OpenGL and torch state.
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
     try:

@@ -253,7 +253,7 @@ class GraspController:
             if force + 0.5 * increment >= target:
                 break
         self.log.hold_force_n = last
-        self._event(f"holding at POS {pos}: {last:.3f} N (set-point {setpoint.F_set_N:.3f} N)")
+        self._event(f"holding at POS {pos}: {last:.3f} N (target {target:.3f} N, set-point {setpoint.F_set_N:.3f} N)")
 
     def _refined_target(self, setpoint: SetPoint, touched: list[tuple[int, float]], target: float) -> float:
         """Lower the target force when the posterior's lower bound says so; release when no safe force is left."""

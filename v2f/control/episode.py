@@ -15,11 +15,13 @@ import numpy as np
 import v2f.sim  # noqa: F401  (GL backend first)
 from v2f.control.checks import EpisodeChecks, grip_checks
 from v2f.control.controller import ControllerConfig, EpisodeLog, GraspController
+from v2f.control.policy import FruitTruth, Policy
 from v2f.lab.sampling import material_of
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.fruit import FruitBody
 from v2f.sim.backend import SimWorld, sim_robot
 from v2f.sim.config import SceneConfig
+from v2f.sim.contact import LAB_RATE_M_S
 from v2f.sim.scene import DateInstance, Twin
 from v2f.sim.snapshot import make_twin
 from v2f.vision.config import VisionConfig
@@ -137,15 +139,40 @@ def rescan_residual_mm(
     return widths[0] - widths[1]
 
 
-def run_episode(config: EpisodeConfig, model, metadata: dict, segmenter=None, rescan_deformed: bool = True):
-    """Build the twin for the episode's fruit, run the controller on the sim backend, judge the result."""
+def fruit_truth(twin: Twin) -> FruitTruth:
+    """The twin's fruit as the oracle knows it: the force at its bioyield deformation on the loading curve the pad
+    contact is calibrated to (the lab's rate), where the twin counts damage; its simulated mass; the pads' friction."""
+    sample = twin.date.sample
+    fruit = FruitBody(sample.width_m, sample.length_m, material_of([sample]))
+    f_y = float(fruit.ramp_force_n(np.linspace(0.0, fruit.bioyield_deformation_m[0], 201)[1:], LAB_RATE_M_S)[-1, 0])
+    return FruitTruth(f_y, sample.mass_kg * twin.config.density_scale, twin.config.pad_friction)
+
+
+def run_episode(
+    config: EpisodeConfig,
+    model,
+    metadata: dict,
+    segmenter=None,
+    rescan_deformed: bool = True,
+    policy: Policy | None = None,
+):
+    """Build the twin for the episode's fruit, run the controller (with `policy`, v2f by default) on the sim
+    backend, judge the result."""
     segmenter = segmenter or make_segmenter(config.vision)
     twin = make_twin(config.scene, config.cultivar, config.hydration, config.seed)
     world = SimWorld(twin, seed=config.seed)
     robot = sim_robot(world)
-    controller_config = config.controller
+    truth = fruit_truth(twin)
     controller = GraspController(
-        robot, model, segmenter, config.vision, config.envelope, controller_config, metadata["eps_y_prior"]
+        robot,
+        model,
+        segmenter,
+        config.vision,
+        config.envelope,
+        config.controller,
+        metadata["eps_y_prior"],
+        policy,
+        truth if policy is not None and policy.oracle else None,
     )
     log = controller.run(config.cultivar, config.hydration)
     robot.disconnect()
@@ -159,8 +186,10 @@ def judge(
     sample = twin.date.sample
     fruit = FruitBody(sample.width_m, sample.length_m, material_of([sample]))
     checks = grip_checks(log, config.envelope)
+    bioyield_force = fruit_truth(twin).bioyield_force_n
     if not checks:
-        return EpisodeChecks(log.outcome, log.reason)
+        return EpisodeChecks(log.outcome, log.reason, bioyield_force_N=bioyield_force)
+    checks["bioyield_force_N"] = bioyield_force
     slip_max, slip_end = simulated_slip_m(log, world)
     checks["simulated_slip_mm"] = slip_max * 1e3
     checks["slip"] = slip_max > SLIP_THRESHOLD_M

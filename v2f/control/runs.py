@@ -94,7 +94,10 @@ def load_or_train(model_dir: Path | None, out: Path):
 
 def save_run(result: EpisodeResult, model_dir: Path, out: Path, recording: bool = True) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out / "run.json", {"episode": dataclasses.asdict(result.config), "model": str(model_dir)})
+    atomic_write_json(
+        out / "run.json",
+        {"episode": dataclasses.asdict(result.config), "model": str(model_dir), "policy": result.log.policy},
+    )
     atomic_write_json(out / "result.json", result.to_json())
     times = np.array([s.time_s for s in result.world.samples])
     states = np.stack([s.state for s in result.world.samples])
@@ -121,8 +124,11 @@ def replay(run_dir: Path) -> tuple[bool, str]:
         model_dir, episode = Path(run["model"]), config_from_json(run["episode"])
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"{run_dir / 'run.json'}: not a recorded episode ({type(exc).__name__}: {exc})") from None
+    from v2f.control.policy import resolve_policy
+
     model, metadata = load_model(model_dir)
-    result = run_episode(episode, model, metadata)
+    policy = resolve_policy(run.get("policy", "v2f"), f"{run_dir / 'run.json'}: policy")
+    result = run_episode(episode, model, metadata, policy=policy)
     states = np.stack([s.state for s in result.world.samples])
     if states.shape != recorded["state"].shape:
         return False, f"different length: {states.shape[0]} states against {recorded['state'].shape[0]} recorded"

@@ -34,7 +34,7 @@ from v2f.model.artifact_schema import check, schema_of
 from v2f.model.conformal import LogConformal
 from v2f.model.domain import TrainingDomain
 from v2f.model.features import FEATURE_NAMES
-from v2f.model.proposed import LinearStage, ResidualMLP, V2FProposed
+from v2f.model.proposed import LinearStage, V2FProposed
 from v2f.model.v2f_model import ResidualNet, TrainingLog, V2FModel
 
 FORMAT = "v2f-model/3"
@@ -272,7 +272,7 @@ def _load_proposed(directory: Path, metadata: dict) -> V2FProposed:
     )
     model.residual_net_ = None
     if model.alpha_ < 1.0:
-        net = ResidualMLP(len(model.log_mean_), model.hidden_)
+        net = ResidualNet(len(model.log_mean_), model.hidden_)
         model.residual_net_ = _load_net(net, directory / _STAGE3)
     return model
 

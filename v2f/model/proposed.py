@@ -24,7 +24,6 @@ import pandas as pd
 import torch
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.model_selection import GroupKFold
-from torch import nn
 
 from v2f.errors import InputError
 from v2f.model.conformal import LogConformal
@@ -33,6 +32,7 @@ from v2f.model.eps_prior import eps_y_prior
 from v2f.model.features import TARGET, groups_of
 from v2f.model.logspace import huber_ridge, level_codes, log_inputs, ridge
 from v2f.model.threads import single_thread
+from v2f.model.v2f_model import ResidualNet
 
 HERTZ_EXPONENTS = np.array([1.0, 2.0, 1.5, -1.0, 0.0])  # on log E*, log Y0, log eps_y, log A0, log Z0
 LOG_HERTZ_CONSTANT = float(np.log(4.0 / 3.0 / 100.0**1.5))  # eps_y in percent
@@ -47,21 +47,6 @@ class LinearStage:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         return self.intercept + x @ self.weights
-
-
-class ResidualMLP(nn.Module):
-    def __init__(self, n_inputs: int, hidden: tuple[int, ...]):
-        super().__init__()
-        layers: list[nn.Module] = []
-        width = n_inputs
-        for h in hidden:
-            layers += [nn.Linear(width, h), nn.SiLU()]
-            width = h
-        layers.append(nn.Linear(width, 1))
-        self.net = nn.Sequential(*layers)
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.net(x).squeeze(-1)
 
 
 @dataclass
@@ -132,9 +117,9 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         log_e_star = modulus(d.stage1) - np.log1p(-(np.clip(poisson(d.stage1), 0.0, 0.499) ** 2))
         return np.column_stack([log_e_star, logs[:, 0], logs[:, 3], logs[:, 2], logs[:, 1], d.main, d.inter])
 
-    def _train_mlp(self, x: np.ndarray, residual: np.ndarray, hidden: tuple[int, ...], seed: int) -> ResidualMLP:
+    def _train_mlp(self, x: np.ndarray, residual: np.ndarray, hidden: tuple[int, ...], seed: int) -> ResidualNet:
         torch.manual_seed(seed)
-        net = ResidualMLP(x.shape[1], hidden)
+        net = ResidualNet(x.shape[1], hidden)
         xs, rs = torch.tensor(x, dtype=torch.float32), torch.tensor(residual, dtype=torch.float32)
         optimiser = torch.optim.Adam(net.parameters(), lr=self.learning_rate, weight_decay=self.weight_decay)
         for _ in range(self.epochs):
@@ -146,7 +131,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         return net
 
     @staticmethod
-    def _mlp_predict(net: ResidualMLP, x: np.ndarray) -> np.ndarray:
+    def _mlp_predict(net: ResidualNet, x: np.ndarray) -> np.ndarray:
         with torch.no_grad(), single_thread():
             return net(torch.tensor(x, dtype=torch.float32)).numpy().astype(float)
 

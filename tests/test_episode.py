@@ -10,6 +10,7 @@ import pytest
 from backend_contract import ALL_CHECKS
 
 from v2f.control.episode import EpisodeConfig, run_episode
+from v2f.control.policy import resolve_policy
 from v2f.control.runs import replay, save_run
 from v2f.physics.slip import coulomb_min_grip_force_n
 from v2f.sim.backend import SimWorld, sim_robot
@@ -101,3 +102,13 @@ def test_force_not_reached_opens_and_aborts(small_model):
     result = run_episode(hurried, *small_model, rescan_deformed=False)
     assert result.log.outcome == "aborted" and "not reached" in result.log.reason
     assert result.world.samples[-1].gripper_width_m > result.log.measurement.Y0_cm / 100
+
+
+def test_the_least_force_policy_holds_at_its_floor_never_below(small_model):
+    config = EpisodeConfig(cultivar="Barhi", hydration="Dried", seed=3)  # stiff: one count adds the most force
+    result = run_episode(config, *small_model, policy=resolve_policy("v2f-least"), rescan_deformed=False)
+    floor = config.envelope.slip_margin_required * result.log.setpoint.F_slip_N
+    assert result.log.setpoint.F_set_N == pytest.approx(floor, rel=1e-12)
+    assert result.log.outcome == "placed" and result.checks.success, result.log.events
+    assert floor <= result.log.hold_force_n < floor + 0.15  # at most one count's force above it
+    assert result.log.hold_force_n < 0.5 * result.log.setpoint.F_y_N

@@ -43,6 +43,15 @@ def test_intervals_hold_on_held_out_groups_of_a_foreign_lab(lab):
     assert calibration["above_lower_bound"] >= 0.95
 
 
+def test_a_lab_whose_inner_splits_leave_few_groups_of_seen_levels_still_calibrates():
+    # Six groups, five outer folds: some training sets' inner splits hold out only groups of a level they lack;
+    # the calibration then falls back on every held-out row instead of refusing the lab.
+    frame = six_group_lab(1)
+    _, details = cross_validate(frame, lambda: V2FProposed(**LINEAR), group_folds(frame))
+    calibration = interval_calibration(pd.concat(details))
+    assert calibration["above_lower_bound"] >= 0.95 and calibration["coverage"] >= 0.85
+
+
 def test_lower_bound_takes_a_new_groups_offset_from_the_t_prediction_interval():
     # No within-group spread: the bound is the textbook 95 % one-sided prediction bound for one more group offset.
     offsets = np.array([-0.1, -0.05, 0.0, 0.02, 0.08, 0.12])

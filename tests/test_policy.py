@@ -17,7 +17,7 @@ from v2f.campaign.stats import paired_against, wilson_interval
 from v2f.control.policy import FruitTruth, oracle_force_n, resolve_policy
 from v2f.control.refine import fit_stiffness, refine_bioyield
 from v2f.errors import InputError
-from v2f.model.setpoint import GraspEnvelopeConfig
+from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint
 from v2f.physics.geometry import pinch_radii_m
 from v2f.physics.hertz import two_plate_deformation_m
 from v2f.robot.gripper_2f85 import STROKE_PER_COUNT_M
@@ -84,6 +84,27 @@ def test_oracle_grips_between_the_true_slip_and_bioyield_forces():
     assert 1.5 * slip < force < 0.9 * 0.8
     empty, reason = oracle_force_n(FruitTruth(0.15, 0.010, 0.5), envelope)
     assert empty == 0.0 and "no force" in reason
+
+
+def _setpoint(f_set, f_y, f_slip, feasible=True):
+    return SetPoint(
+        inputs={}, E_kPa=500.0, nu=0.4, sigma_H_raw_kPa=1.0, hertz_scale=1.0, sigma_H_kPa=1.0, r_hat_kPa=0.0,
+        sigma_hat_kPa=1.0, sigma_interval_kPa=(0.8, 1.2), sigma_lower_bound_kPa=0.85, area_cm2=6.0, mass_g=10.0,
+        F_y_N=f_y, F_y_lower_N=f_set / 0.9, F_set_N=f_set, F_slip_N=f_slip, slip_margin=f_set / f_slip,
+        bioyield_margin=f_y / f_set, feasible=feasible, reason="ok" if feasible else "infeasible envelope",
+        envelope={},
+    )  # fmt: skip
+
+
+def test_the_least_force_policy_grips_at_the_envelope_floor():
+    envelope = GraspEnvelopeConfig(safety_factor=0.9, slip_margin_required=1.5)
+    policy = resolve_policy("v2f-least")
+    held = policy.decide(_setpoint(f_set=0.9, f_y=1.2, f_slip=0.1), envelope, None)
+    assert held.F_set_N == pytest.approx(0.15) and held.slip_margin == 1.5 and held.feasible
+    assert held.bioyield_margin == pytest.approx(1.2 / 0.15) and "v2f-least" in held.reason
+    refused = _setpoint(f_set=0.12, f_y=0.16, f_slip=0.1, feasible=False)  # 0.12 N < 1.5 x 0.1 N: no band
+    assert policy.decide(refused, envelope, None) is refused
+    assert resolve_policy("v2f").decide(_setpoint(0.9, 1.2, 0.1), envelope, None).F_set_N == 0.9
 
 
 def _closing_curve(e_star_pa, width_m, length_m, pad_n_m, counts, noise_n=0.0, seed=0):

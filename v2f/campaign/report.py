@@ -77,7 +77,7 @@ def campaign_rows(records: list[dict]) -> pd.DataFrame:
 
 def _arm_rank(policy: str, arm: str) -> tuple:
     """v2f first, then the other model policies, the fixed forces by force, the oracle; truth before misstatements."""
-    named = ["v2f", "v2f-paper", "v2f-refine"]
+    named = ["v2f", "v2f-paper", "v2f-least", "v2f-refine"]
     if policy in named:
         return (named.index(policy), 0.0, arm != policy, arm)
     if policy.startswith("fixed:"):

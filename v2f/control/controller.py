@@ -192,7 +192,7 @@ class GraspController:
             m.V0_cm3,
             prior_eps_y(self.eps_y_prior, cultivar, hydration),
         )
-        setpoint = compute_setpoint(self.model, row, self.envelope)
+        setpoint = self.policy.decide(compute_setpoint(self.model, row, self.envelope), self.envelope, self.truth)
         if self.config.force_override_n > 0:
             setpoint = replace(
                 setpoint,
@@ -200,7 +200,6 @@ class GraspController:
                 feasible=True,
                 reason=f"override: F_set {self.config.force_override_n} N, envelope bypassed",
             )
-        setpoint = self.policy.decide(setpoint, self.envelope, self.truth)
         self._event(f"F_set {setpoint.F_set_N:.3f} N, F_slip {setpoint.F_slip_N:.3f} N, F_y {setpoint.F_y_N:.3f} N")
         return setpoint
 
@@ -221,12 +220,17 @@ class GraspController:
         self._move_linear(target, 0.5, "approach")
 
     def close(self, setpoint: SetPoint) -> None:
-        """One count at a time until the load cell reads F_set; stop half an increment early (bounded overshoot)."""
+        """One count at a time until the load cell reads F_set; stop half an increment early (bounded overshoot) but
+        never below the envelope's floor."""
         self._mark("close")
         c = self.config
         gripper, cell, clock = self.robot.gripper, self.robot.load_cell, self.robot.clock
         limit = c.hard_force_limit_n or self.policy.force_limit_n(setpoint, self.truth)
         target = setpoint.F_set_N
+        # Never hold below the envelope's floor: stopping half an increment early would, on a stiff fruit gripped
+        # at its floor (v2f-least), leave it below the slip margin.
+        enveloped = self.policy.uses_envelope and self.config.force_override_n <= 0
+        floor = self.envelope.slip_margin_required * setpoint.F_slip_N if enveloped else 0.0
         touched: list[tuple[int, float]] = []  # (POS, force) in contact: the refinement's evidence
         pos = int(np.floor(pos_of_width(self.open_width)))
         near = pos_of_width(self.log.measurement.Y0_cm / 100 + c.near_gap_m)  # fine steps from here on
@@ -250,7 +254,7 @@ class GraspController:
             if self.policy.refine and force > c.contact_force_n:
                 touched.append((pos, force))
                 target = self._refined_target(setpoint, touched, target)
-            if force + 0.5 * increment >= target:
+            if force + 0.5 * increment >= target and force >= floor:
                 break
         self.log.hold_force_n = last
         self._event(f"holding at POS {pos}: {last:.3f} N (target {target:.3f} N, set-point {setpoint.F_set_N:.3f} N)")

@@ -3,6 +3,8 @@ backend all call `resolve_policy`.
 
 - `v2f`: the proposed model's set-point (safety factor x lower-bound F_y, refused below the Coulomb margin).
 - `v2f-paper`: the same envelope on the paper-faithful model (`V2FModel`), open loop.
+- `v2f-least`: the proposed model's envelope, gripped at its floor: the least force the slip margin allows
+  (slip_margin_required x F_slip), refused where that lies above the safety factor x lower-bound F_y.
 - `v2f-refine`: `v2f`, then in-hand refinement of F_y from the closing curve (`v2f.control.refine`).
 - `fixed:<N>`: vision-blind, N newtons for every fruit; only the gripper's own force limit stops it.
 - `oracle`: knows the fruit's true bioyield force, mass and pad friction (the twin only): an upper bound.
@@ -19,7 +21,7 @@ from v2f.physics.slip import coulomb_min_grip_force_n
 from v2f.robot.gripper_2f85 import FORCE_RANGE_N
 
 MODELS = ("proposed", "paper")  # the trained models a policy can start from
-NAMES = ("v2f", "v2f-paper", "v2f-refine", "fixed:<N>", "oracle")
+NAMES = ("v2f", "v2f-paper", "v2f-least", "v2f-refine", "fixed:<N>", "oracle")
 
 
 @dataclass(frozen=True)
@@ -38,6 +40,7 @@ class Policy:
     fixed_force_n: float = 0.0  # > 0: vision-blind, this force for every fruit
     oracle: bool = False
     refine: bool = False
+    least_force: bool = False  # grip at the envelope's floor, not at its bioyield side
 
     @property
     def uses_envelope(self) -> bool:
@@ -58,6 +61,8 @@ class Policy:
                 raise InputError("--policy oracle: needs the twin's truth (the sim backend only)")
             f_set, reason = oracle_force_n(truth, envelope)
             return replace(predicted, F_set_N=f_set, feasible=f_set > 0, reason=reason)
+        if self.least_force and predicted.feasible:
+            return least_force_setpoint(predicted, envelope, self.name)
         return predicted
 
     def force_limit_n(self, setpoint: SetPoint, truth: FruitTruth | None) -> float:
@@ -67,6 +72,22 @@ class Policy:
         if self.oracle and truth is not None:
             return truth.bioyield_force_n
         return setpoint.F_y_N
+
+
+def least_force_setpoint(predicted: SetPoint, envelope: GraspEnvelopeConfig, name: str) -> SetPoint:
+    """The feasible set-point moved to the envelope's floor, slip_margin_required x F_slip: every newton above it
+    buys slip margin the Coulomb check does not need and spends the bioyield margin an over-predicted F_y needs."""
+    f_set = envelope.slip_margin_required * predicted.F_slip_N
+    return replace(
+        predicted,
+        F_set_N=f_set,
+        slip_margin=envelope.slip_margin_required,
+        bioyield_margin=predicted.F_y_N / f_set,
+        reason=(
+            f"{name}: {envelope.slip_margin_required:g} x F_slip {predicted.F_slip_N:.3f} N, below the safety factor x "
+            f"lower-bound F_y {predicted.F_set_N:.3f} N"
+        ),
+    )
 
 
 def oracle_force_n(truth: FruitTruth, envelope: GraspEnvelopeConfig) -> tuple[float, str]:
@@ -85,6 +106,8 @@ def resolve_policy(name: str, source: str = "--policy") -> Policy:
         return Policy(name)
     if name == "v2f-paper":
         return Policy(name, model="paper")
+    if name == "v2f-least":
+        return Policy(name, least_force=True)
     if name == "v2f-refine":
         return Policy(name, refine=True)
     if name == "oracle":

@@ -188,6 +188,8 @@ class V2FProposed(BaseEstimator, RegressorMixin):
                 modulus, poisson, hertz = self._fit_linear(dt, log_e[train], nu[train], log_y[train], g)
                 stage2[g][val] = hertz(self._stage2_inputs(dv, modulus, poisson)) + LOG_HERTZ_CONSTANT
                 fitted[g].append(hertz(self._stage2_inputs(dt, modulus, poisson)) + LOG_HERTZ_CONSTANT)
+        if len(set(groups[seen])) < 2:  # few groups (a 6-group lab): score and calibrate on every held-out row
+            seen[:] = True
         mse = {g: float(np.mean((log_y - stage2[g])[seen] ** 2)) for g in grid}
         linear = min(mse, key=mse.get)
         residual = log_y - stage2[linear]

@@ -112,3 +112,19 @@ def test_the_least_force_policy_holds_at_its_floor_never_below(small_model):
     assert result.log.outcome == "placed" and result.checks.success, result.log.events
     assert floor <= result.log.hold_force_n < floor + 0.15  # at most one count's force above it
     assert result.log.hold_force_n < 0.5 * result.log.setpoint.F_y_N
+
+
+def test_in_hand_evidence_of_a_stiffer_fruit_releases_it(small_model):
+    # Pads calibrated 10 % softer than the twin's: more of the closing is put down to them, the fruit reads stiffer,
+    # its F_y lower (F_y ~ E*^-2), and at a slip margin of 5.5 no force is left between the floor and 0.9 x F_y.
+    base = EpisodeConfig(cultivar="Ajwa", seed=3)
+    config = replace(
+        base,
+        controller=replace(base.controller, pad_stiffness_n_m=450.0),
+        envelope=replace(base.envelope, slip_margin_required=5.5),
+    )
+    result = run_episode(config, *small_model, policy=resolve_policy("v2f-refine"), rescan_deformed=False)
+    refined, setpoint = result.log.refinement, result.log.setpoint
+    assert setpoint.feasible and result.log.outcome == "released" and "in-hand refinement" in result.log.reason
+    assert config.envelope.safety_factor * refined.F_y_lower_N < 5.5 * setpoint.F_slip_N < setpoint.F_set_N
+    assert result.world.samples[-1].contact_force_n == (0.0, 0.0)  # opened

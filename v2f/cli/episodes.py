@@ -33,7 +33,7 @@ def add_run(sub) -> None:
     run.add_argument(
         "--policy",
         default="v2f",
-        help="v2f (default), v2f-paper (with --model of a paper-faithful model), v2f-refine, fixed:<N>, oracle (sim)",
+        help="v2f (default), v2f-paper (with --model of a paper-faithful model), v2f-least, v2f-refine, fixed:<N>, oracle (sim)",
     )
     run.set_defaults(func=cmd_run)
 

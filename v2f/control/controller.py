@@ -230,7 +230,7 @@ class GraspController:
         # Never hold below the envelope's floor: stopping half an increment early would, on a stiff fruit gripped
         # at its floor (v2f-least), leave it below the slip margin.
         enveloped = self.policy.uses_envelope and self.config.force_override_n <= 0
-        floor = self.envelope.slip_margin_required * setpoint.F_slip_N if enveloped else 0.0
+        floor = self.envelope.slip_floor_n(setpoint.F_slip_N) if enveloped else 0.0
         touched: list[tuple[int, float]] = []  # (POS, force) in contact: the refinement's evidence
         pos = int(np.floor(pos_of_width(self.open_width)))
         near = pos_of_width(self.log.measurement.Y0_cm / 100 + c.near_gap_m)  # fine steps from here on
@@ -269,7 +269,7 @@ class GraspController:
         r = refine_bioyield(fit, setpoint.E_kPa * 1e3, setpoint.nu, setpoint.F_y_N, setpoint.F_y_lower_N)
         self.log.refinement = r
         refined = min(target, self.envelope.safety_factor * r.F_y_lower_N)
-        if refined < self.envelope.slip_margin_required * setpoint.F_slip_N:
+        if refined < self.envelope.slip_floor_n(setpoint.F_slip_N):
             raise InHandRefusal(
                 f"in-hand refinement: F_y lower bound {r.F_y_lower_N:.3f} N leaves no force above "
                 f"{self.envelope.slip_margin_required} x the Coulomb minimum {setpoint.F_slip_N:.3f} N"

@@ -77,7 +77,7 @@ class Policy:
 def least_force_setpoint(predicted: SetPoint, envelope: GraspEnvelopeConfig, name: str) -> SetPoint:
     """The feasible set-point moved to the envelope's floor, slip_margin_required x F_slip: every newton above it
     buys slip margin the Coulomb check does not need and spends the bioyield margin an over-predicted F_y needs."""
-    f_set = envelope.slip_margin_required * predicted.F_slip_N
+    f_set = envelope.slip_floor_n(predicted.F_slip_N)
     return replace(
         predicted,
         F_set_N=f_set,
@@ -94,7 +94,7 @@ def oracle_force_n(truth: FruitTruth, envelope: GraspEnvelopeConfig) -> tuple[fl
     """(F_set, reason): the geometric mean of the true Coulomb minimum x the slip margin and the safety factor x the
     true F_y (equal ratios to slip and to bioyield); 0 when that interval is empty."""
     f_slip = float(coulomb_min_grip_force_n(truth.mass_kg, truth.friction_coefficient, envelope.max_acceleration_m_s2))
-    low = envelope.slip_margin_required * f_slip
+    low = envelope.slip_floor_n(f_slip)
     high = envelope.safety_factor * truth.bioyield_force_n
     if low > high:
         return 0.0, f"oracle: no force between {low:.3f} N (slip) and {high:.3f} N (bioyield)"

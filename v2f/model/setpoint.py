@@ -27,6 +27,10 @@ class GraspEnvelopeConfig:
     max_acceleration_m_s2: float = 0.5  # transport a_max (slow pick-and-place)
     slip_margin_required: float = 1.5  # F_set must exceed this multiple of F_slip
 
+    def slip_floor_n(self, f_slip_n: float) -> float:
+        """The least set-point the envelope accepts (N): the required multiple of the Coulomb minimum."""
+        return self.slip_margin_required * f_slip_n
+
 
 # Plausible bounds of each envelope setting: outside them the set-point's guarantee (F_slip margin <= F_set <= F_y)
 # no longer follows from the envelope's arithmetic. A date's flesh is 1.0-1.4 g/cm3; rubber pads on a waxy skin
@@ -97,7 +101,7 @@ def compute_setpoint(model: V2FModel | V2FProposed, row: dict, config: GraspEnve
     f_set = 0.0 if out_of_domain else config.safety_factor * f_y_lower
     f_slip = float(coulomb_min_grip_force_n(mass_kg, config.friction_coefficient, config.max_acceleration_m_s2))
     slip_margin = f_set / f_slip
-    feasible = out_of_domain is None and f_slip * config.slip_margin_required <= f_set
+    feasible = out_of_domain is None and config.slip_floor_n(f_slip) <= f_set
     reason = out_of_domain or (
         "ok"
         if feasible

@@ -13,6 +13,8 @@ import pytest
 from v2f.cli import main
 from v2f.errors import InputError, Refusal
 from v2f.io import atomic_write_text, check_out, staged_dir
+from v2f.lab.dataset import make_dataset
+from v2f.model.eps_prior import prior_eps_y
 from v2f.model.setpoint import GraspEnvelopeConfig, check_envelope, compute_setpoint, envelope_problem
 
 UNSAFE = [
@@ -24,6 +26,8 @@ UNSAFE = [
     {"density_g_cm3": -1.0},
     {"max_acceleration_m_s2": 0.0},
     {"slip_margin_required": 0.5},
+    {"lower_bound_percentile": 0.0},
+    {"lower_bound_percentile": 60.0},  # above the median: more likely than not above the truth
 ]
 
 
@@ -39,6 +43,28 @@ def test_unsafe_envelope_settings_are_refused_by_name(change):
 def test_the_defaults_and_the_limits_themselves_are_accepted():
     assert envelope_problem(GraspEnvelopeConfig()) is None
     assert envelope_problem(GraspEnvelopeConfig(safety_factor=1.0, friction_coefficient=1.5)) is None
+    assert envelope_problem(GraspEnvelopeConfig(lower_bound_percentile=50.0)) is None
+
+
+def test_a_higher_lower_bound_percentile_accepts_more_risk(small_model):
+    """The bound at percentile p of the calibrated predictive distribution: a fresh fruit lies below it about p % of
+    the time, and a higher p gives a higher bound and set-point."""
+    model, metadata = small_model
+    fresh = make_dataset(400, 515151, progress=False)
+    pairs = zip(fresh["date_type"], fresh["hydration_state"], strict=True)
+    camera = fresh.assign(eps_y=[prior_eps_y(metadata["eps_y_prior"], c, h) for c, h in pairs])
+    truth = fresh["stress_y_kPa"].to_numpy()
+    below = {}
+    for p in (5.0, 20.0, 50.0):
+        bound = model.predict_details(camera, eps_y_from_prior=True, lower_percentile=p)["sigma_lower_bound_kPa"]
+        below[p] = float(np.mean(truth < bound.to_numpy()))
+    assert below[5.0] < 0.1 and 0.1 < below[20.0] < 0.3 and 0.35 < below[50.0] < 0.65
+    row = camera.iloc[0][["date_type", "hydration_state", "Y0_cm", "Z0_cm", "A0_cm2", "V0_cm3", "eps_y"]].to_dict()
+    forces = [
+        compute_setpoint(model, row, GraspEnvelopeConfig(lower_bound_percentile=p), eps_y_from_prior=True).F_set_N
+        for p in (5.0, 20.0, 50.0)
+    ]
+    assert forces[0] < forces[1] < forces[2]
 
 
 @pytest.mark.parametrize("change", UNSAFE[:1] + UNSAFE[3:4] + UNSAFE[5:6])
@@ -46,8 +72,8 @@ def test_compute_setpoint_never_sets_a_force_under_an_unsafe_envelope(small_mode
     model, metadata = small_model
     row = {"date_type": "Ajwa", "hydration_state": "Normal", "Y0_cm": 2.5, "Z0_cm": 3.5, "A0_cm2": 7.0}
     row |= {"V0_cm3": 11.7, "eps_y": metadata["eps_y_prior"]["by_group"]["Ajwa/Normal"]}
-    assert compute_setpoint(model, row, GraspEnvelopeConfig()).feasible  # the fruit itself is fine
-    setpoint = compute_setpoint(model, row, GraspEnvelopeConfig(**change))
+    assert compute_setpoint(model, row, GraspEnvelopeConfig(), eps_y_from_prior=True).feasible  # the fruit is fine
+    setpoint = compute_setpoint(model, row, GraspEnvelopeConfig(**change), eps_y_from_prior=True)
     assert not setpoint.feasible and setpoint.F_set_N == 0.0 and "unsafe envelope" in setpoint.reason
 
 

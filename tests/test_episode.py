@@ -26,9 +26,12 @@ def test_sim_backend_honours_the_contract(check):
     robot.disconnect()
 
 
-@pytest.mark.parametrize("cultivar", ["Ajwa", "Barhi", "Sagai"])
-def test_an_episode_per_cultivar_succeeds(small_model, cultivar):
-    result = run_episode(EpisodeConfig(cultivar=cultivar, seed=3), *small_model, rescan_deformed=False)
+# A Normal Sagai is the softest date: with only a camera's sizes, its lower-bound F_y leaves no force above the slip
+# floor for most fruits (refused; the refusal test below), so the Sagai whose grip is checked here is a Dried one.
+@pytest.mark.parametrize(("cultivar", "hydration"), [("Ajwa", "Normal"), ("Barhi", "Normal"), ("Sagai", "Dried")])
+def test_an_episode_per_cultivar_succeeds(small_model, cultivar, hydration):
+    config = EpisodeConfig(cultivar=cultivar, hydration=hydration, seed=3)
+    result = run_episode(config, *small_model, rescan_deformed=False)
     c = result.checks
     assert result.log.outcome == "placed", result.log.events
     assert c.success and not c.slip and not c.damage and c.slip_margin > 1.0
@@ -116,15 +119,15 @@ def test_the_least_force_policy_holds_at_its_floor_never_below(small_model):
 
 def test_in_hand_evidence_of_a_stiffer_fruit_releases_it(small_model):
     # Pads calibrated 10 % softer than the twin's: more of the closing is put down to them, the fruit reads stiffer,
-    # its F_y lower (F_y ~ E*^-2), and at a slip margin of 5.5 no force is left between the floor and 0.9 x F_y.
+    # its F_y lower (F_y ~ E*^-2), and at a slip margin of 3 no force is left between the floor and 0.9 x F_y.
     base = EpisodeConfig(cultivar="Ajwa", seed=3)
     config = replace(
         base,
         controller=replace(base.controller, pad_stiffness_n_m=450.0),
-        envelope=replace(base.envelope, slip_margin_required=5.5),
+        envelope=replace(base.envelope, slip_margin_required=3.0),
     )
     result = run_episode(config, *small_model, policy=resolve_policy("v2f-refine"), rescan_deformed=False)
     refined, setpoint = result.log.refinement, result.log.setpoint
     assert setpoint.feasible and result.log.outcome == "released" and "in-hand refinement" in result.log.reason
-    assert config.envelope.safety_factor * refined.F_y_lower_N < 5.5 * setpoint.F_slip_N < setpoint.F_set_N
+    assert config.envelope.safety_factor * refined.F_y_lower_N < 3.0 * setpoint.F_slip_N < setpoint.F_set_N
     assert result.world.samples[-1].contact_force_n == (0.0, 0.0)  # opened

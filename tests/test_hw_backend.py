@@ -64,9 +64,10 @@ def test_probe_reports_each_device_and_names_a_missing_one(emulated, capsys):
 
 
 def test_a_dry_run_against_the_emulators_places_the_date(small_model_dir, tmp_path, capsys):
+    # A Dried Sagai: most Normal ones are refused from a camera's sizes alone (tests/test_episode.py).
     out = tmp_path / "dry"
     files = ["--out", str(out), "--model", str(small_model_dir)]
-    assert main([*DRY_RUN, fresh_host(), "--cultivar", "Sagai", *files]) == 0
+    assert main([*DRY_RUN, fresh_host(), "--cultivar", "Sagai", "--hydration", "Dried", *files]) == 0
     result = json.loads((out / "result.json").read_text())
     log = result["log"]
     assert log["outcome"] == "placed" and result["safety"] == []

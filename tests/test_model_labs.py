@@ -90,11 +90,15 @@ def test_lower_bound_below_interval_mean(trained):
 def test_out_of_domain_fruit_is_refused(trained):
     frame, model, _ = trained
     row = frame.iloc[0][["date_type", "hydration_state", "Y0_cm", "Z0_cm", "A0_cm2", "V0_cm3", "eps_y"]].to_dict()
-    assert compute_setpoint(model, row, GraspEnvelopeConfig()).reason.startswith(("ok", "infeasible"))
-    huge = compute_setpoint(model, row | {"Y0_cm": 1e6}, GraspEnvelopeConfig())
+    assert compute_setpoint(model, row, GraspEnvelopeConfig(), eps_y_from_prior=False).reason.startswith(
+        ("ok", "infeasible")
+    )
+    huge = compute_setpoint(model, row | {"Y0_cm": 1e6}, GraspEnvelopeConfig(), eps_y_from_prior=False)
     assert not huge.feasible and huge.F_set_N == 0.0 and "Y0_cm 1e+06 lies outside" in huge.reason
     six = V2FProposed(**LINEAR).fit(six_group_lab(0))  # never saw a Moistened date
-    unseen = compute_setpoint(six, row | {"hydration_state": "Moistened"}, GraspEnvelopeConfig())
+    unseen = compute_setpoint(
+        six, row | {"hydration_state": "Moistened"}, GraspEnvelopeConfig(), eps_y_from_prior=False
+    )
     assert not unseen.feasible and "was never seen in training" in unseen.reason
 
 

@@ -89,7 +89,7 @@ def test_oracle_grips_between_the_true_slip_and_bioyield_forces():
 def _setpoint(f_set, f_y, f_slip, feasible=True):
     return SetPoint(
         inputs={}, E_kPa=500.0, nu=0.4, sigma_H_raw_kPa=1.0, hertz_scale=1.0, sigma_H_kPa=1.0, r_hat_kPa=0.0,
-        sigma_hat_kPa=1.0, sigma_interval_kPa=(0.8, 1.2), sigma_lower_bound_kPa=0.85, area_cm2=6.0, mass_g=10.0,
+        sigma_hat_kPa=1.0, sigma_interval_kPa=(0.8, 1.2), sigma_lower_bound_kPa=0.85, eps_y_from_prior=True, area_cm2=6.0, mass_g=10.0,
         F_y_N=f_y, F_y_lower_N=f_set / 0.9, F_set_N=f_set, F_slip_N=f_slip, slip_margin=f_set / f_slip,
         bioyield_margin=f_y / f_set, feasible=feasible, reason="ok" if feasible else "infeasible envelope",
         envelope={},

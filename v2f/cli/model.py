@@ -192,7 +192,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
         metadata.get("eps_y_prior"),
     )
     envelope = table_config(GraspEnvelopeConfig, args, "envelope")
-    setpoint = compute_setpoint(model, row, envelope)
+    setpoint = compute_setpoint(model, row, envelope, eps_y_from_prior=args.eps_y is None)
     print(json.dumps(setpoint.to_json(), indent=2))
     if not setpoint.feasible:
         print(f"v2f: refused: {setpoint.reason}", file=sys.stderr)

@@ -192,7 +192,8 @@ class GraspController:
             m.V0_cm3,
             prior_eps_y(self.eps_y_prior, cultivar, hydration),
         )
-        setpoint = self.policy.decide(compute_setpoint(self.model, row, self.envelope), self.envelope, self.truth)
+        predicted = compute_setpoint(self.model, row, self.envelope, eps_y_from_prior=True)
+        setpoint = self.policy.decide(predicted, self.envelope, self.truth)
         if self.config.force_override_n > 0:
             setpoint = replace(
                 setpoint,
@@ -266,7 +267,14 @@ class GraspController:
         fit = fit_stiffness(pos, force, m.Y0_cm / 100, m.Z0_cm / 100, self.config.pad_stiffness_n_m)
         if fit is None:
             return target
-        r = refine_bioyield(fit, setpoint.E_kPa * 1e3, setpoint.nu, setpoint.F_y_N, setpoint.F_y_lower_N)
+        r = refine_bioyield(
+            fit,
+            setpoint.E_kPa * 1e3,
+            setpoint.nu,
+            setpoint.F_y_N,
+            setpoint.F_y_lower_N,
+            self.envelope.lower_bound_percentile,
+        )
         self.log.refinement = r
         refined = min(target, self.envelope.safety_factor * r.F_y_lower_N)
         if refined < self.envelope.slip_floor_n(setpoint.F_slip_N):

@@ -70,7 +70,7 @@ def v2f_setpoint(model, metadata: dict, envelope: GraspEnvelopeConfig, fruit: Ep
         float(paper_volume(area_cm2, width_cm)),
         prior_eps_y(metadata["eps_y_prior"], fruit.cultivar, fruit.hydration),
     )
-    return compute_setpoint(model, row, envelope)
+    return compute_setpoint(model, row, envelope, eps_y_from_prior=True)
 
 
 def check_policy(policy: str, hold_force_n: float | None) -> None:

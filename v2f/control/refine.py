@@ -5,8 +5,9 @@ is ~0.37 mm of opening). The closing distance x_i = width(p_1) - width(p_i) is t
 (two in series, 2 F / k_pad) and the fruit's plate-to-plate Hertz deformation D(F) = D_1(F) E*^(-2/3), D_1 the
 measured geometry's deformation at E* = 1 Pa. Least squares over the unknown contact offset x0 and g = E*^(-2/3)
 gives the fruit's stiffness; with the bioyield pressure the vision implies held fixed, F_y scales as E*^-2, so
-F_y = F_y_hat (E*_hat / E*)^2. The prior (the model's log-normal F_y with its one-sided 95 % bound) and this
-measurement combine in log space, each weighted by its variance.
+F_y = F_y_hat (E*_hat / E*)^2. The prior (the model's log-normal F_y with its one-sided bound at the envelope's
+percentile) and this measurement combine in log space, each weighted by its variance; the posterior's bound is taken
+at the same percentile.
 """
 
 from __future__ import annotations
@@ -14,12 +15,12 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from scipy import stats
 
 from v2f.physics.geometry import pinch_radii_m
 from v2f.physics.hertz import effective_modulus_pa, two_plate_deformation_m
 from v2f.robot.gripper_2f85 import width_of_pos
 
-Z95 = 1.6448536269514722  # one-sided 95 % normal quantile
 MIN_POINTS = 4  # touching samples before the fit is trusted
 
 
@@ -38,7 +39,7 @@ class Refinement:
     F_y_prior_N: float
     F_y_measured_N: float
     F_y_posterior_N: float
-    F_y_lower_N: float  # one-sided 95 % bound of the posterior
+    F_y_lower_N: float  # one-sided bound of the posterior, at the prior's percentile
     n_points: int
 
     def to_json(self) -> dict:
@@ -69,12 +70,19 @@ def fit_stiffness(
 
 
 def refine_bioyield(
-    fit: StiffnessFit, e_hat_pa: float, nu_hat: float, f_y_hat_n: float, f_y_lower_n: float
+    fit: StiffnessFit,
+    e_hat_pa: float,
+    nu_hat: float,
+    f_y_hat_n: float,
+    f_y_lower_n: float,
+    lower_percentile: float = 5.0,
 ) -> Refinement:
-    """Posterior F_y: the prior log-normal (spread from its one-sided 95 % bound) times the in-hand measurement."""
+    """Posterior F_y: the prior log-normal (spread from its one-sided bound at `lower_percentile`) times the in-hand
+    measurement."""
+    z = -float(stats.norm.ppf(lower_percentile / 100.0))
     e_star_hat = float(effective_modulus_pa(e_hat_pa, nu_hat))
     measured = f_y_hat_n * (e_star_hat / fit.e_star_pa) ** 2
-    prior_sd = max(np.log(f_y_hat_n / max(f_y_lower_n, 1e-9)) / Z95, 1e-6)
+    prior_sd = max(np.log(f_y_hat_n / max(f_y_lower_n, 1e-9)) / z, 1e-6)
     measured_sd = max(2.0 * fit.rel_se, 1e-6)
     w_prior, w_meas = prior_sd**-2, measured_sd**-2
     mean = (w_prior * np.log(f_y_hat_n) + w_meas * np.log(measured)) / (w_prior + w_meas)
@@ -85,6 +93,6 @@ def refine_bioyield(
         F_y_prior_N=f_y_hat_n,
         F_y_measured_N=float(measured),
         F_y_posterior_N=float(np.exp(mean)),
-        F_y_lower_N=float(np.exp(mean - Z95 * sd)),
+        F_y_lower_N=float(np.exp(mean - z * sd)),
         n_points=fit.n_points,
     )

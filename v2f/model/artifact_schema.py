@@ -212,6 +212,7 @@ PROPOSED = {
     "selection": {"candidates": [CANDIDATE], "chosen": CANDIDATE, "inner_folds": integer(2, 100)},
     "conformal_residuals": sized(number(-20.0, 20.0), 1, 10**7),  # log(y / y_hat): e^20 is far beyond any fit
     "conformal_groups": sized(one_of(*GROUPS), 1, 10**7),  # the held-out group of each residual
+    "conformal_prior_eps_residuals": sized(number(-20.0, 20.0), 1, 10**7),  # the same rows, eps_y from the prior
 }
 
 

@@ -37,7 +37,7 @@ from v2f.model.features import FEATURE_NAMES
 from v2f.model.proposed import LinearStage, V2FProposed
 from v2f.model.v2f_model import ResidualNet, TrainingLog, V2FModel
 
-FORMAT = "v2f-model/3"
+FORMAT = "v2f-model/4"
 _STAGE3 = "stage3.safetensors"
 _STAGE1 = {"modulus_model_": "stage1_E.skops", "poisson_model_": "stage1_nu.skops"}
 # Every type a fitted GradientBoostingRegressor's skops file names, exactly (no prefixes): anything else is refused.
@@ -125,6 +125,7 @@ def save_model(model: V2FModel | V2FProposed, directory: Path, extra: dict) -> N
             "selection": model.selection_,
             "conformal_residuals": model.conformal_.residuals.tolist(),
             "conformal_groups": model.conformal_.groups.tolist(),
+            "conformal_prior_eps_residuals": model.conformal_prior_eps_.residuals.tolist(),
         }
     else:
         for attribute, name in _STAGE1.items():
@@ -202,7 +203,10 @@ def read_metadata(directory: Path) -> dict:
     if not isinstance(metadata, dict):
         raise InputError(f"{meta_path}: corrupt metadata (expected an object, got {type(metadata).__name__})")
     if metadata.get("format") != FORMAT:
-        raise InputError(f"{meta_path}: unknown model format {metadata.get('format')!r} (expected {FORMAT})")
+        raise InputError(
+            f"{meta_path}: unknown model format {metadata.get('format')!r} (expected {FORMAT}); "
+            "a model saved by another version of v2f: train it again (`v2f train`, or delete the directory)"
+        )
     if metadata.get("kind") not in ("proposed", "paper"):
         raise InputError(f"{meta_path}: kind: expected 'proposed' or 'paper', got {metadata.get('kind')!r}")
     check(metadata, schema_of(metadata["kind"]), str(meta_path))
@@ -267,9 +271,12 @@ def _load_proposed(directory: Path, metadata: dict) -> V2FProposed:
     model.penalties_, model.alpha_ = tuple(metadata["penalties"]), float(metadata["alpha"])
     model.hidden_ = tuple(metadata["hidden"])
     model.selection_ = metadata["selection"]
-    model.conformal_ = LogConformal.fit(
-        np.array(metadata["conformal_residuals"]), np.array(metadata["conformal_groups"])
-    )
+    groups = np.array(metadata["conformal_groups"])
+    prior_residuals = np.array(metadata["conformal_prior_eps_residuals"])
+    if len(prior_residuals) != len(groups):
+        raise ValueError("conformal_prior_eps_residuals: expected one per conformal group")
+    model.conformal_ = LogConformal.fit(np.array(metadata["conformal_residuals"]), groups)
+    model.conformal_prior_eps_ = LogConformal.fit(prior_residuals, groups)
     model.residual_net_ = None
     if model.alpha_ < 1.0:
         net = ResidualNet(len(model.log_mean_), model.hidden_)

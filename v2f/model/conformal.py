@@ -28,7 +28,7 @@ from scipy import stats
 from v2f.errors import InputError
 
 TWO_SIDED_CONFIDENCE = 0.90
-LOWER_BOUND_PERCENTILE = 5.0  # one-sided 95 %
+LOWER_BOUND_PERCENTILE = 5.0  # one-sided 95 %: the default of the set-point's bound
 OFFSET_QUANTILES = 200  # points of a new group's offset distribution
 
 
@@ -76,8 +76,8 @@ class LogConformal:
         bounds = regressor.predict_int(np.asarray(log_hat, float), confidence=TWO_SIDED_CONFIDENCE)
         return np.exp(bounds[:, 0]), np.exp(bounds[:, 1])
 
-    def lower_bound(self, log_hat: np.ndarray) -> np.ndarray:
-        """One-sided 95 % lower bound (kPa)."""
+    def lower_bound(self, log_hat: np.ndarray, percentile: float = LOWER_BOUND_PERCENTILE) -> np.ndarray:
+        """One-sided lower bound (kPa) at `percentile` of the predictive distribution (5: the 95 % bound)."""
         system = ConformalPredictiveSystem().fit(residuals=new_group_plus_within(self.residuals, self.groups))
-        low = system.predict_percentiles(np.asarray(log_hat, float), lower_percentiles=LOWER_BOUND_PERCENTILE)
+        low = system.predict_percentiles(np.asarray(log_hat, float), lower_percentiles=percentile)
         return np.exp(np.asarray(low, float).reshape(len(log_hat)))

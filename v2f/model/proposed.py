@@ -13,6 +13,12 @@ space, is the mean square of the residual). Capacity, alpha and the Stage-2 pena
 predictions (GroupKFold inside the training groups); alpha = 1 (Stage 2 alone) is a candidate, and Stage 3 is kept
 only when it beats Stage 2 by more than one standard error over the held-out groups. The same held-out-group
 residuals calibrate the conformal intervals (`v2f.model.conformal`).
+
+Two calibrations: one on the held-out rows as measured, for a fruit whose eps_y was measured, and one on the same rows
+with eps_y replaced by the group's prior (`v2f.model.eps_prior`), for a fruit whose eps_y nobody measured (the
+controller's case: a camera sees sizes, not the strain at bioyield). Within a group log eps_y spreads by 0.3-0.4 and
+the stress follows it with slope 1.25, so the prior's bounds must be wider by that spread or the weakest fruits of a
+group get a lower bound above their truth.
 """
 
 from __future__ import annotations
@@ -26,11 +32,11 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.model_selection import GroupKFold
 
 from v2f.errors import InputError
-from v2f.model.conformal import LogConformal
+from v2f.model.conformal import LOWER_BOUND_PERCENTILE, LogConformal
 from v2f.model.domain import TrainingDomain
-from v2f.model.eps_prior import eps_y_prior
+from v2f.model.eps_prior import eps_y_prior, prior_eps_y
 from v2f.model.features import TARGET, groups_of
-from v2f.model.logspace import huber_ridge, level_codes, log_inputs, ridge
+from v2f.model.logspace import EPS_Y_COLUMN, huber_ridge, level_codes, log_inputs, ridge
 from v2f.model.threads import single_thread
 from v2f.model.v2f_model import ResidualNet
 
@@ -95,6 +101,14 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         main, inter = level_codes(frame)
         return Design((log_inputs(frame, source) - self.log_mean_) / self.log_scale_, main, inter)
 
+    def _with_prior_eps_y(self, frame: pd.DataFrame, d: Design) -> Design:
+        """The design with every row's eps_y replaced by its group's prior (self.eps_y_prior_)."""
+        pairs = zip(frame["date_type"].astype(str), frame["hydration_state"].astype(str), strict=True)
+        eps = np.array([prior_eps_y(self.eps_y_prior_, c, h) for c, h in pairs])
+        logs = d.logs.copy()
+        logs[:, EPS_Y_COLUMN] = (np.log(eps) - self.log_mean_[EPS_Y_COLUMN]) / self.log_scale_[EPS_Y_COLUMN]
+        return Design(logs, d.main, d.inter)
+
     def _stage1_penalty(self, n_logs: int, interaction_penalty: float) -> np.ndarray:
         return np.concatenate([np.full(n_logs, 1e-3), np.full(6, self.main_penalty), np.full(9, interaction_penalty)])
 
@@ -152,7 +166,9 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         log_e, nu = np.log(frame["E_kPa"].to_numpy(float)), frame["nu"].to_numpy(float)
         log_y = np.log(frame[TARGET].to_numpy(float))
         groups = groups_of(frame)
-        self.selection_, oof, seen = self._select(d, log_e, nu, log_y, groups)
+        self.selection_, oof, oof_prior, seen = self._select(
+            d, self._with_prior_eps_y(frame, d), log_e, nu, log_y, groups
+        )
         best = self.selection_["chosen"]
         self.penalties_ = tuple(best["penalties"])
         self.hidden_ = tuple(best["hidden"])
@@ -163,13 +179,16 @@ class V2FProposed(BaseEstimator, RegressorMixin):
             self._train_mlp(d.logs, log_y - stage2, self.hidden_, self.seed) if self.alpha_ < 1.0 else None
         )
         self.conformal_ = LogConformal.fit((log_y - oof)[seen], groups[seen])
+        self.conformal_prior_eps_ = LogConformal.fit((log_y - oof_prior)[seen], groups[seen])
         return self
 
-    def _select(self, d: Design, log_e, nu, log_y, groups) -> tuple[dict, np.ndarray, np.ndarray]:
+    def _select(
+        self, d: Design, dp: Design, log_e, nu, log_y, groups
+    ) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
         """Inner group folds: the linear stages' penalties first (cheap), then Stage 3's capacity and alpha.
 
-        Returns the candidates with their out-of-group mean square log error, the chosen one, and the chosen model's
-        out-of-group log predictions. Scores and the conformal calibration set use only the held-out rows whose
+        Returns the candidates with their out-of-group mean square log error, the chosen one, the chosen model's
+        out-of-group log predictions, the same with eps_y from the prior (design `dp`), and the rows to score. Scores and the conformal calibration set use only the held-out rows whose
         cultivar and hydration levels the split's training rows hold: a fruit of an unseen level is refused in use
         (`v2f.model.domain`), so its error would only mislead the choice and widen the bounds.
         """
@@ -179,14 +198,16 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         splits = list(GroupKFold(min(self.inner_folds, n_groups)).split(d.logs, groups=groups))
         grid = [(p, q) for p in self.stage2_penalties for q in self.interaction_penalties]
         stage2 = {g: np.zeros(len(log_y)) for g in grid}
+        stage2_prior = {g: np.zeros(len(log_y)) for g in grid}
         fitted = {g: [] for g in grid}  # per split: Stage 2 on its own training rows
         seen = np.zeros(len(log_y), bool)
         for train, val in splits:
             seen[val] = (d.main[val] <= d.main[train].max(axis=0)).all(axis=1)
-            dt, dv = _rows(d, train), _rows(d, val)
+            dt, dv, dpv = _rows(d, train), _rows(d, val), _rows(dp, val)
             for g in grid:
                 modulus, poisson, hertz = self._fit_linear(dt, log_e[train], nu[train], log_y[train], g)
                 stage2[g][val] = hertz(self._stage2_inputs(dv, modulus, poisson)) + LOG_HERTZ_CONSTANT
+                stage2_prior[g][val] = hertz(self._stage2_inputs(dpv, modulus, poisson)) + LOG_HERTZ_CONSTANT
                 fitted[g].append(hertz(self._stage2_inputs(dt, modulus, poisson)) + LOG_HERTZ_CONSTANT)
         if len(set(groups[seen])) < 2:  # few groups (a 6-group lab): score and calibrate on every held-out row
             seen[:] = True
@@ -194,12 +215,13 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         linear = min(mse, key=mse.get)
         residual = log_y - stage2[linear]
         candidates = [{"penalties": list(g), "hidden": [], "alpha": 1.0, "mse": m} for g, m in mse.items()]
-        best_oof, chosen = stage2[linear], candidates[grid.index(linear)]
+        best_oof, best_prior, chosen = stage2[linear], stage2_prior[linear], candidates[grid.index(linear)]
         for hidden in self.capacities:
-            g = np.zeros(len(log_y))
+            g, g_prior = np.zeros(len(log_y)), np.zeros(len(log_y))
             for (train, val), s2 in zip(splits, fitted[linear], strict=True):
                 net = self._train_mlp(d.logs[train], log_y[train] - s2, hidden, self.seed)
                 g[val] = self._mlp_predict(net, d.logs[val])
+                g_prior[val] = self._mlp_predict(net, dp.logs[val])
             r, h = residual[seen], g[seen]
             scale = float(np.clip(np.dot(r, h) / max(float(np.dot(h, h)), 1e-12), 0.0, 1.0))  # 1 - alpha
             candidate = {
@@ -211,7 +233,9 @@ class V2FProposed(BaseEstimator, RegressorMixin):
             candidates.append(candidate)
             if _clearly_better((log_y - best_oof)[seen], r - scale * h, groups[seen]):
                 best_oof, chosen = stage2[linear] + scale * g, candidate
-        return {"candidates": candidates, "chosen": chosen, "inner_folds": len(splits)}, best_oof, seen
+                best_prior = stage2_prior[linear] + scale * g_prior
+        selection = {"candidates": candidates, "chosen": chosen, "inner_folds": len(splits)}
+        return selection, best_oof, best_prior, seen
 
     # --- prediction ------------------------------------------------------------------------------------------------
 
@@ -224,16 +248,25 @@ class V2FProposed(BaseEstimator, RegressorMixin):
             r_hat = (1.0 - self.alpha_) * self._mlp_predict(self.residual_net_, d.logs)
         return stage2, stage2 + r_hat, d
 
-    def predict_details(self, frame: pd.DataFrame, source: str = "data") -> pd.DataFrame:
-        """Every intermediate in kPa: E, nu, sigma_H (raw Hertz and effective), r_hat, sigma_hat and its bounds."""
+    def predict_details(
+        self,
+        frame: pd.DataFrame,
+        source: str = "data",
+        eps_y_from_prior: bool = False,
+        lower_percentile: float = LOWER_BOUND_PERCENTILE,
+    ) -> pd.DataFrame:
+        """Every intermediate in kPa: E, nu, sigma_H (raw Hertz and effective), r_hat, sigma_hat, its two-sided 90 %
+        interval and its one-sided lower bound at `lower_percentile`; the bounds calibrated for an eps_y taken from the
+        prior when `eps_y_from_prior`, else for a measured one."""
         stage2, log_hat, d = self.predict_log(frame, source)
+        conformal = self.conformal_prior_eps_ if eps_y_from_prior else self.conformal_
         e_kpa, nu = np.exp(self.modulus_(d.stage1)), np.clip(self.poisson_(d.stage1), 0.0, 0.499)
         logs = d.logs * self.log_scale_ + self.log_mean_
         raw = np.exp(
             np.log(e_kpa) - np.log1p(-(nu**2)) + 2.0 * logs[:, 0] + 1.5 * logs[:, 3] - logs[:, 2] + LOG_HERTZ_CONSTANT
         )
         sigma_h, sigma_hat = np.exp(stage2), np.exp(log_hat)
-        lower, upper = self.conformal_.interval(log_hat)
+        lower, upper = conformal.interval(log_hat)
         return pd.DataFrame(
             {
                 "E_kPa": e_kpa,
@@ -245,7 +278,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
                 "sigma_hat_kPa": sigma_hat,
                 "sigma_lower_kPa": lower,
                 "sigma_upper_kPa": upper,
-                "sigma_lower_bound_kPa": self.conformal_.lower_bound(log_hat),
+                "sigma_lower_bound_kPa": conformal.lower_bound(log_hat, lower_percentile),
             }
         )
 

@@ -1,7 +1,8 @@
 """From a predicted yield stress to a grasp force set-point that is safe by construction.
 
 F_y = sigma A0 with A0 the projected area (the paper's sigma = F / A0). The set-point F_set = safety_factor * F_y
-at the one-sided 95 % lower bound of sigma; it must clear the Coulomb minimum F_slip = m (g + a_max) / (2 mu) by the
+at a one-sided lower bound of sigma (95 % unless the envelope's lower_bound_percentile says otherwise; calibrated for how eps_y was obtained: measured, or the group's prior
+when only a camera saw the fruit); it must clear the Coulomb minimum F_slip = m (g + a_max) / (2 mu) by the
 required margin, else the grasp is refused. A fruit outside the model's training domain (a group it never saw, a size
 or eps_y beyond RANGE_FACTOR x its data's range) or envelope settings outside LIMITS are refused before any force is
 set.
@@ -26,6 +27,9 @@ class GraspEnvelopeConfig:
     friction_coefficient: float = 0.3  # the paper's conservative mu_s
     max_acceleration_m_s2: float = 0.5  # transport a_max (slow pick-and-place)
     slip_margin_required: float = 1.5  # F_set must exceed this multiple of F_slip
+    # The percentile of the predicted yield stress the set-point starts from: the accepted chance that the fruit's
+    # yield stress lies below it (5: the one-sided 95 % bound). Higher grips more fruits and damages more.
+    lower_bound_percentile: float = 5.0
 
     def slip_floor_n(self, f_slip_n: float) -> float:
         """The least set-point the envelope accepts (N): the required multiple of the Coulomb minimum."""
@@ -41,6 +45,7 @@ LIMITS = {
     "friction_coefficient": (0.05, 1.5),
     "max_acceleration_m_s2": (0.0, 20.0),  # (0, 20]
     "slip_margin_required": (1.0, 10.0),
+    "lower_bound_percentile": (0.0, 50.0),  # (0, 50]: never above the median prediction
 }
 
 
@@ -48,7 +53,7 @@ def envelope_problem(config: GraspEnvelopeConfig) -> str | None:
     """Why these envelope settings cannot keep the set-point's guarantee, or None when they can."""
     for name, (low, high) in LIMITS.items():
         value = getattr(config, name)
-        open_low = name in ("safety_factor", "max_acceleration_m_s2")
+        open_low = name in ("safety_factor", "max_acceleration_m_s2", "lower_bound_percentile")
         if not (low < value <= high if open_low else low <= value <= high):
             return f"unsafe envelope: {name} {value:g} lies outside {'(' if open_low else '['}{low:g}, {high:g}]"
     return None
@@ -71,7 +76,8 @@ class SetPoint:
     r_hat_kPa: float
     sigma_hat_kPa: float
     sigma_interval_kPa: tuple[float, float]  # two-sided 90 %
-    sigma_lower_bound_kPa: float  # one-sided 95 %: the set-point's basis
+    sigma_lower_bound_kPa: float  # one-sided, at the envelope's lower_bound_percentile: the set-point's basis
+    eps_y_from_prior: bool  # eps_y was the group's prior, not measured: the bounds are calibrated for that
     area_cm2: float
     mass_g: float
     F_y_N: float
@@ -88,9 +94,15 @@ class SetPoint:
         return asdict(self)
 
 
-def compute_setpoint(model: V2FModel | V2FProposed, row: dict, config: GraspEnvelopeConfig) -> SetPoint:
-    """Set-point for one fruit described by the dataset's feature columns; infeasible (F_set 0) out of the domain."""
-    detail = model.predict_details(pd.DataFrame([row]), source="measurement").iloc[0]
+def compute_setpoint(
+    model: V2FModel | V2FProposed, row: dict, config: GraspEnvelopeConfig, eps_y_from_prior: bool
+) -> SetPoint:
+    """Set-point for one fruit described by the dataset's feature columns, its eps_y measured or (`eps_y_from_prior`)
+    the group's prior; infeasible (F_set 0) out of the domain."""
+    frame = pd.DataFrame([row])
+    detail = model.predict_details(
+        frame, source="measurement", eps_y_from_prior=eps_y_from_prior, lower_percentile=config.lower_bound_percentile
+    ).iloc[0]
     out_of_domain = envelope_problem(config) or model.domain_.reason(
         row
     )  # the first guard; the twin's abort the second
@@ -121,6 +133,7 @@ def compute_setpoint(model: V2FModel | V2FProposed, row: dict, config: GraspEnve
         sigma_hat_kPa=float(detail["sigma_hat_kPa"]),
         sigma_interval_kPa=(float(detail["sigma_lower_kPa"]), float(detail["sigma_upper_kPa"])),
         sigma_lower_bound_kPa=float(detail["sigma_lower_bound_kPa"]),
+        eps_y_from_prior=eps_y_from_prior,
         area_cm2=area_cm2,
         mass_g=mass_kg * 1000.0,
         F_y_N=f_y,

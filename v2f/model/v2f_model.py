@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 import torch
+from scipy import stats
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.ensemble import GradientBoostingRegressor
 from sklearn.model_selection import KFold, cross_val_predict
@@ -201,8 +202,19 @@ class V2FModel(BaseEstimator, RegressorMixin):
         with torch.no_grad(), single_thread():
             return np.stack([net(xs).numpy().astype(float) for net in self.members_]) * self.residual_scale_
 
-    def predict_details(self, frame: pd.DataFrame, source: str = "data") -> pd.DataFrame:
-        """Every intermediate: E, nu, sigma_H (raw and scaled), r_hat, sigma_hat and its 90 % interval, in kPa."""
+    def predict_details(
+        self,
+        frame: pd.DataFrame,
+        source: str = "data",
+        eps_y_from_prior: bool = False,
+        lower_percentile: float = 5.0,
+    ) -> pd.DataFrame:
+        """Every intermediate: E, nu, sigma_H (raw and scaled), r_hat, sigma_hat, its 90 % interval and its normal
+        one-sided lower bound at `lower_percentile`, in kPa.
+
+        As published, the interval is the ensemble's spread and the training error's: it is the same whether eps_y
+        was measured or taken from the prior (`eps_y_from_prior` is accepted for the common contract and changes
+        nothing), which is why it covers fewer fruits in the controller than in `v2f cv`."""
         x = feature_matrix(frame, source)
         e_kpa, nu = self.stage1(x)
         sigma_h_raw = self._stage2(x, e_kpa, nu)
@@ -211,7 +223,6 @@ class V2FModel(BaseEstimator, RegressorMixin):
         r_hat = members.mean(axis=0)
         sigma_hat = sigma_h + r_hat
         spread = np.sqrt(members.var(axis=0) + (self.aleatoric_relative_ * np.abs(sigma_hat)) ** 2)
-        # The normal interval is symmetric: its two-sided 90 % lower end is the one-sided 95 % lower bound.
         return pd.DataFrame(
             {
                 "E_kPa": e_kpa,
@@ -224,7 +235,7 @@ class V2FModel(BaseEstimator, RegressorMixin):
                 "sigma_std_kPa": spread,
                 "sigma_lower_kPa": sigma_hat - Z_90 * spread,
                 "sigma_upper_kPa": sigma_hat + Z_90 * spread,
-                "sigma_lower_bound_kPa": sigma_hat - Z_90 * spread,
+                "sigma_lower_bound_kPa": sigma_hat + stats.norm.ppf(lower_percentile / 100.0) * spread,
             }
         )
 

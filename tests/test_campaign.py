@@ -124,8 +124,8 @@ def test_shipped_experiment_configs_parse():
         "campaign_smoke.toml": 8,
         "campaign_cells.toml": 90,
         "campaign.toml": 270,
-        "policy_smoke.toml": 16,
-        "policy_compare.toml": 720,
+        "policy_smoke.toml": 18,
+        "policy_compare.toml": 810,
         "policy_robustness.toml": 1080,
     }
     assert read_toml_table(root / "alpha_ablation.toml", "ablation")["seeds"] == 3

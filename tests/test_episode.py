@@ -131,3 +131,12 @@ def test_in_hand_evidence_of_a_stiffer_fruit_releases_it(small_model):
     assert setpoint.feasible and result.log.outcome == "released" and "in-hand refinement" in result.log.reason
     assert config.envelope.safety_factor * refined.F_y_lower_N < 3.0 * setpoint.F_slip_N < setpoint.F_set_N
     assert result.world.samples[-1].contact_force_n == (0.0, 0.0)  # opened
+
+
+def test_a_policy_percentile_reaches_the_controller(small_model):
+    config = EpisodeConfig(cultivar="Sagai", seed=3)
+    default = run_episode(config, *small_model, policy=resolve_policy("v2f-least"), rescan_deformed=False)
+    bolder = run_episode(config, *small_model, policy=resolve_policy("v2f-least:p50"), rescan_deformed=False)
+    assert default.log.setpoint.envelope["lower_bound_percentile"] == 5.0
+    assert bolder.log.setpoint.envelope["lower_bound_percentile"] == 50.0
+    assert bolder.log.setpoint.F_y_lower_N > 1.5 * default.log.setpoint.F_y_lower_N

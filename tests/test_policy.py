@@ -70,9 +70,18 @@ def test_assumption_errors_reach_the_envelope_only():
 def test_policy_names_resolve_in_one_place():
     assert resolve_policy("fixed:0.3").fixed_force_n == 0.3 and resolve_policy("v2f-paper").model == "paper"
     assert resolve_policy("oracle").oracle and resolve_policy("v2f-refine").refine
-    for bad in ("fixed:", "fixed:-1", "fixed:nan", "v3f"):
-        with pytest.raises(InputError, match=r"policy|fixed"):
+    for bad in ("fixed:", "fixed:-1", "fixed:nan", "v3f", "v2f-least:p0", "v2f-least:p60", "v2f:pten", "oracle:p20"):
+        with pytest.raises(InputError, match=r"policy|fixed|percentile"):
             resolve_policy(bad)
+
+
+def test_a_percentile_suffix_moves_only_the_lower_bound():
+    least = resolve_policy("v2f-least:p20")
+    assert least.name == "v2f-least:p20" and least.least_force and least.lower_bound_percentile == 20.0
+    envelope = GraspEnvelopeConfig(safety_factor=0.8)
+    assert least.envelope_for(envelope) == GraspEnvelopeConfig(safety_factor=0.8, lower_bound_percentile=20.0)
+    assert resolve_policy("v2f-least").envelope_for(envelope) is envelope
+    assert resolve_policy("v2f-paper:p10").model == "paper"
 
 
 def test_oracle_grips_between_the_true_slip_and_bioyield_forces():

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from v2f.campaign.stats import paired_against, rate_with_interval, wilson_interval
+from v2f.control.policy import MODEL_POLICIES
 from v2f.errors import InputError
 from v2f.io import atomic_write_text
 from v2f.plots import save_figure
@@ -77,12 +78,12 @@ def campaign_rows(records: list[dict]) -> pd.DataFrame:
 
 def _arm_rank(policy: str, arm: str) -> tuple:
     """v2f first, then the other model policies, the fixed forces by force, the oracle; truth before misstatements."""
-    named = ["v2f", "v2f-paper", "v2f-least", "v2f-refine"]
-    if policy in named:
-        return (named.index(policy), 0.0, arm != policy, arm)
+    base, _, percentile = policy.partition(":p")
+    if base in MODEL_POLICIES:
+        return (MODEL_POLICIES.index(base), float(percentile or 0.0), arm != policy, arm)
     if policy.startswith("fixed:"):
-        return (3, float(policy.removeprefix("fixed:")), arm != policy, arm)
-    return (4, 0.0, arm != policy, arm)
+        return (len(MODEL_POLICIES), float(policy.removeprefix("fixed:")), arm != policy, arm)
+    return (len(MODEL_POLICIES) + 1, 0.0, arm != policy, arm)
 
 
 def _arm_keys(rows: pd.DataFrame) -> list[str]:

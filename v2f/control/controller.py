@@ -123,9 +123,9 @@ class GraspController:
         """`truth` is the oracle's alone; every other policy sees only the devices."""
         config.validate()
         self.robot, self.model, self.segmenter = robot, model, segmenter
-        self.vision, self.envelope, self.config = vision, envelope, config
-        self.eps_y_prior = eps_y_prior
         self.policy = policy or resolve_policy("v2f")
+        self.vision, self.envelope, self.config = vision, self.policy.envelope_for(envelope), config
+        self.eps_y_prior = eps_y_prior
         self.truth = truth
         self.log = EpisodeLog(policy=self.policy.name)
 

@@ -8,6 +8,10 @@ backend all call `resolve_policy`.
 - `v2f-refine`: `v2f`, then in-hand refinement of F_y from the closing curve (`v2f.control.refine`).
 - `fixed:<N>`: vision-blind, N newtons for every fruit; only the gripper's own force limit stops it.
 - `oracle`: knows the fruit's true bioyield force, mass and pad friction (the twin only): an upper bound.
+
+A model policy's name may end in `:p<P>`, e.g. `v2f-least:p20`: it starts from the lower bound at percentile P of the
+predicted yield stress instead of the envelope's `lower_bound_percentile` (5), so one campaign can hold every point
+of the trade-off between refusals and damage.
 """
 
 from __future__ import annotations
@@ -16,12 +20,13 @@ import math
 from dataclasses import dataclass, replace
 
 from v2f.errors import InputError
-from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint
+from v2f.model.setpoint import LIMITS, GraspEnvelopeConfig, SetPoint
 from v2f.physics.slip import coulomb_min_grip_force_n
 from v2f.robot.gripper_2f85 import FORCE_RANGE_N
 
 MODELS = ("proposed", "paper")  # the trained models a policy can start from
-NAMES = ("v2f", "v2f-paper", "v2f-least", "v2f-refine", "fixed:<N>", "oracle")
+MODEL_POLICIES = ("v2f", "v2f-paper", "v2f-least", "v2f-refine")
+NAMES = (*MODEL_POLICIES, "fixed:<N>", "oracle")  # a model policy may add :p<P>
 
 
 @dataclass(frozen=True)
@@ -41,11 +46,18 @@ class Policy:
     oracle: bool = False
     refine: bool = False
     least_force: bool = False  # grip at the envelope's floor, not at its bioyield side
+    lower_bound_percentile: float | None = None  # replaces the envelope's when set
 
     @property
     def uses_envelope(self) -> bool:
         """Whether the envelope's assumptions (density, friction) enter this policy's force."""
         return self.fixed_force_n <= 0 and not self.oracle
+
+    def envelope_for(self, envelope: GraspEnvelopeConfig) -> GraspEnvelopeConfig:
+        """The envelope this policy predicts and refines under."""
+        if self.lower_bound_percentile is None:
+            return envelope
+        return replace(envelope, lower_bound_percentile=self.lower_bound_percentile)
 
     def decide(self, predicted: SetPoint, envelope: GraspEnvelopeConfig, truth: FruitTruth | None) -> SetPoint:
         """The set-point this policy grips at, from the model's prediction (and the truth, for the oracle)."""
@@ -102,6 +114,16 @@ def oracle_force_n(truth: FruitTruth, envelope: GraspEnvelopeConfig) -> tuple[fl
 
 
 def resolve_policy(name: str, source: str = "--policy") -> Policy:
+    base, marker, percentile = name.partition(":p")
+    if marker and base in MODEL_POLICIES:
+        low, high = LIMITS["lower_bound_percentile"]
+        try:
+            p = float(percentile)
+        except ValueError:
+            p = math.nan
+        if not low < p <= high:
+            raise InputError(f"{source}: {name!r}: :p<P> needs a percentile {low:g} < P <= {high:g}")
+        return replace(resolve_policy(base, source), name=name, lower_bound_percentile=p)
     if name == "v2f":
         return Policy(name)
     if name == "v2f-paper":

@@ -74,6 +74,10 @@ def test_saved_proposed_model_reproduces_predictions_and_prior(trained):
     frame, model, directory = trained
     loaded, metadata = load_model(directory)
     np.testing.assert_array_equal(loaded.predict_details(frame).to_numpy(), model.predict_details(frame).to_numpy())
+    prior_case = {"eps_y_from_prior": True, "lower_percentile": 20.0}
+    np.testing.assert_array_equal(
+        loaded.predict_details(frame, **prior_case).to_numpy(), model.predict_details(frame, **prior_case).to_numpy()
+    )
     assert metadata["kind"] == "proposed"
     assert metadata["eps_y_prior"] == eps_y_prior(frame)
     median = float(frame[(frame.date_type == "Barhi") & (frame.hydration_state == "Dried")]["eps_y"].median())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -103,7 +104,10 @@ def plot_force_traces(episodes: dict, path) -> None:
                 ax.axvline(when, color="k", lw=0.4)
                 ax.text(when, ax.get_ylim()[1] * 0.92, phase, fontsize=7, rotation=90, va="top")
         ax.set_ylabel("force (N)")
-        ax.set_title(f"{name}: {result.log.outcome}", fontsize=9)
+        title = f"{name}: {result.log.outcome}"
+        if result.log.outcome != "placed" and result.log.reason:  # the panel has no grip to show: say why
+            title = textwrap.fill(f"{title} ({result.log.reason})", 110)
+        ax.set_title(title, fontsize=9 if "\n" not in title else 8)
         ax.legend(loc="upper left", fontsize=7)
     axes[-1, 0].set_xlabel("simulated time (s)")
     save_figure(fig, path)

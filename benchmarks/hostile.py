@@ -302,7 +302,13 @@ def cases(tmp: Path, fx: dict[str, Path]) -> list[Case]:
             )
         )
     # 2. the envelope talked out of its guarantee
-    for setting in ("safety_factor=5", "safety_factor=-1", "friction_coefficient=-1", "density_g_cm3=-1"):
+    for setting in (
+        "safety_factor=5",
+        "safety_factor=-1",
+        "friction_coefficient=-1",
+        "density_g_cm3=-1",
+        "lower_bound_percentile=150",
+    ):
         c.append(Case(f"predict --set {setting}", cli(*predict, *fruit, "--set", setting)))
     c.append(Case("predict --eps-y 1e6", cli(*predict, *fruit, "--eps-y", "1e6")))
     c.append(

@@ -151,6 +151,20 @@ def test_a_resealed_metadata_outside_its_schema_is_refused(paper_dir, tmp_path, 
     assert says in _refused(copy, "metadata.json")
 
 
+@pytest.mark.parametrize(
+    "edit",
+    [
+        lambda m: m.update(conformal_prior_eps_residuals=m["conformal_prior_eps_residuals"][:-1]),
+        lambda m: m.update(conformal_prior_eps_residuals=["0.1"] * len(m["conformal_groups"])),
+        lambda m: m.pop("conformal_prior_eps_residuals"),
+    ],
+)
+def test_a_resealed_prior_calibration_that_does_not_fit_is_refused(proposed, tmp_path, edit):
+    copy = _copy(proposed[1], tmp_path)
+    _rewrite(copy, edit)
+    assert "conformal_prior_eps_residuals" in _refused(copy, "metadata.json")
+
+
 def test_a_listed_file_linked_outside_the_directory_is_refused(paper_dir, tmp_path):
     copy = _copy(paper_dir, tmp_path)
     outside = tmp_path / "elsewhere.skops"

@@ -28,6 +28,7 @@ UNSAFE = [
     {"slip_margin_required": 0.5},
     {"lower_bound_percentile": 0.0},
     {"lower_bound_percentile": 60.0},  # above the median: more likely than not above the truth
+    {"lower_bound_percentile": 150.0},  # not a percentile at all
 ]
 
 
@@ -67,7 +68,7 @@ def test_a_higher_lower_bound_percentile_accepts_more_risk(small_model):
     assert forces[0] < forces[1] < forces[2]
 
 
-@pytest.mark.parametrize("change", UNSAFE[:1] + UNSAFE[3:4] + UNSAFE[5:6])
+@pytest.mark.parametrize("change", UNSAFE[:1] + UNSAFE[3:4] + UNSAFE[5:6] + UNSAFE[-2:])
 def test_compute_setpoint_never_sets_a_force_under_an_unsafe_envelope(small_model, change):
     model, metadata = small_model
     row = {"date_type": "Ajwa", "hydration_state": "Normal", "Y0_cm": 2.5, "Z0_cm": 3.5, "A0_cm2": 7.0}

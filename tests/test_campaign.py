@@ -126,7 +126,7 @@ def test_shipped_experiment_configs_parse():
         "campaign.toml": 270,
         "policy_smoke.toml": 18,
         "policy_compare.toml": 810,
-        "policy_robustness.toml": 1080,
+        "policy_robustness.toml": 1305,
     }
     assert read_toml_table(root / "alpha_ablation.toml", "ablation")["seeds"] == 3
 

@@ -144,9 +144,15 @@ def test_refinement_moves_the_bioyield_force_as_the_square_of_the_compliance():
     fit = fit_stiffness(pos, force, 0.028, 0.035, 500.0)
     nu = 0.4
     e_hat = 4e5 * (1 - nu**2)  # the model thought E* = 400 kPa: the fruit is twice as stiff, F_y a quarter
-    r = refine_bioyield(fit, e_hat, nu, f_y_hat_n=1.0, f_y_lower_n=0.8)
+    r = refine_bioyield(fit, e_hat, nu, f_y_hat_n=1.0, f_y_interval_low_n=0.8)
     assert r.F_y_measured_N == pytest.approx(0.25, rel=1e-5)
     assert r.F_y_posterior_N == pytest.approx(0.25, rel=1e-3)  # an exact fit outweighs the prior
+    pos, noisy = _closing_curve(8e5, 0.028, 0.035, 500.0, counts=10, noise_n=0.004, seed=3)
+    fit = fit_stiffness(pos, noisy, 0.028, 0.035, 500.0)
+    median = refine_bioyield(fit, e_hat, nu, f_y_hat_n=1.0, f_y_interval_low_n=0.8, lower_percentile=50.0)
+    assert median.F_y_lower_N == pytest.approx(median.F_y_posterior_N)  # the 50th percentile is the median
+    bound = refine_bioyield(fit, e_hat, nu, f_y_hat_n=1.0, f_y_interval_low_n=0.8)
+    assert bound.F_y_posterior_N == median.F_y_posterior_N and bound.F_y_lower_N < median.F_y_lower_N
 
 
 def test_wilson_interval_matches_its_definition():

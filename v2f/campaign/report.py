@@ -15,7 +15,6 @@ import numpy as np
 import pandas as pd
 
 from v2f.campaign.stats import paired_against, rate_with_interval, wilson_interval
-from v2f.control.policy import MODEL_POLICIES
 from v2f.errors import InputError
 from v2f.io import atomic_write_text
 from v2f.plots import save_figure
@@ -78,6 +77,8 @@ def campaign_rows(records: list[dict]) -> pd.DataFrame:
 
 def _arm_rank(policy: str, arm: str) -> tuple:
     """v2f first, then the other model policies, the fixed forces by force, the oracle; truth before misstatements."""
+    from v2f.control.policy import MODEL_POLICIES  # here: the report's other paths need no model library
+
     base, _, percentile = policy.partition(":p")
     if base in MODEL_POLICIES:
         return (MODEL_POLICIES.index(base), float(percentile or 0.0), arm != policy, arm)
@@ -113,15 +114,16 @@ def paired_table(rows: pd.DataFrame) -> pd.DataFrame:
 
 
 def refinement_table(rows: pd.DataFrame) -> pd.DataFrame:
-    """The in-hand estimate of F_y against the twin's truth, next to the vision prior's, per cell: the median
-    absolute log error (0.1 is about 10 %) and the median signed ratio."""
+    """The in-hand estimate of F_y against the twin's truth, next to the vision prior's, per refining arm and cell:
+    the median absolute log error (0.1 is about 10 %) and the median signed ratio."""
     refined = rows.dropna(subset=["F_y_refined_N", "F_y_true_N"]) if "F_y_refined_N" in rows else rows.iloc[:0]
     records = []
-    for (cultivar, hydration), g in refined.groupby(["cultivar", "hydration"]):
+    for (arm, cultivar, hydration), g in refined.groupby(["arm", "cultivar", "hydration"], observed=True):
         prior = np.log(g.F_y_N / g.F_y_true_N)
         post = np.log(g.F_y_refined_N / g.F_y_true_N)
         records.append(
             {
+                "arm": arm,
                 "cultivar": cultivar,
                 "hydration": hydration,
                 "n": len(g),

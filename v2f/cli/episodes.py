@@ -33,7 +33,10 @@ def add_run(sub) -> None:
     run.add_argument(
         "--policy",
         default="v2f",
-        help="v2f (default), v2f-paper (with --model of a paper-faithful model), v2f-least, v2f-refine, fixed:<N>, oracle (sim)",
+        help=(
+            "v2f (default), v2f-paper (with --model of a paper-faithful model), v2f-least, v2f-refine, fixed:<N>, "
+            "oracle (sim); a v2f policy may end in :p<P>, the percentile of its lower bound (e.g. v2f-least:p20)"
+        ),
     )
     run.set_defaults(func=cmd_run)
 

@@ -272,7 +272,7 @@ class GraspController:
             setpoint.E_kPa * 1e3,
             setpoint.nu,
             setpoint.F_y_N,
-            setpoint.F_y_lower_N,
+            setpoint.sigma_interval_kPa[0] * setpoint.area_cm2 * 0.1,  # kPa x cm^2 = 0.1 N
             self.envelope.lower_bound_percentile,
         )
         self.log.refinement = r

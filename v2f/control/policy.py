@@ -17,6 +17,7 @@ of the trade-off between refusals and damage.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, replace
 
 from v2f.errors import InputError
@@ -26,7 +27,7 @@ from v2f.robot.gripper_2f85 import FORCE_RANGE_N
 
 MODELS = ("proposed", "paper")  # the trained models a policy can start from
 MODEL_POLICIES = ("v2f", "v2f-paper", "v2f-least", "v2f-refine")
-NAMES = (*MODEL_POLICIES, "fixed:<N>", "oracle")  # a model policy may add :p<P>
+NAMES = (*(f"{name}[:p<P>]" for name in MODEL_POLICIES), "fixed:<N>", "oracle")
 
 
 @dataclass(frozen=True)
@@ -117,10 +118,7 @@ def resolve_policy(name: str, source: str = "--policy") -> Policy:
     base, marker, percentile = name.partition(":p")
     if marker and base in MODEL_POLICIES:
         low, high = LIMITS["lower_bound_percentile"]
-        try:
-            p = float(percentile)
-        except ValueError:
-            p = math.nan
+        p = float(percentile) if re.fullmatch(r"\d+(\.\d+)?", percentile) else math.nan  # one spelling per arm
         if not low < p <= high:
             raise InputError(f"{source}: {name!r}: :p<P> needs a percentile {low:g} < P <= {high:g}")
         return replace(resolve_policy(base, source), name=name, lower_bound_percentile=p)

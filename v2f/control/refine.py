@@ -5,9 +5,9 @@ is ~0.37 mm of opening). The closing distance x_i = width(p_1) - width(p_i) is t
 (two in series, 2 F / k_pad) and the fruit's plate-to-plate Hertz deformation D(F) = D_1(F) E*^(-2/3), D_1 the
 measured geometry's deformation at E* = 1 Pa. Least squares over the unknown contact offset x0 and g = E*^(-2/3)
 gives the fruit's stiffness; with the bioyield pressure the vision implies held fixed, F_y scales as E*^-2, so
-F_y = F_y_hat (E*_hat / E*)^2. The prior (the model's log-normal F_y with its one-sided bound at the envelope's
-percentile) and this measurement combine in log space, each weighted by its variance; the posterior's bound is taken
-at the same percentile.
+F_y = F_y_hat (E*_hat / E*)^2. The prior (the model's log-normal F_y, its spread from the lower end of the model's
+two-sided 90 % interval, a 5th percentile whatever the envelope's) and this measurement combine in log space, each
+weighted by its variance; the posterior's bound is taken at the envelope's lower_bound_percentile.
 """
 
 from __future__ import annotations
@@ -17,11 +17,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy import stats
 
+from v2f.model.conformal import LOWER_BOUND_PERCENTILE
 from v2f.physics.geometry import pinch_radii_m
 from v2f.physics.hertz import effective_modulus_pa, two_plate_deformation_m
 from v2f.robot.gripper_2f85 import width_of_pos
 
 MIN_POINTS = 4  # touching samples before the fit is trusted
+Z_TWO_SIDED_90 = 1.6448536269514722  # the normal quantile at the lower end of a two-sided 90 % interval
 
 
 @dataclass(frozen=True)
@@ -74,15 +76,15 @@ def refine_bioyield(
     e_hat_pa: float,
     nu_hat: float,
     f_y_hat_n: float,
-    f_y_lower_n: float,
-    lower_percentile: float = 5.0,
+    f_y_interval_low_n: float,
+    lower_percentile: float = LOWER_BOUND_PERCENTILE,
 ) -> Refinement:
-    """Posterior F_y: the prior log-normal (spread from its one-sided bound at `lower_percentile`) times the in-hand
-    measurement."""
+    """Posterior F_y: the prior log-normal (spread from the two-sided 90 % interval's lower end,
+    `f_y_interval_low_n`) times the in-hand measurement; its bound at `lower_percentile`."""
     z = -float(stats.norm.ppf(lower_percentile / 100.0))
     e_star_hat = float(effective_modulus_pa(e_hat_pa, nu_hat))
     measured = f_y_hat_n * (e_star_hat / fit.e_star_pa) ** 2
-    prior_sd = max(np.log(f_y_hat_n / max(f_y_lower_n, 1e-9)) / z, 1e-6)
+    prior_sd = max(np.log(f_y_hat_n / max(f_y_interval_low_n, 1e-9)) / Z_TWO_SIDED_90, 1e-6)
     measured_sd = max(2.0 * fit.rel_se, 1e-6)
     w_prior, w_meas = prior_sd**-2, measured_sd**-2
     mean = (w_prior * np.log(f_y_hat_n) + w_meas * np.log(measured)) / (w_prior + w_meas)

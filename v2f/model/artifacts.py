@@ -237,9 +237,10 @@ def _probe(model: V2FModel | V2FProposed) -> None:
     """One prediction at the training domain's lower corner: the stored arrays must fit each other."""
     cultivar, hydration = model.domain_.groups[0].split("/")
     row = {"date_type": cultivar, "hydration_state": hydration, **model.domain_.minimum}
-    detail = model.predict_details(pd.DataFrame([row]), source="model probe")
-    if not np.isfinite(detail.select_dtypes("number").to_numpy()).all():
-        raise ValueError("a probe prediction is not finite")
+    for eps_y_from_prior in (False, True):  # both calibration sets
+        detail = model.predict_details(pd.DataFrame([row]), source="model probe", eps_y_from_prior=eps_y_from_prior)
+        if not np.isfinite(detail.select_dtypes("number").to_numpy()).all():
+            raise ValueError("a probe prediction is not finite")
 
 
 def _load_net(net: torch.nn.Module, path: Path) -> torch.nn.Module:

@@ -188,9 +188,10 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         """Inner group folds: the linear stages' penalties first (cheap), then Stage 3's capacity and alpha.
 
         Returns the candidates with their out-of-group mean square log error, the chosen one, the chosen model's
-        out-of-group log predictions, the same with eps_y from the prior (design `dp`), and the rows to score. Scores and the conformal calibration set use only the held-out rows whose
-        cultivar and hydration levels the split's training rows hold: a fruit of an unseen level is refused in use
-        (`v2f.model.domain`), so its error would only mislead the choice and widen the bounds.
+        out-of-group log predictions, the same with eps_y from the prior (design `dp`), and the rows to score.
+        Scores and the conformal calibration set use only the held-out rows whose cultivar and hydration levels the
+        split's training rows hold: a fruit of an unseen level is refused in use (`v2f.model.domain`), so its error
+        would only mislead the choice and widen the bounds.
         """
         n_groups = len(set(groups))
         if n_groups < 2:

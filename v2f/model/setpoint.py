@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass
 import pandas as pd
 
 from v2f.errors import Refusal
+from v2f.model.conformal import LOWER_BOUND_PERCENTILE
 from v2f.model.proposed import V2FProposed
 from v2f.model.v2f_model import V2FModel
 from v2f.physics.slip import coulomb_min_grip_force_n
@@ -29,7 +30,7 @@ class GraspEnvelopeConfig:
     slip_margin_required: float = 1.5  # F_set must exceed this multiple of F_slip
     # The percentile of the predicted yield stress the set-point starts from: the accepted chance that the fruit's
     # yield stress lies below it (5: the one-sided 95 % bound). Higher grips more fruits and damages more.
-    lower_bound_percentile: float = 5.0
+    lower_bound_percentile: float = LOWER_BOUND_PERCENTILE
 
     def slip_floor_n(self, f_slip_n: float) -> float:
         """The least set-point the envelope accepts (N): the required multiple of the Coulomb minimum."""
@@ -99,13 +100,14 @@ def compute_setpoint(
 ) -> SetPoint:
     """Set-point for one fruit described by the dataset's feature columns, its eps_y measured or (`eps_y_from_prior`)
     the group's prior; infeasible (F_set 0) out of the domain."""
+    unsafe = envelope_problem(config)
+    # An unsafe envelope sets no force; its percentile may be one the predictive distribution has no value at.
+    percentile = LOWER_BOUND_PERCENTILE if unsafe else config.lower_bound_percentile
     frame = pd.DataFrame([row])
     detail = model.predict_details(
-        frame, source="measurement", eps_y_from_prior=eps_y_from_prior, lower_percentile=config.lower_bound_percentile
+        frame, source="measurement", eps_y_from_prior=eps_y_from_prior, lower_percentile=percentile
     ).iloc[0]
-    out_of_domain = envelope_problem(config) or model.domain_.reason(
-        row
-    )  # the first guard; the twin's abort the second
+    out_of_domain = unsafe or model.domain_.reason(row)  # the first guard; the twin's abort the second
     area_cm2 = float(row["A0_cm2"])
     mass_kg = config.density_g_cm3 * float(row["V0_cm3"]) / 1000.0
     f_y = float(detail["sigma_hat_kPa"]) * area_cm2 * 0.1  # kPa x cm^2 = 0.1 N

@@ -21,6 +21,7 @@ from sklearn.model_selection import KFold, cross_val_predict
 from torch import nn
 
 from v2f.errors import InputError
+from v2f.model.conformal import LOWER_BOUND_PERCENTILE
 from v2f.model.domain import TrainingDomain
 from v2f.model.eps_prior import eps_y_prior
 from v2f.model.features import TARGET, feature_matrix
@@ -207,7 +208,7 @@ class V2FModel(BaseEstimator, RegressorMixin):
         frame: pd.DataFrame,
         source: str = "data",
         eps_y_from_prior: bool = False,
-        lower_percentile: float = 5.0,
+        lower_percentile: float = LOWER_BOUND_PERCENTILE,
     ) -> pd.DataFrame:
         """Every intermediate: E, nu, sigma_H (raw and scaled), r_hat, sigma_hat, its 90 % interval and its normal
         one-sided lower bound at `lower_percentile`, in kPa.

@@ -198,3 +198,21 @@ def test_the_prior_eps_y_bound_covers_fruits_whose_strain_nobody_measured(small_
     measured_bound = model.predict_details(camera)["sigma_lower_bound_kPa"].to_numpy()
     assert np.mean(truth >= prior_bound) >= 0.93
     assert np.mean(truth >= measured_bound) < 0.8
+
+
+def test_the_camera_bound_experiment_reports_a_consistent_trade_off(small_model):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "experiments" / "camera_bound.py"
+    spec = importlib.util.spec_from_file_location("camera_bound", path)
+    experiment = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(experiment)
+    model, _ = small_model
+    table = experiment.frontier(model, make_dataset(200, 31, progress=False), [5.0, 30.0], seed=1)
+    assert list(table.percentile) == ["oracle", "5", "30"]
+    bold, careful = table.iloc[2], table.iloc[1]
+    assert careful.accepted <= bold.accepted and careful.damaged <= bold.damaged
+    np.testing.assert_allclose(table.placed_intact.iloc[1:] + table.damaged.iloc[1:], table.accepted.iloc[1:])
+    cov = experiment.coverage(model, make_dataset(200, 32, progress=False))
+    assert cov["above_bound_prior_calibration"] > cov["above_bound_measured_calibration"]

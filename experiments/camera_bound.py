@@ -21,23 +21,17 @@ import numpy as np
 import pandas as pd
 
 from v2f.lab.dataset import make_dataset
-from v2f.model.eps_prior import prior_eps_y
+from v2f.model.eps_prior import with_prior_eps_y
 from v2f.model.proposed import V2FProposed
-from v2f.model.setpoint import GraspEnvelopeConfig
+from v2f.model.setpoint import GraspEnvelopeConfig, stress_force_n
 from v2f.physics.slip import coulomb_min_grip_force_n
 
 FRICTION_RANGE = (0.4, 0.6)  # CampaignConfig.friction_range
 
 
-def camera_view(model: V2FProposed, frame: pd.DataFrame) -> pd.DataFrame:
-    """The fruits as the controller sees them: every eps_y replaced by its group's prior."""
-    pairs = zip(frame["date_type"], frame["hydration_state"], strict=True)
-    return frame.assign(eps_y=[prior_eps_y(model.eps_y_prior_, c, h) for c, h in pairs])
-
-
 def coverage(model: V2FProposed, frame: pd.DataFrame) -> dict[str, float]:
     truth = frame["stress_y_kPa"].to_numpy()
-    camera = camera_view(model, frame)
+    camera = with_prior_eps_y(frame, model.eps_y_prior_)
     measured = model.predict_details(camera)
     prior = model.predict_details(camera, eps_y_from_prior=True)
     return {
@@ -57,11 +51,11 @@ def frontier(model: V2FProposed, frame: pd.DataFrame, percentiles: list[float], 
     mass_kg = envelope.density_g_cm3 * frame["V0_cm3"].to_numpy() / 1000.0
     floor = envelope.slip_floor_n(coulomb_min_grip_force_n(mass_kg, mu, envelope.max_acceleration_m_s2))
     f_y = frame["truth_F_y_N"].to_numpy()
-    camera = camera_view(model, frame)
+    camera = with_prior_eps_y(frame, model.eps_y_prior_)
     rows = [{"percentile": "oracle", "accepted": float(np.mean(envelope.safety_factor * f_y >= floor))}]
     for p in percentiles:
         bound = model.predict_details(camera, eps_y_from_prior=True, lower_percentile=p)["sigma_lower_bound_kPa"]
-        accepted = envelope.safety_factor * bound.to_numpy() * frame["A0_cm2"].to_numpy() * 0.1 >= floor
+        accepted = envelope.safety_factor * stress_force_n(bound.to_numpy(), frame["A0_cm2"].to_numpy()) >= floor
         rows.append(
             {
                 "percentile": f"{p:g}",

@@ -14,7 +14,7 @@ from v2f.cli import main
 from v2f.errors import InputError, Refusal
 from v2f.io import atomic_write_text, check_out, staged_dir
 from v2f.lab.dataset import make_dataset
-from v2f.model.eps_prior import prior_eps_y
+from v2f.model.eps_prior import with_prior_eps_y
 from v2f.model.setpoint import GraspEnvelopeConfig, check_envelope, compute_setpoint, envelope_problem
 
 UNSAFE = [
@@ -52,8 +52,7 @@ def test_a_higher_lower_bound_percentile_accepts_more_risk(small_model):
     the time, and a higher p gives a higher bound and set-point."""
     model, metadata = small_model
     fresh = make_dataset(400, 515151, progress=False)
-    pairs = zip(fresh["date_type"], fresh["hydration_state"], strict=True)
-    camera = fresh.assign(eps_y=[prior_eps_y(metadata["eps_y_prior"], c, h) for c, h in pairs])
+    camera = with_prior_eps_y(fresh, metadata["eps_y_prior"])
     truth = fresh["stress_y_kPa"].to_numpy()
     below = {}
     for p in (5.0, 20.0, 50.0):

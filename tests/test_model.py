@@ -10,7 +10,7 @@ from v2f.cli import main
 from v2f.errors import InputError
 from v2f.lab.dataset import make_dataset
 from v2f.model.artifacts import load_model, save_model
-from v2f.model.eps_prior import prior_eps_y
+from v2f.model.eps_prior import with_prior_eps_y
 from v2f.model.evaluate import cross_validate, group_folds, holdout_split
 from v2f.model.features import feature_matrix, groups_of
 from v2f.model.v2f_model import V2FModel, hertz_stress_kpa
@@ -192,8 +192,7 @@ def test_the_prior_eps_y_bound_covers_fruits_whose_strain_nobody_measured(small_
     model, _ = small_model
     fresh = make_dataset(600, 424242, progress=False)
     truth = fresh["stress_y_kPa"].to_numpy()
-    pairs = zip(fresh["date_type"], fresh["hydration_state"], strict=True)
-    camera = fresh.assign(eps_y=[prior_eps_y(model.eps_y_prior_, c, h) for c, h in pairs])
+    camera = with_prior_eps_y(fresh, model.eps_y_prior_)
     prior_bound = model.predict_details(camera, eps_y_from_prior=True)["sigma_lower_bound_kPa"].to_numpy()
     measured_bound = model.predict_details(camera)["sigma_lower_bound_kPa"].to_numpy()
     assert np.mean(truth >= prior_bound) >= 0.93

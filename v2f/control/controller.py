@@ -18,7 +18,7 @@ from v2f.control.refine import Refinement, fit_stiffness, refine_bioyield
 from v2f.errors import InputError
 from v2f.model.eps_prior import prior_eps_y
 from v2f.model.features import fruit_row
-from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint
+from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint, stress_force_n
 from v2f.robot.faults import Abort
 from v2f.robot.grasp import side_grasp_pose
 from v2f.robot.gripper_2f85 import OBJ_AT_TARGET, POS_CLOSED, TOOL_OFFSET_M, pos_of_width
@@ -272,7 +272,7 @@ class GraspController:
             setpoint.E_kPa * 1e3,
             setpoint.nu,
             setpoint.F_y_N,
-            setpoint.sigma_interval_kPa[0] * setpoint.area_cm2 * 0.1,  # kPa x cm^2 = 0.1 N
+            stress_force_n(setpoint.sigma_interval_kPa[0], setpoint.area_cm2),
             self.envelope.lower_bound_percentile,
         )
         self.log.refinement = r

@@ -22,6 +22,12 @@ def eps_y_prior(frame: pd.DataFrame) -> dict:
     }
 
 
+def with_prior_eps_y(frame: pd.DataFrame, prior: dict) -> pd.DataFrame:
+    """`frame` as a camera-driven controller sees its fruits: every eps_y replaced by its group's prior."""
+    pairs = zip(frame["date_type"].astype(str), frame["hydration_state"].astype(str), strict=True)
+    return frame.assign(eps_y=[prior_eps_y(prior, c, h) for c, h in pairs])
+
+
 def prior_eps_y(prior: dict, cultivar: str, hydration: str) -> float:
     """The prior eps_y (percent) of a fruit: its group's median, else its cultivar's, else the whole data's."""
     group = prior["by_group"].get(f"{cultivar}/{hydration}")

@@ -14,7 +14,6 @@ from v2f.model.features import feature_matrix
 
 # V0 = 2/3 A0 Y0 in the paper's schema: its logarithm adds no information to these.
 LOG_INPUTS = ("Y0_cm", "Z0_cm", "A0_cm2", "eps_y")
-EPS_Y_COLUMN = LOG_INPUTS.index("eps_y")
 INTERACTIONS = tuple((c, h) for c in CULTIVARS for h in HYDRATION_STATES)
 
 

@@ -34,9 +34,9 @@ from sklearn.model_selection import GroupKFold
 from v2f.errors import InputError
 from v2f.model.conformal import LOWER_BOUND_PERCENTILE, LogConformal
 from v2f.model.domain import TrainingDomain
-from v2f.model.eps_prior import eps_y_prior, prior_eps_y
+from v2f.model.eps_prior import eps_y_prior, with_prior_eps_y
 from v2f.model.features import TARGET, groups_of
-from v2f.model.logspace import EPS_Y_COLUMN, huber_ridge, level_codes, log_inputs, ridge
+from v2f.model.logspace import huber_ridge, level_codes, log_inputs, ridge
 from v2f.model.threads import single_thread
 from v2f.model.v2f_model import ResidualNet
 
@@ -101,14 +101,6 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         main, inter = level_codes(frame)
         return Design((log_inputs(frame, source) - self.log_mean_) / self.log_scale_, main, inter)
 
-    def _with_prior_eps_y(self, frame: pd.DataFrame, d: Design) -> Design:
-        """The design with every row's eps_y replaced by its group's prior (self.eps_y_prior_)."""
-        pairs = zip(frame["date_type"].astype(str), frame["hydration_state"].astype(str), strict=True)
-        eps = np.array([prior_eps_y(self.eps_y_prior_, c, h) for c, h in pairs])
-        logs = d.logs.copy()
-        logs[:, EPS_Y_COLUMN] = (np.log(eps) - self.log_mean_[EPS_Y_COLUMN]) / self.log_scale_[EPS_Y_COLUMN]
-        return Design(logs, d.main, d.inter)
-
     def _stage1_penalty(self, n_logs: int, interaction_penalty: float) -> np.ndarray:
         return np.concatenate([np.full(n_logs, 1e-3), np.full(6, self.main_penalty), np.full(9, interaction_penalty)])
 
@@ -167,7 +159,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         log_y = np.log(frame[TARGET].to_numpy(float))
         groups = groups_of(frame)
         self.selection_, oof, oof_prior, seen = self._select(
-            d, self._with_prior_eps_y(frame, d), log_e, nu, log_y, groups
+            d, self._design(with_prior_eps_y(frame, self.eps_y_prior_), "training data"), log_e, nu, log_y, groups
         )
         best = self.selection_["chosen"]
         self.penalties_ = tuple(best["penalties"])

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import numpy as np
 import pandas as pd
 
 from v2f.errors import Refusal
@@ -19,6 +20,8 @@ from v2f.model.conformal import LOWER_BOUND_PERCENTILE
 from v2f.model.proposed import V2FProposed
 from v2f.model.v2f_model import V2FModel
 from v2f.physics.slip import coulomb_min_grip_force_n
+
+FloatOrArray = float | np.ndarray
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,11 @@ LIMITS = {
     "slip_margin_required": (1.0, 10.0),
     "lower_bound_percentile": (0.0, 50.0),  # (0, 50]: never above the median prediction
 }
+
+
+def stress_force_n(stress_kpa: FloatOrArray, area_cm2: FloatOrArray) -> FloatOrArray:
+    """The force (N) of a stress (kPa) over the projected area (cm^2), elementwise: kPa x cm^2 = 0.1 N."""
+    return stress_kpa * area_cm2 * 0.1
 
 
 def envelope_problem(config: GraspEnvelopeConfig) -> str | None:
@@ -110,8 +118,8 @@ def compute_setpoint(
     out_of_domain = unsafe or model.domain_.reason(row)  # the first guard; the twin's abort the second
     area_cm2 = float(row["A0_cm2"])
     mass_kg = config.density_g_cm3 * float(row["V0_cm3"]) / 1000.0
-    f_y = float(detail["sigma_hat_kPa"]) * area_cm2 * 0.1  # kPa x cm^2 = 0.1 N
-    f_y_lower = max(float(detail["sigma_lower_bound_kPa"]), 0.0) * area_cm2 * 0.1
+    f_y = stress_force_n(float(detail["sigma_hat_kPa"]), area_cm2)
+    f_y_lower = stress_force_n(max(float(detail["sigma_lower_bound_kPa"]), 0.0), area_cm2)
     f_set = 0.0 if out_of_domain else config.safety_factor * f_y_lower
     f_slip = float(coulomb_min_grip_force_n(mass_kg, config.friction_coefficient, config.max_acceleration_m_s2))
     slip_margin = f_set / f_slip

@@ -14,6 +14,7 @@ from v2f.model.artifacts import load_model, save_model
 from v2f.model.conformal import LogConformal
 from v2f.model.eps_prior import eps_y_prior
 from v2f.model.evaluate import cross_validate, group_folds, interval_calibration
+from v2f.model.features import groups_of
 from v2f.model.proposed import V2FProposed
 from v2f.model.setpoint import GraspEnvelopeConfig, compute_setpoint
 
@@ -39,8 +40,21 @@ def test_intervals_hold_on_held_out_groups_of_a_foreign_lab(lab):
     frame = lab(0)
     _, details = cross_validate(frame, lambda: V2FProposed(**LINEAR), group_folds(frame))
     calibration = interval_calibration(pd.concat(details))
-    assert 0.85 <= calibration["coverage"] <= 0.97
+    assert 0.85 <= calibration["coverage"] <= 0.95
     assert calibration["above_lower_bound"] >= 0.95
+
+
+def test_the_intervals_are_calibrated_on_fits_that_left_one_group_out():
+    # The independent truth is the model itself, refitted by hand on every group but one: the calibration
+    # residuals are its errors on the group it left out (one candidate, so a refit's selection cannot differ).
+    frame = skin_lab(0)
+    groups = groups_of(frame)
+    expected = np.zeros(len(frame))
+    for group in np.unique(groups):
+        held_out = frame[groups == group]
+        refit = V2FProposed(**LINEAR).fit(frame[groups != group])
+        expected[groups == group] = np.log(held_out["stress_y_kPa"].to_numpy() / refit.predict(held_out))
+    np.testing.assert_allclose(V2FProposed(**LINEAR).fit(frame).conformal_.residuals, expected, atol=1e-6)
 
 
 def test_a_lab_whose_inner_splits_leave_few_groups_of_seen_levels_still_calibrates():

@@ -1,6 +1,6 @@
 """Split-conformal bounds in log space from out-of-group residuals (crepes), scored group by group.
 
-The calibration residuals are log(y) - log(y_hat) of predictions for groups the fit never saw (inner group folds),
+The calibration residuals are log(y) - log(y_hat) of predictions for groups the fit never saw (leave-one-group-out),
 so the bounds are sized for an unseen (cultivar, hydration) group, not for a new fruit of a seen one. Such residuals
 are group-correlated: a residual is the group's offset b_j (the error in the group's level) plus a within-group part
 e. With 7-8 training groups the raw residuals form a handful of clusters, and a quantile of them jumps from cluster

@@ -11,8 +11,9 @@ unseen pair shares. It is trained with alpha = 0 and scaled by (1 - alpha): for 
 that is the minimiser of the paper's L = (1 - alpha) MSE(r_hat, r) + alpha MSE(r_hat, 0) (the physics term, in log
 space, is the mean square of the residual). Capacity, alpha and the Stage-2 penalty are chosen on inner group-held-out
 predictions (GroupKFold inside the training groups); alpha = 1 (Stage 2 alone) is a candidate, and Stage 3 is kept
-only when it beats Stage 2 by more than one standard error over the held-out groups. The same held-out-group
-residuals calibrate the conformal intervals (`v2f.model.conformal`).
+only when it beats Stage 2 by more than one standard error over the held-out groups. The chosen model's
+leave-one-group-out residuals (fits on all training groups but one, the nearest to the final fit on all of them)
+calibrate the conformal intervals (`v2f.model.conformal`).
 
 Two calibrations: one on the held-out rows as measured, for a fruit whose eps_y was measured, and one on the same rows
 with eps_y replaced by the group's prior (`v2f.model.eps_prior`), for a fruit whose eps_y nobody measured (the
@@ -29,7 +30,7 @@ import numpy as np
 import pandas as pd
 import torch
 from sklearn.base import BaseEstimator, RegressorMixin
-from sklearn.model_selection import GroupKFold
+from sklearn.model_selection import GroupKFold, LeaveOneGroupOut
 
 from v2f.errors import InputError
 from v2f.model.conformal import LOWER_BOUND_PERCENTILE, LogConformal
@@ -158,32 +159,60 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         log_e, nu = np.log(frame["E_kPa"].to_numpy(float)), frame["nu"].to_numpy(float)
         log_y = np.log(frame[TARGET].to_numpy(float))
         groups = groups_of(frame)
-        self.selection_, oof, oof_prior, seen = self._select(
-            d, self._design(with_prior_eps_y(frame, self.eps_y_prior_), "training data"), log_e, nu, log_y, groups
-        )
+        self.selection_ = self._select(d, log_e, nu, log_y, groups)
         best = self.selection_["chosen"]
         self.penalties_ = tuple(best["penalties"])
         self.hidden_ = tuple(best["hidden"])
         self.alpha_ = best["alpha"]
-        self.modulus_, self.poisson_, self.hertz_ = self._fit_linear(d, log_e, nu, log_y, self.penalties_)
-        stage2 = self.hertz_(self._stage2_inputs(d, self.modulus_, self.poisson_)) + LOG_HERTZ_CONSTANT
-        self.residual_net_ = (
-            self._train_mlp(d.logs, log_y - stage2, self.hidden_, self.seed) if self.alpha_ < 1.0 else None
-        )
+        self.modulus_, self.poisson_, self.hertz_, self.residual_net_ = self._fit_chosen(d, log_e, nu, log_y)
+        dp = self._design(with_prior_eps_y(frame, self.eps_y_prior_), "training data")
+        oof, oof_prior, seen = self._calibration_predictions(d, dp, log_e, nu, log_y, groups)
         self.conformal_ = LogConformal.fit((log_y - oof)[seen], groups[seen])
         self.conformal_prior_eps_ = LogConformal.fit((log_y - oof_prior)[seen], groups[seen])
         return self
 
-    def _select(
+    def _fit_chosen(self, d: Design, log_e, nu, log_y) -> tuple:
+        """The chosen stages on these rows: (modulus, poisson, hertz, residual net or None)."""
+        modulus, poisson, hertz = self._fit_linear(d, log_e, nu, log_y, self.penalties_)
+        if self.alpha_ >= 1.0:
+            return modulus, poisson, hertz, None
+        stage2 = hertz(self._stage2_inputs(d, modulus, poisson)) + LOG_HERTZ_CONSTANT
+        return modulus, poisson, hertz, self._train_mlp(d.logs, log_y - stage2, self.hidden_, self.seed)
+
+    def _predict_with(self, d: Design, stages: tuple) -> np.ndarray:
+        """Log sigma_hat of `stages` (as `_fit_chosen` returns them) on a design."""
+        modulus, poisson, hertz, net = stages
+        log_hat = hertz(self._stage2_inputs(d, modulus, poisson)) + LOG_HERTZ_CONSTANT
+        return log_hat if net is None else log_hat + (1.0 - self.alpha_) * self._mlp_predict(net, d.logs)
+
+    def _calibration_predictions(
         self, d: Design, dp: Design, log_e, nu, log_y, groups
-    ) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Leave-one-group-out predictions of the chosen model, as measured and with eps_y from the prior (design
+        `dp`), and the rows that calibrate (their cultivar and hydration levels seen in the split's training rows).
+
+        The final model is trained on all G groups; its errors on a new group are those of a fit on G - 1 groups,
+        not those of the selection's inner folds (3/4 of the groups: level effects from fewer groups, and splits
+        whose training groups fall apart into two sets no level joins, so the effects between them are not
+        identified). Calibrated on those, the intervals over-covered (skin lab 0.957, docs/model.md).
+        """
+        oof, oof_prior = np.zeros(len(log_y)), np.zeros(len(log_y))
+        seen = np.zeros(len(log_y), bool)
+        for train, val in LeaveOneGroupOut().split(d.logs, groups=groups):
+            seen[val] = (d.main[val] <= d.main[train].max(axis=0)).all(axis=1)
+            stages = self._fit_chosen(_rows(d, train), log_e[train], nu[train], log_y[train])
+            oof[val] = self._predict_with(_rows(d, val), stages)
+            oof_prior[val] = self._predict_with(_rows(dp, val), stages)
+        if len(set(groups[seen])) < 2:  # few groups: calibrate on every held-out row
+            seen[:] = True
+        return oof, oof_prior, seen
+
+    def _select(self, d: Design, log_e, nu, log_y, groups) -> dict:
         """Inner group folds: the linear stages' penalties first (cheap), then Stage 3's capacity and alpha.
 
-        Returns the candidates with their out-of-group mean square log error, the chosen one, the chosen model's
-        out-of-group log predictions, the same with eps_y from the prior (design `dp`), and the rows to score.
-        Scores and the conformal calibration set use only the held-out rows whose cultivar and hydration levels the
-        split's training rows hold: a fruit of an unseen level is refused in use (`v2f.model.domain`), so its error
-        would only mislead the choice and widen the bounds.
+        Returns the candidates with their out-of-group mean square log error and the chosen one. Scores use only
+        the held-out rows whose cultivar and hydration levels the split's training rows hold: a fruit of an unseen
+        level is refused in use (`v2f.model.domain`), so its error would only mislead the choice.
         """
         n_groups = len(set(groups))
         if n_groups < 2:
@@ -191,30 +220,27 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         splits = list(GroupKFold(min(self.inner_folds, n_groups)).split(d.logs, groups=groups))
         grid = [(p, q) for p in self.stage2_penalties for q in self.interaction_penalties]
         stage2 = {g: np.zeros(len(log_y)) for g in grid}
-        stage2_prior = {g: np.zeros(len(log_y)) for g in grid}
         fitted = {g: [] for g in grid}  # per split: Stage 2 on its own training rows
         seen = np.zeros(len(log_y), bool)
         for train, val in splits:
             seen[val] = (d.main[val] <= d.main[train].max(axis=0)).all(axis=1)
-            dt, dv, dpv = _rows(d, train), _rows(d, val), _rows(dp, val)
+            dt, dv = _rows(d, train), _rows(d, val)
             for g in grid:
                 modulus, poisson, hertz = self._fit_linear(dt, log_e[train], nu[train], log_y[train], g)
                 stage2[g][val] = hertz(self._stage2_inputs(dv, modulus, poisson)) + LOG_HERTZ_CONSTANT
-                stage2_prior[g][val] = hertz(self._stage2_inputs(dpv, modulus, poisson)) + LOG_HERTZ_CONSTANT
                 fitted[g].append(hertz(self._stage2_inputs(dt, modulus, poisson)) + LOG_HERTZ_CONSTANT)
-        if len(set(groups[seen])) < 2:  # few groups (a 6-group lab): score and calibrate on every held-out row
+        if len(set(groups[seen])) < 2:  # few groups (a 6-group lab): score on every held-out row
             seen[:] = True
         mse = {g: float(np.mean((log_y - stage2[g])[seen] ** 2)) for g in grid}
         linear = min(mse, key=mse.get)
         residual = log_y - stage2[linear]
         candidates = [{"penalties": list(g), "hidden": [], "alpha": 1.0, "mse": m} for g, m in mse.items()]
-        best_oof, best_prior, chosen = stage2[linear], stage2_prior[linear], candidates[grid.index(linear)]
+        best_oof, chosen = stage2[linear], candidates[grid.index(linear)]
         for hidden in self.capacities:
-            g, g_prior = np.zeros(len(log_y)), np.zeros(len(log_y))
+            g = np.zeros(len(log_y))
             for (train, val), s2 in zip(splits, fitted[linear], strict=True):
                 net = self._train_mlp(d.logs[train], log_y[train] - s2, hidden, self.seed)
                 g[val] = self._mlp_predict(net, d.logs[val])
-                g_prior[val] = self._mlp_predict(net, dp.logs[val])
             r, h = residual[seen], g[seen]
             scale = float(np.clip(np.dot(r, h) / max(float(np.dot(h, h)), 1e-12), 0.0, 1.0))  # 1 - alpha
             candidate = {
@@ -226,9 +252,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
             candidates.append(candidate)
             if _clearly_better((log_y - best_oof)[seen], r - scale * h, groups[seen]):
                 best_oof, chosen = stage2[linear] + scale * g, candidate
-                best_prior = stage2_prior[linear] + scale * g_prior
-        selection = {"candidates": candidates, "chosen": chosen, "inner_folds": len(splits)}
-        return selection, best_oof, best_prior, seen
+        return {"candidates": candidates, "chosen": chosen, "inner_folds": len(splits)}
 
     # --- prediction ------------------------------------------------------------------------------------------------
 

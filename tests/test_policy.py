@@ -200,7 +200,17 @@ def test_report_compares_policies_with_intervals_and_pairs(tmp_path):
     from v2f.campaign.report import campaign_rows
 
     frame = campaign_rows(rows)
-    assert paired_against(frame, "fixed:0.5", "v2f") == {"pairs": 4, "saved": 1, "lost": 1, "both_success": 2}
+    assert paired_against(frame, "fixed:0.5", "v2f") == {
+        "pairs": 4,
+        "saved": 1,
+        "lost": 1,
+        "both_success": 2,
+        "gained": 0,
+        "harmed": 0,
+    }
+    # Against the refining arm, which released fruits 0 and 1 unharmed: the fixed force placed one, damaged the other.
+    paired = paired_against(frame, "fixed:0.5", "v2f-refine")
+    assert (paired["gained"], paired["harmed"], paired["saved"], paired["lost"]) == (1, 1, 0, 0)
     assert isinstance(frame, pd.DataFrame)
     html_path, md_path = build_report(tmp_path)
     md = md_path.read_text()

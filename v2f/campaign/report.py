@@ -104,7 +104,7 @@ def policy_table(rows: pd.DataFrame, by: list[str]) -> pd.DataFrame:
 
 
 def paired_table(rows: pd.DataFrame) -> pd.DataFrame:
-    """Each policy against v2f on the same fruits: saved (placed intact where v2f damaged or dropped it) and lost."""
+    """Each policy against v2f on the same fruits (`stats.paired_against`)."""
     records = []
     for policy in dict.fromkeys(rows.sort_values("arm").policy):
         if policy == REFERENCE or REFERENCE not in set(rows.policy):
@@ -247,7 +247,8 @@ def campaign_sections(rows: pd.DataFrame, out: Path) -> list[tuple[str, str, lis
             (
                 "Paired against v2f",
                 "Same fruit, same condition: saved = placed intact where v2f damaged or dropped it; lost = the "
-                "reverse.\n\n" + markdown_table(paired),
+                "reverse; of the fruits v2f left unplaced and unharmed (refused, released, aborted), gained = placed "
+                "intact, harmed = damaged or dropped.\n\n" + markdown_table(paired),
                 [],
             )
         )

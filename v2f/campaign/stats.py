@@ -30,16 +30,21 @@ def rate_with_interval(flags: pd.Series) -> str:
 
 def paired_against(rows: pd.DataFrame, policy: str, reference: str) -> dict:
     """Fruits met by both policies under the same condition: how many `policy` placed intact where `reference`
-    damaged or dropped them (saved), and the reverse (lost)."""
+    damaged or dropped them (saved), and the reverse (lost); of the fruits `reference` left unplaced and unharmed
+    (refused, released in hand or aborted), how many `policy` placed intact (gained) and damaged or dropped (harmed)."""
     failed = rows.damage.fillna(False).astype(bool) | rows.slip.fillna(False).astype(bool)
     frame = rows.assign(failed=failed)
     a = frame[frame.policy == policy].set_index(PAIR_KEYS)
     b = frame[frame.policy == reference].set_index(PAIR_KEYS)
     both = a.index.intersection(b.index)
     a, b = a.loc[both], b.loc[both]
+    a_success, b_success = a.success.astype(bool), b.success.astype(bool)
+    b_passed = ~b_success & ~b.failed
     return {
         "pairs": len(both),
-        "saved": int((a.success.astype(bool) & b.failed).sum()),
-        "lost": int((b.success.astype(bool) & a.failed).sum()),
-        "both_success": int((a.success.astype(bool) & b.success.astype(bool)).sum()),
+        "saved": int((a_success & b.failed).sum()),
+        "lost": int((b_success & a.failed).sum()),
+        "both_success": int((a_success & b_success).sum()),
+        "gained": int((a_success & b_passed).sum()),
+        "harmed": int((a.failed & b_passed).sum()),
     }

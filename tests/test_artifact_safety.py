@@ -165,6 +165,13 @@ def test_a_resealed_prior_calibration_that_does_not_fit_is_refused(proposed, tmp
     assert "conformal_prior_eps_residuals" in _refused(copy, "metadata.json")
 
 
+@pytest.mark.parametrize("value", [0.0, -0.1, 50.0, "0.1", None])
+def test_a_resealed_stiffness_spread_outside_its_range_is_refused(proposed, tmp_path, value):
+    copy = _copy(proposed[1], tmp_path)
+    _rewrite(copy, lambda m: m.update(stiffness_log_sd=value))
+    assert "stiffness_log_sd" in _refused(copy, "metadata.json")
+
+
 def test_a_listed_file_linked_outside_the_directory_is_refused(paper_dir, tmp_path):
     copy = _copy(paper_dir, tmp_path)
     outside = tmp_path / "elsewhere.skops"

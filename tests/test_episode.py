@@ -12,6 +12,8 @@ from backend_contract import ALL_CHECKS
 from v2f.control.episode import EpisodeConfig, run_episode
 from v2f.control.policy import resolve_policy
 from v2f.control.runs import replay, save_run
+from v2f.errors import InputError
+from v2f.model.v2f_model import V2FModel
 from v2f.physics.slip import coulomb_min_grip_force_n
 from v2f.sim.backend import SimWorld, sim_robot
 from v2f.sim.snapshot import make_twin
@@ -140,3 +142,15 @@ def test_a_policy_percentile_reaches_the_controller(small_model):
     assert default.log.setpoint.envelope["lower_bound_percentile"] == 5.0
     assert bolder.log.setpoint.envelope["lower_bound_percentile"] == 50.0
     assert bolder.log.setpoint.F_y_lower_N > 1.5 * default.log.setpoint.F_y_lower_N
+
+
+def test_the_refinement_refuses_a_model_without_a_stiffness_spread(small_model):
+    # The paper-faithful model has no held-out log E* spread to update: refused before anything moves.
+    with pytest.raises(InputError, match=r"needs V2F \(proposed\)"):
+        run_episode(
+            EpisodeConfig(cultivar="Ajwa", seed=3),
+            V2FModel(),
+            small_model[1],
+            policy=resolve_policy("v2f-refine"),
+            rescan_deformed=False,
+        )

@@ -18,6 +18,7 @@ from v2f.control.refine import Refinement, fit_stiffness, refine_bioyield
 from v2f.errors import InputError
 from v2f.model.eps_prior import prior_eps_y
 from v2f.model.features import fruit_row
+from v2f.model.proposed import V2FProposed
 from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint, stress_force_n
 from v2f.robot.faults import Abort
 from v2f.robot.grasp import side_grasp_pose
@@ -124,6 +125,11 @@ class GraspController:
         config.validate()
         self.robot, self.model, self.segmenter = robot, model, segmenter
         self.policy = policy or resolve_policy("v2f")
+        if self.policy.refine and not isinstance(model, V2FProposed):
+            raise InputError(
+                f"--policy {self.policy.name}: the in-hand refinement needs V2F (proposed), whose stiffness spread it "
+                "updates; this model is the paper-faithful one"
+            )
         self.vision, self.envelope, self.config = vision, self.policy.envelope_for(envelope), config
         self.eps_y_prior = eps_y_prior
         self.truth = truth
@@ -273,6 +279,7 @@ class GraspController:
             setpoint.nu,
             setpoint.F_y_N,
             stress_force_n(setpoint.sigma_interval_kPa[0], setpoint.area_cm2),
+            setpoint.E_star_log_sd,
             self.envelope.lower_bound_percentile,
         )
         self.log.refinement = r

@@ -4,10 +4,16 @@ Evidence is only what the real cell measures: the load cell's force F_i at each 
 is ~0.37 mm of opening). The closing distance x_i = width(p_1) - width(p_i) is the sum of the pad layers' compression
 (two in series, 2 F / k_pad) and the fruit's plate-to-plate Hertz deformation D(F) = D_1(F) E*^(-2/3), D_1 the
 measured geometry's deformation at E* = 1 Pa. Least squares over the unknown contact offset x0 and g = E*^(-2/3)
-gives the fruit's stiffness; with the bioyield pressure the vision implies held fixed, F_y scales as E*^-2, so
-F_y = F_y_hat (E*_hat / E*)^2. The prior (the model's log-normal F_y, its spread from the lower end of the model's
-two-sided 90 % interval, a 5th percentile whatever the envelope's) and this measurement combine in log space, each
-weighted by its variance; the posterior's bound is taken at the envelope's lower_bound_percentile.
+gives the fruit's stiffness and its standard error.
+
+What that measures is the model's stiffness error delta = log(E* / E*_hat), not F_y itself: with the bioyield
+pressure held fixed, F_y scales as E*^-2, so log F_y = log F_y_hat - 2 delta + u, where u is the rest of the prior's
+spread (the bioyield pressure's and eps_y's, which no curve below yield shows). The prior (the model's log-normal
+F_y, its spread from the lower end of its two-sided 90 % interval) is split accordingly: delta ~ N(0, s_E^2), s_E the
+model's log E* error on held-out groups (`SetPoint.E_star_log_sd`), and u takes the remaining variance. The
+measurement updates delta by inverse-variance weights; u stays. A perfect measurement therefore narrows the spread
+only to u's, and an uninformative one leaves the prior as it was. The posterior's bound is taken at the envelope's
+lower_bound_percentile.
 """
 
 from __future__ import annotations
@@ -77,18 +83,23 @@ def refine_bioyield(
     nu_hat: float,
     f_y_hat_n: float,
     f_y_interval_low_n: float,
+    e_star_log_sd: float,
     lower_percentile: float = LOWER_BOUND_PERCENTILE,
 ) -> Refinement:
-    """Posterior F_y: the prior log-normal (spread from the two-sided 90 % interval's lower end,
-    `f_y_interval_low_n`) times the in-hand measurement; its bound at `lower_percentile`."""
+    """Posterior F_y given the in-hand stiffness: the prior log-normal (spread from the two-sided 90 % interval's lower
+    end, `f_y_interval_low_n`), its stiffness part (2 x `e_star_log_sd` in log F_y) updated by the fit; its bound at
+    `lower_percentile`."""
     z = -float(stats.norm.ppf(lower_percentile / 100.0))
     e_star_hat = float(effective_modulus_pa(e_hat_pa, nu_hat))
-    measured = f_y_hat_n * (e_star_hat / fit.e_star_pa) ** 2
+    measured = f_y_hat_n * (e_star_hat / fit.e_star_pa) ** 2  # F_y if all of its error were the stiffness's (a record)
     prior_sd = max(np.log(f_y_hat_n / max(f_y_interval_low_n, 1e-9)) / Z_TWO_SIDED_90, 1e-6)
-    measured_sd = max(2.0 * fit.rel_se, 1e-6)
-    w_prior, w_meas = prior_sd**-2, measured_sd**-2
-    mean = (w_prior * np.log(f_y_hat_n) + w_meas * np.log(measured)) / (w_prior + w_meas)
-    sd = (w_prior + w_meas) ** -0.5
+    stiffness_sd = min(e_star_log_sd, 0.5 * prior_sd)  # its part of the prior cannot exceed the whole
+    rest_var = prior_sd**2 - 4.0 * stiffness_sd**2
+    measured_var = max(fit.rel_se, 1e-6) ** 2
+    gain = stiffness_sd**2 / (stiffness_sd**2 + measured_var)
+    delta_mean, delta_var = gain * np.log(fit.e_star_pa / e_star_hat), gain * measured_var
+    mean = np.log(f_y_hat_n) - 2.0 * delta_mean
+    sd = np.sqrt(4.0 * delta_var + rest_var)
     return Refinement(
         e_star_hat_pa=e_star_hat,
         e_star_pa=fit.e_star_pa,

@@ -37,7 +37,7 @@ from v2f.model.features import FEATURE_NAMES
 from v2f.model.proposed import LinearStage, V2FProposed
 from v2f.model.v2f_model import ResidualNet, TrainingLog, V2FModel
 
-FORMAT = "v2f-model/4"
+FORMAT = "v2f-model/5"
 _STAGE3 = "stage3.safetensors"
 _STAGE1 = {"modulus_model_": "stage1_E.skops", "poisson_model_": "stage1_nu.skops"}
 # Every type a fitted GradientBoostingRegressor's skops file names, exactly (no prefixes): anything else is refused.
@@ -126,6 +126,7 @@ def save_model(model: V2FModel | V2FProposed, directory: Path, extra: dict) -> N
             "conformal_residuals": model.conformal_.residuals.tolist(),
             "conformal_groups": model.conformal_.groups.tolist(),
             "conformal_prior_eps_residuals": model.conformal_prior_eps_.residuals.tolist(),
+            "stiffness_log_sd": model.stiffness_log_sd_,
         }
     else:
         for attribute, name in _STAGE1.items():
@@ -278,6 +279,7 @@ def _load_proposed(directory: Path, metadata: dict) -> V2FProposed:
         raise ValueError("conformal_prior_eps_residuals: expected one per conformal group")
     model.conformal_ = LogConformal.fit(np.array(metadata["conformal_residuals"]), groups)
     model.conformal_prior_eps_ = LogConformal.fit(prior_residuals, groups)
+    model.stiffness_log_sd_ = float(metadata["stiffness_log_sd"])
     model.residual_net_ = None
     if model.alpha_ < 1.0:
         net = ResidualNet(len(model.log_mean_), model.hidden_)

@@ -166,9 +166,10 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         self.alpha_ = best["alpha"]
         self.modulus_, self.poisson_, self.hertz_, self.residual_net_ = self._fit_chosen(d, log_e, nu, log_y)
         dp = self._design(with_prior_eps_y(frame, self.eps_y_prior_), "training data")
-        oof, oof_prior, seen = self._calibration_predictions(d, dp, log_e, nu, log_y, groups)
+        oof, oof_prior, stiffness_error, seen = self._calibration_predictions(d, dp, log_e, nu, log_y, groups)
         self.conformal_ = LogConformal.fit((log_y - oof)[seen], groups[seen])
         self.conformal_prior_eps_ = LogConformal.fit((log_y - oof_prior)[seen], groups[seen])
+        self.stiffness_log_sd_ = float(np.std(stiffness_error[seen], ddof=1))
         return self
 
     def _fit_chosen(self, d: Design, log_e, nu, log_y) -> tuple:
@@ -187,25 +188,29 @@ class V2FProposed(BaseEstimator, RegressorMixin):
 
     def _calibration_predictions(
         self, d: Design, dp: Design, log_e, nu, log_y, groups
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Leave-one-group-out predictions of the chosen model, as measured and with eps_y from the prior (design
-        `dp`), and the rows that calibrate (their cultivar and hydration levels seen in the split's training rows).
+        `dp`), Stage 1's error in log E* (measured less predicted: the prior an in-hand stiffness measurement
+        updates, `v2f.control.refine`), and the rows that calibrate (their cultivar and hydration levels seen in the
+        split's training rows).
 
         The final model is trained on all G groups; its errors on a new group are those of a fit on G - 1 groups,
         not those of the selection's inner folds (3/4 of the groups: level effects from fewer groups, and splits
         whose training groups fall apart into two sets no level joins, so the effects between them are not
         identified). Calibrated on those, the intervals over-covered (skin lab 0.957, docs/model.md).
         """
-        oof, oof_prior = np.zeros(len(log_y)), np.zeros(len(log_y))
+        oof, oof_prior, log_e_star = np.zeros(len(log_y)), np.zeros(len(log_y)), np.zeros(len(log_y))
         seen = np.zeros(len(log_y), bool)
         for train, val in LeaveOneGroupOut().split(d.logs, groups=groups):
             seen[val] = (d.main[val] <= d.main[train].max(axis=0)).all(axis=1)
             stages = self._fit_chosen(_rows(d, train), log_e[train], nu[train], log_y[train])
             oof[val] = self._predict_with(_rows(d, val), stages)
             oof_prior[val] = self._predict_with(_rows(dp, val), stages)
+            log_e_star[val] = self._stage2_inputs(_rows(d, val), stages[0], stages[1])[:, 0]
         if len(set(groups[seen])) < 2:  # few groups: calibrate on every held-out row
             seen[:] = True
-        return oof, oof_prior, seen
+        stiffness_error = log_e - np.log1p(-(np.clip(nu, 0.0, 0.499) ** 2)) - log_e_star
+        return oof, oof_prior, stiffness_error, seen
 
     def _select(self, d: Design, log_e, nu, log_y, groups) -> dict:
         """Inner group folds: the linear stages' penalties first (cheap), then Stage 3's capacity and alpha.

@@ -172,6 +172,13 @@ def test_a_resealed_stiffness_spread_outside_its_range_is_refused(proposed, tmp_
     assert "stiffness_log_sd" in _refused(copy, "metadata.json")
 
 
+@pytest.mark.parametrize("value", [-50.0, "1", None])
+def test_a_resealed_stiffness_slope_outside_its_range_is_refused(proposed, tmp_path, value):
+    copy = _copy(proposed[1], tmp_path)
+    _rewrite(copy, lambda m: m.update(stiffness_slope=value))
+    assert "stiffness_slope" in _refused(copy, "metadata.json")
+
+
 def test_a_listed_file_linked_outside_the_directory_is_refused(paper_dir, tmp_path):
     copy = _copy(paper_dir, tmp_path)
     outside = tmp_path / "elsewhere.skops"

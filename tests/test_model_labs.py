@@ -143,3 +143,15 @@ def test_too_few_groups_or_rows_get_one_line_errors(tmp_path, capsys):
         assert main([command, "--data", str(data), "--out", str(tmp_path / command)]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "group(s)" in err
+
+
+def test_the_stiffness_link_is_the_labs_own_exponent():
+    # A lab whose stress follows its measured E* to the power -2 on top of a log-linear law: the slope of the model's
+    # residual on its log E* error, what the in-hand refinement moves F_y by, recovers the exponent.
+    frame = loglinear_lab(seed=5, noise=0.02)
+    e_star = frame["E_kPa"] / (1 - frame["nu"] ** 2)
+    frame = frame.assign(stress_y_kPa=frame["stress_y_kPa"] * (e_star / e_star.median()) ** -2.0)
+    model = V2FProposed(**LINEAR).fit(frame)
+    assert model.stiffness_slope_ == pytest.approx(-2.0, abs=0.1)
+    within = np.log(e_star).groupby(groups_of(frame)).transform(lambda g: g - g.mean())
+    assert 0 < model.stiffness_log_sd_ <= 1.05 * float(np.sqrt(np.mean(within**2)))  # no more than a group's spread

@@ -99,7 +99,8 @@ def test_oracle_grips_between_the_true_slip_and_bioyield_forces():
 def _setpoint(f_set, f_y, f_slip, feasible=True):
     return SetPoint(
         inputs={}, E_kPa=500.0, nu=0.4, sigma_H_raw_kPa=1.0, hertz_scale=1.0, sigma_H_kPa=1.0, r_hat_kPa=0.0,
-        sigma_hat_kPa=1.0, sigma_interval_kPa=(0.8, 1.2), sigma_lower_bound_kPa=0.85, eps_y_from_prior=True, E_star_log_sd=0.12, area_cm2=6.0,
+        sigma_hat_kPa=1.0, sigma_interval_kPa=(0.8, 1.2), sigma_lower_bound_kPa=0.85, eps_y_from_prior=True, E_star_log_sd=0.12, F_y_E_star_slope=-1.2,
+        area_cm2=6.0,
         mass_g=10.0,
         F_y_N=f_y, F_y_lower_N=f_set / 0.9, F_set_N=f_set, F_slip_N=f_slip, slip_margin=f_set / f_slip,
         bioyield_margin=f_y / f_set, feasible=feasible, reason="ok" if feasible else "infeasible envelope",
@@ -149,7 +150,7 @@ def test_refinement_moves_the_bioyield_force_as_the_square_of_the_compliance():
     fit = fit_stiffness(pos, force, 0.028, 0.035, 500.0)
     nu = 0.4
     e_hat = 4e5 * (1 - nu**2)  # the model thought E* = 400 kPa: the fruit is twice as stiff, F_y a quarter
-    r = refine_bioyield(fit, e_hat, nu, f_y_hat_n=1.0, f_y_interval_low_n=0.5, e_star_log_sd=0.1)
+    r = refine_bioyield(fit, e_hat, nu, f_y_hat_n=1.0, f_y_interval_low_n=0.5, e_star_log_sd=0.1, f_y_slope=-2.0)
     assert r.F_y_measured_N == pytest.approx(0.25, rel=1e-5)
     assert r.F_y_posterior_N == pytest.approx(0.25, rel=1e-3)  # an exact fit outweighs the stiffness prior
     # ...but only the stiffness's part of the spread goes: the rest (bioyield pressure, eps_y) stays in the bound.
@@ -158,9 +159,9 @@ def test_refinement_moves_the_bioyield_force_as_the_square_of_the_compliance():
     assert r.F_y_lower_N == pytest.approx(0.25 * math.exp(-Z90 * rest_sd), rel=1e-3)
     pos, noisy = _closing_curve(8e5, 0.028, 0.035, 500.0, counts=10, noise_n=0.004, seed=3)
     fit = fit_stiffness(pos, noisy, 0.028, 0.035, 500.0)
-    median = refine_bioyield(fit, e_hat, nu, 1.0, 0.5, e_star_log_sd=0.1, lower_percentile=50.0)
+    median = refine_bioyield(fit, e_hat, nu, 1.0, 0.5, 0.1, -2.0, lower_percentile=50.0)
     assert median.F_y_lower_N == pytest.approx(median.F_y_posterior_N)  # the 50th percentile is the median
-    bound = refine_bioyield(fit, e_hat, nu, 1.0, 0.5, e_star_log_sd=0.1)
+    bound = refine_bioyield(fit, e_hat, nu, 1.0, 0.5, 0.1, -2.0)
     assert bound.F_y_posterior_N == median.F_y_posterior_N and bound.F_y_lower_N < median.F_y_lower_N
 
 
@@ -168,15 +169,30 @@ def test_an_uninformative_closing_curve_leaves_the_prior_as_it_was():
     pos, force = _closing_curve(8e5, 0.028, 0.035, 500.0, counts=10)
     exact = fit_stiffness(pos, force, 0.028, 0.035, 500.0)
     vague = replace(exact, rel_se=1e3)  # a fit that says nothing about the stiffness
-    r = refine_bioyield(vague, 4e5 * (1 - 0.4**2), 0.4, f_y_hat_n=1.0, f_y_interval_low_n=0.5, e_star_log_sd=0.1)
+    r = refine_bioyield(vague, 4e5 * (1 - 0.4**2), 0.4, 1.0, 0.5, e_star_log_sd=0.1, f_y_slope=-2.0)
     assert r.F_y_posterior_N == pytest.approx(1.0, rel=1e-4)
     assert r.F_y_lower_N == pytest.approx(0.5, rel=1e-4)  # the prior's own 5th percentile: its 90 % interval's end
     # The variance splits without loss: a fit as good as the stiffness prior halves that part of it.
-    halved = refine_bioyield(replace(exact, rel_se=0.1), 4e5 * 0.84, 0.4, 1.0, 0.5, e_star_log_sd=0.1)
+    halved = refine_bioyield(replace(exact, rel_se=0.1), 4e5 * 0.84, 0.4, 1.0, 0.5, e_star_log_sd=0.1, f_y_slope=-2.0)
     prior_sd = math.log(2.0) / Z90
     expected_sd = math.sqrt(prior_sd**2 - 4 * 0.1**2 + 4 * 0.1**2 / 2)
     assert halved.F_y_posterior_N == pytest.approx(0.25**0.5, rel=1e-3)  # half way to the measurement, in logs
     assert halved.F_y_lower_N == pytest.approx(0.25**0.5 * math.exp(-Z90 * expected_sd), rel=1e-3)
+
+
+def test_the_refinement_follows_the_models_slope_and_never_claims_to_know_f_y():
+    pos, force = _closing_curve(8e5, 0.028, 0.035, 500.0, counts=10)
+    exact = fit_stiffness(pos, force, 0.028, 0.035, 500.0)  # twice the stiffness the model predicted
+    e_hat, prior_sd = 4e5 * (1 - 0.4**2), math.log(2.0) / Z90
+    flatter = refine_bioyield(exact, e_hat, 0.4, 1.0, 0.5, e_star_log_sd=0.1, f_y_slope=-1.0)
+    assert flatter.F_y_posterior_N == pytest.approx(0.5, rel=1e-3)  # (E* / E*_hat)^b with b = -1
+    assert flatter.F_y_lower_N == pytest.approx(0.5 * math.exp(-Z90 * math.sqrt(prior_sd**2 - 0.1**2)), rel=1e-3)
+    # A stiffness spread that would explain more than the whole prior: capped at 3/4 of its variance.
+    capped = refine_bioyield(exact, e_hat, 0.4, 1.0, 0.5, e_star_log_sd=1.0, f_y_slope=-2.0)
+    assert capped.F_y_posterior_N == pytest.approx(0.25, rel=1e-3)
+    assert capped.F_y_lower_N == pytest.approx(0.25 * math.exp(-Z90 * 0.5 * prior_sd), rel=1e-3)
+    with pytest.raises(ValueError, match="stiffness spread"):
+        refine_bioyield(exact, e_hat, 0.4, 1.0, 0.5, e_star_log_sd=float("nan"), f_y_slope=-2.0)
 
 
 def test_wilson_interval_matches_its_definition():

@@ -18,7 +18,6 @@ from v2f.control.refine import Refinement, fit_stiffness, refine_bioyield
 from v2f.errors import InputError
 from v2f.model.eps_prior import prior_eps_y
 from v2f.model.features import fruit_row
-from v2f.model.proposed import V2FProposed
 from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint, stress_force_n
 from v2f.robot.faults import Abort
 from v2f.robot.grasp import side_grasp_pose
@@ -125,11 +124,7 @@ class GraspController:
         config.validate()
         self.robot, self.model, self.segmenter = robot, model, segmenter
         self.policy = policy or resolve_policy("v2f")
-        if self.policy.refine and not isinstance(model, V2FProposed):
-            raise InputError(
-                f"--policy {self.policy.name}: the in-hand refinement needs V2F (proposed), whose stiffness spread it "
-                "updates; this model is the paper-faithful one"
-            )
+        self.policy.check_model(model)
         self.vision, self.envelope, self.config = vision, self.policy.envelope_for(envelope), config
         self.eps_y_prior = eps_y_prior
         self.truth = truth
@@ -280,6 +275,7 @@ class GraspController:
             setpoint.F_y_N,
             stress_force_n(setpoint.sigma_interval_kPa[0], setpoint.area_cm2),
             setpoint.E_star_log_sd,
+            setpoint.F_y_E_star_slope,
             self.envelope.lower_bound_percentile,
         )
         self.log.refinement = r

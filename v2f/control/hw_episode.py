@@ -55,6 +55,8 @@ def run_hw_episode(
 
     if policy is not None and policy.oracle:
         raise InputError("--policy oracle: needs the twin's truth; the hardware backend has none")
+    if policy is not None:
+        policy.check_model(model)  # before any device is connected
 
     robot, monitor = hw_robot(hw, stereo_depth)
     controller = GraspController(

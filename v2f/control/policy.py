@@ -21,6 +21,7 @@ import re
 from dataclasses import dataclass, replace
 
 from v2f.errors import InputError
+from v2f.model.proposed import V2FProposed
 from v2f.model.setpoint import LIMITS, GraspEnvelopeConfig, SetPoint
 from v2f.physics.slip import coulomb_min_grip_force_n
 from v2f.robot.gripper_2f85 import FORCE_RANGE_N
@@ -59,6 +60,14 @@ class Policy:
         if self.lower_bound_percentile is None:
             return envelope
         return replace(envelope, lower_bound_percentile=self.lower_bound_percentile)
+
+    def check_model(self, model: object) -> None:
+        """Refuse, before any device moves, a model this policy cannot run on."""
+        if self.refine and not isinstance(model, V2FProposed):
+            raise InputError(
+                f"--policy {self.name}: the in-hand refinement needs V2F (proposed), whose stiffness spread it "
+                "updates; this model is the paper-faithful one"
+            )
 
     def decide(self, predicted: SetPoint, envelope: GraspEnvelopeConfig, truth: FruitTruth | None) -> SetPoint:
         """The set-point this policy grips at, from the model's prediction (and the truth, for the oracle)."""

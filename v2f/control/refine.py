@@ -6,14 +6,16 @@ is ~0.37 mm of opening). The closing distance x_i = width(p_1) - width(p_i) is t
 measured geometry's deformation at E* = 1 Pa. Least squares over the unknown contact offset x0 and g = E*^(-2/3)
 gives the fruit's stiffness and its standard error.
 
-What that measures is the model's stiffness error delta = log(E* / E*_hat), not F_y itself: with the bioyield
-pressure held fixed, F_y scales as E*^-2, so log F_y = log F_y_hat - 2 delta + u, where u is the rest of the prior's
-spread (the bioyield pressure's and eps_y's, which no curve below yield shows). The prior (the model's log-normal
-F_y, its spread from the lower end of its two-sided 90 % interval) is split accordingly: delta ~ N(0, s_E^2), s_E the
-model's log E* error on held-out groups (`SetPoint.E_star_log_sd`), and u takes the remaining variance. The
-measurement updates delta by inverse-variance weights; u stays. A perfect measurement therefore narrows the spread
-only to u's, and an uninformative one leaves the prior as it was. The posterior's bound is taken at the envelope's
-lower_bound_percentile.
+What that measures is the model's stiffness error delta = log(E* / E*_hat), not F_y itself. Given what the camera
+saw, log F_y = log F_y_hat + b delta + u: b is the model's fitted slope of its log residual on delta
+(`SetPoint.F_y_E_star_slope`; Hertz at a fixed bioyield pressure says -2, a lab may differ), and u is the rest of the
+spread (the bioyield pressure's and eps_y's), which no curve below yield shows.
+The prior (the model's log-normal F_y, its spread from the lower end of its two-sided 90 % interval) is split
+accordingly: b delta with delta ~ N(0, s_E^2), s_E the model's log E* error on its training rows
+(`SetPoint.E_star_log_sd`), and u the remaining variance; the stiffness's part is capped at STIFFNESS_SHARE of the
+prior's variance, so no fit can claim to know F_y. The measurement updates delta by inverse-variance weights; u stays.
+A perfect measurement therefore narrows the spread only to u's, and an uninformative one leaves the prior as it was.
+The posterior's bound is taken at the envelope's lower_bound_percentile.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from v2f.physics.hertz import effective_modulus_pa, two_plate_deformation_m
 from v2f.robot.gripper_2f85 import width_of_pos
 
 MIN_POINTS = 4  # touching samples before the fit is trusted
+STIFFNESS_SHARE = 0.75  # at most this much of the prior's log variance is put down to the stiffness
 Z_TWO_SIDED_90 = 1.6448536269514722  # the normal quantile at the lower end of a two-sided 90 % interval
 
 
@@ -84,22 +87,27 @@ def refine_bioyield(
     f_y_hat_n: float,
     f_y_interval_low_n: float,
     e_star_log_sd: float,
+    f_y_slope: float,
     lower_percentile: float = LOWER_BOUND_PERCENTILE,
 ) -> Refinement:
     """Posterior F_y given the in-hand stiffness: the prior log-normal (spread from the two-sided 90 % interval's lower
-    end, `f_y_interval_low_n`), its stiffness part (2 x `e_star_log_sd` in log F_y) updated by the fit; its bound at
-    `lower_percentile`."""
+    end, `f_y_interval_low_n`), its stiffness part (`f_y_slope` x a log E* error of sd `e_star_log_sd`) updated by the
+    fit; its bound at `lower_percentile`."""
+    if not (np.isfinite(e_star_log_sd) and e_star_log_sd > 0 and np.isfinite(f_y_slope)):
+        raise ValueError(
+            f"refine_bioyield: needs a stiffness spread > 0 and a finite slope, not {e_star_log_sd}, {f_y_slope}"
+        )
     z = -float(stats.norm.ppf(lower_percentile / 100.0))
     e_star_hat = float(effective_modulus_pa(e_hat_pa, nu_hat))
-    measured = f_y_hat_n * (e_star_hat / fit.e_star_pa) ** 2  # F_y if all of its error were the stiffness's (a record)
-    prior_sd = max(np.log(f_y_hat_n / max(f_y_interval_low_n, 1e-9)) / Z_TWO_SIDED_90, 1e-6)
-    stiffness_sd = min(e_star_log_sd, 0.5 * prior_sd)  # its part of the prior cannot exceed the whole
-    rest_var = prior_sd**2 - 4.0 * stiffness_sd**2
+    measured = f_y_hat_n * (fit.e_star_pa / e_star_hat) ** f_y_slope  # F_y if all of its error were the stiffness's
+    prior_var = max(np.log(f_y_hat_n / max(f_y_interval_low_n, 1e-9)) / Z_TWO_SIDED_90, 1e-6) ** 2
+    stiffness_var = min(e_star_log_sd**2, STIFFNESS_SHARE * prior_var / max(f_y_slope**2, 1e-12))  # of delta
+    rest_var = prior_var - f_y_slope**2 * stiffness_var
     measured_var = max(fit.rel_se, 1e-6) ** 2
-    gain = stiffness_sd**2 / (stiffness_sd**2 + measured_var)
+    gain = stiffness_var / (stiffness_var + measured_var)
     delta_mean, delta_var = gain * np.log(fit.e_star_pa / e_star_hat), gain * measured_var
-    mean = np.log(f_y_hat_n) - 2.0 * delta_mean
-    sd = np.sqrt(4.0 * delta_var + rest_var)
+    mean = np.log(f_y_hat_n) + f_y_slope * delta_mean
+    sd = np.sqrt(f_y_slope**2 * delta_var + rest_var)
     return Refinement(
         e_star_hat_pa=e_star_hat,
         e_star_pa=fit.e_star_pa,

@@ -127,6 +127,7 @@ def save_model(model: V2FModel | V2FProposed, directory: Path, extra: dict) -> N
             "conformal_groups": model.conformal_.groups.tolist(),
             "conformal_prior_eps_residuals": model.conformal_prior_eps_.residuals.tolist(),
             "stiffness_log_sd": model.stiffness_log_sd_,
+            "stiffness_slope": model.stiffness_slope_,
         }
     else:
         for attribute, name in _STAGE1.items():
@@ -280,6 +281,7 @@ def _load_proposed(directory: Path, metadata: dict) -> V2FProposed:
     model.conformal_ = LogConformal.fit(np.array(metadata["conformal_residuals"]), groups)
     model.conformal_prior_eps_ = LogConformal.fit(prior_residuals, groups)
     model.stiffness_log_sd_ = float(metadata["stiffness_log_sd"])
+    model.stiffness_slope_ = float(metadata["stiffness_slope"])
     model.residual_net_ = None
     if model.alpha_ < 1.0:
         net = ResidualNet(len(model.log_mean_), model.hidden_)

@@ -121,7 +121,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
 
     def _stage2_inputs(self, d: Design, modulus: LinearStage, poisson: LinearStage) -> np.ndarray:
         logs = d.logs * self.log_scale_ + self.log_mean_  # back to raw logs: the exponents are physical
-        log_e_star = modulus(d.stage1) - np.log1p(-(np.clip(poisson(d.stage1), 0.0, 0.499) ** 2))
+        log_e_star = _log_effective_modulus(modulus(d.stage1), poisson(d.stage1))
         return np.column_stack([log_e_star, logs[:, 0], logs[:, 3], logs[:, 2], logs[:, 1], d.main, d.inter])
 
     def _train_mlp(self, x: np.ndarray, residual: np.ndarray, hidden: tuple[int, ...], seed: int) -> ResidualNet:
@@ -166,11 +166,23 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         self.alpha_ = best["alpha"]
         self.modulus_, self.poisson_, self.hertz_, self.residual_net_ = self._fit_chosen(d, log_e, nu, log_y)
         dp = self._design(with_prior_eps_y(frame, self.eps_y_prior_), "training data")
-        oof, oof_prior, stiffness_error, seen = self._calibration_predictions(d, dp, log_e, nu, log_y, groups)
+        oof, oof_prior, seen = self._calibration_predictions(d, dp, log_e, nu, log_y, groups)
         self.conformal_ = LogConformal.fit((log_y - oof)[seen], groups[seen])
         self.conformal_prior_eps_ = LogConformal.fit((log_y - oof_prior)[seen], groups[seen])
-        self.stiffness_log_sd_ = float(np.std(stiffness_error[seen], ddof=1))
+        self._fit_stiffness_link(dp, log_e, nu, log_y)
         return self
+
+    def _fit_stiffness_link(self, dp: Design, log_e, nu, log_y) -> None:
+        """What an in-hand stiffness measurement can tell about F_y given what the camera saw (`v2f.control.refine`):
+        on the training rows predicted as the controller predicts (eps_y from the prior), the root mean square of
+        Stage 1's log E* error (measured less predicted) and the slope of the log residual on it. In-sample, because
+        the controller refines only fruits of groups the model was trained on (it refuses the others)."""
+        error = _log_effective_modulus(log_e, nu) - _log_effective_modulus(
+            self.modulus_(dp.stage1), self.poisson_(dp.stage1)
+        )
+        residual = log_y - self._predict_with(dp, (self.modulus_, self.poisson_, self.hertz_, self.residual_net_))[1]
+        self.stiffness_log_sd_ = float(np.sqrt(np.mean(error**2)))  # about a zero mean
+        self.stiffness_slope_ = float(np.polyfit(error, residual, 1)[0])
 
     def _fit_chosen(self, d: Design, log_e, nu, log_y) -> tuple:
         """The chosen stages on these rows: (modulus, poisson, hertz, residual net or None)."""
@@ -180,37 +192,33 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         stage2 = hertz(self._stage2_inputs(d, modulus, poisson)) + LOG_HERTZ_CONSTANT
         return modulus, poisson, hertz, self._train_mlp(d.logs, log_y - stage2, self.hidden_, self.seed)
 
-    def _predict_with(self, d: Design, stages: tuple) -> np.ndarray:
-        """Log sigma_hat of `stages` (as `_fit_chosen` returns them) on a design."""
+    def _predict_with(self, d: Design, stages: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """(log Stage-2 stress, log sigma_hat) of `stages` (as `_fit_chosen` returns them) on a design."""
         modulus, poisson, hertz, net = stages
-        log_hat = hertz(self._stage2_inputs(d, modulus, poisson)) + LOG_HERTZ_CONSTANT
-        return log_hat if net is None else log_hat + (1.0 - self.alpha_) * self._mlp_predict(net, d.logs)
+        stage2 = hertz(self._stage2_inputs(d, modulus, poisson)) + LOG_HERTZ_CONSTANT
+        return stage2, stage2 if net is None else stage2 + (1.0 - self.alpha_) * self._mlp_predict(net, d.logs)
 
     def _calibration_predictions(
         self, d: Design, dp: Design, log_e, nu, log_y, groups
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Leave-one-group-out predictions of the chosen model, as measured and with eps_y from the prior (design
-        `dp`), Stage 1's error in log E* (measured less predicted: the prior an in-hand stiffness measurement
-        updates, `v2f.control.refine`), and the rows that calibrate (their cultivar and hydration levels seen in the
-        split's training rows).
+        `dp`), and the rows that calibrate (their cultivar and hydration levels seen in the split's training rows).
 
         The final model is trained on all G groups; its errors on a new group are those of a fit on G - 1 groups,
         not those of the selection's inner folds (3/4 of the groups: level effects from fewer groups, and splits
         whose training groups fall apart into two sets no level joins, so the effects between them are not
         identified). Calibrated on those, the intervals over-covered (skin lab 0.957, docs/model.md).
         """
-        oof, oof_prior, log_e_star = np.zeros(len(log_y)), np.zeros(len(log_y)), np.zeros(len(log_y))
+        oof, oof_prior = np.zeros(len(log_y)), np.zeros(len(log_y))
         seen = np.zeros(len(log_y), bool)
         for train, val in LeaveOneGroupOut().split(d.logs, groups=groups):
             seen[val] = (d.main[val] <= d.main[train].max(axis=0)).all(axis=1)
             stages = self._fit_chosen(_rows(d, train), log_e[train], nu[train], log_y[train])
-            oof[val] = self._predict_with(_rows(d, val), stages)
-            oof_prior[val] = self._predict_with(_rows(dp, val), stages)
-            log_e_star[val] = self._stage2_inputs(_rows(d, val), stages[0], stages[1])[:, 0]
+            oof[val] = self._predict_with(_rows(d, val), stages)[1]
+            oof_prior[val] = self._predict_with(_rows(dp, val), stages)[1]
         if len(set(groups[seen])) < 2:  # few groups: calibrate on every held-out row
             seen[:] = True
-        stiffness_error = log_e - np.log1p(-(np.clip(nu, 0.0, 0.499) ** 2)) - log_e_star
-        return oof, oof_prior, stiffness_error, seen
+        return oof, oof_prior, seen
 
     def _select(self, d: Design, log_e, nu, log_y, groups) -> dict:
         """Inner group folds: the linear stages' penalties first (cheap), then Stage 3's capacity and alpha.
@@ -264,11 +272,8 @@ class V2FProposed(BaseEstimator, RegressorMixin):
     def predict_log(self, frame: pd.DataFrame, source: str = "data") -> tuple[np.ndarray, np.ndarray, Design]:
         """(log Stage-2 stress, log sigma_hat) in log kPa, and the design."""
         d = self._design(frame, source)
-        stage2 = self.hertz_(self._stage2_inputs(d, self.modulus_, self.poisson_)) + LOG_HERTZ_CONSTANT
-        r_hat = np.zeros(len(stage2))
-        if self.residual_net_ is not None:
-            r_hat = (1.0 - self.alpha_) * self._mlp_predict(self.residual_net_, d.logs)
-        return stage2, stage2 + r_hat, d
+        stage2, log_hat = self._predict_with(d, (self.modulus_, self.poisson_, self.hertz_, self.residual_net_))
+        return stage2, log_hat, d
 
     def predict_details(
         self,
@@ -285,7 +290,11 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         e_kpa, nu = np.exp(self.modulus_(d.stage1)), np.clip(self.poisson_(d.stage1), 0.0, 0.499)
         logs = d.logs * self.log_scale_ + self.log_mean_
         raw = np.exp(
-            np.log(e_kpa) - np.log1p(-(nu**2)) + 2.0 * logs[:, 0] + 1.5 * logs[:, 3] - logs[:, 2] + LOG_HERTZ_CONSTANT
+            _log_effective_modulus(np.log(e_kpa), nu)
+            + 2.0 * logs[:, 0]
+            + 1.5 * logs[:, 3]
+            - logs[:, 2]
+            + LOG_HERTZ_CONSTANT
         )
         sigma_h, sigma_hat = np.exp(stage2), np.exp(log_hat)
         lower, upper = conformal.interval(log_hat)
@@ -306,6 +315,11 @@ class V2FProposed(BaseEstimator, RegressorMixin):
 
     def predict(self, frame: pd.DataFrame) -> np.ndarray:
         return np.exp(self.predict_log(frame)[1])
+
+
+def _log_effective_modulus(log_e: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """log E* = log E - log(1 - nu^2), nu clipped to [0, 0.499] as Stage 1 predicts it."""
+    return log_e - np.log1p(-(np.clip(nu, 0.0, 0.499) ** 2))
 
 
 def _rows(d: Design, index: np.ndarray) -> Design:

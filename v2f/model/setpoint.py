@@ -87,7 +87,8 @@ class SetPoint:
     sigma_interval_kPa: tuple[float, float]  # two-sided 90 %
     sigma_lower_bound_kPa: float  # one-sided, at the envelope's lower_bound_percentile: the set-point's basis
     eps_y_from_prior: bool  # eps_y was the group's prior, not measured: the bounds are calibrated for that
-    E_star_log_sd: float | None  # the model's spread of log E* on unseen groups (the proposed model only)
+    E_star_log_sd: float | None  # the model's spread of log E* error on its training rows (the proposed model only)
+    F_y_E_star_slope: float | None  # d log F_y / d log E* given the camera's inputs (the proposed model only)
     area_cm2: float
     mass_g: float
     F_y_N: float
@@ -146,6 +147,7 @@ def compute_setpoint(
         sigma_lower_bound_kPa=float(detail["sigma_lower_bound_kPa"]),
         eps_y_from_prior=eps_y_from_prior,
         E_star_log_sd=model.stiffness_log_sd_ if isinstance(model, V2FProposed) else None,
+        F_y_E_star_slope=model.stiffness_slope_ if isinstance(model, V2FProposed) else None,
         area_cm2=area_cm2,
         mass_g=mass_kg * 1000.0,
         F_y_N=f_y,

@@ -124,6 +124,10 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         log_e_star = _log_effective_modulus(modulus(d.stage1), poisson(d.stage1))
         return np.column_stack([log_e_star, logs[:, 0], logs[:, 3], logs[:, 2], logs[:, 1], d.main, d.inter])
 
+    def _stage2_log(self, d: Design, modulus: LinearStage, poisson: LinearStage, hertz: LinearStage) -> np.ndarray:
+        """Log Stage-2 stress (log kPa) of these linear stages on a design."""
+        return hertz(self._stage2_inputs(d, modulus, poisson)) + LOG_HERTZ_CONSTANT
+
     def _train_mlp(self, x: np.ndarray, residual: np.ndarray, hidden: tuple[int, ...], seed: int) -> ResidualNet:
         torch.manual_seed(seed)
         net = ResidualNet(x.shape[1], hidden)
@@ -180,7 +184,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         error = _log_effective_modulus(log_e, nu) - _log_effective_modulus(
             self.modulus_(dp.stage1), self.poisson_(dp.stage1)
         )
-        residual = log_y - self._predict_with(dp, (self.modulus_, self.poisson_, self.hertz_, self.residual_net_))[1]
+        residual = log_y - self._predict_with(dp, self._stages)[1]
         self.stiffness_log_sd_ = float(np.sqrt(np.mean(error**2)))  # about a zero mean
         self.stiffness_slope_ = float(np.polyfit(error, residual, 1)[0])
 
@@ -189,14 +193,19 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         modulus, poisson, hertz = self._fit_linear(d, log_e, nu, log_y, self.penalties_)
         if self.alpha_ >= 1.0:
             return modulus, poisson, hertz, None
-        stage2 = hertz(self._stage2_inputs(d, modulus, poisson)) + LOG_HERTZ_CONSTANT
+        stage2 = self._stage2_log(d, modulus, poisson, hertz)
         return modulus, poisson, hertz, self._train_mlp(d.logs, log_y - stage2, self.hidden_, self.seed)
 
     def _predict_with(self, d: Design, stages: tuple) -> tuple[np.ndarray, np.ndarray]:
         """(log Stage-2 stress, log sigma_hat) of `stages` (as `_fit_chosen` returns them) on a design."""
         modulus, poisson, hertz, net = stages
-        stage2 = hertz(self._stage2_inputs(d, modulus, poisson)) + LOG_HERTZ_CONSTANT
+        stage2 = self._stage2_log(d, modulus, poisson, hertz)
         return stage2, stage2 if net is None else stage2 + (1.0 - self.alpha_) * self._mlp_predict(net, d.logs)
+
+    @property
+    def _stages(self) -> tuple:
+        """The fitted stages, as `_fit_chosen` returns them."""
+        return self.modulus_, self.poisson_, self.hertz_, self.residual_net_
 
     def _calibration_predictions(
         self, d: Design, dp: Design, log_e, nu, log_y, groups
@@ -240,8 +249,8 @@ class V2FProposed(BaseEstimator, RegressorMixin):
             dt, dv = _rows(d, train), _rows(d, val)
             for g in grid:
                 modulus, poisson, hertz = self._fit_linear(dt, log_e[train], nu[train], log_y[train], g)
-                stage2[g][val] = hertz(self._stage2_inputs(dv, modulus, poisson)) + LOG_HERTZ_CONSTANT
-                fitted[g].append(hertz(self._stage2_inputs(dt, modulus, poisson)) + LOG_HERTZ_CONSTANT)
+                stage2[g][val] = self._stage2_log(dv, modulus, poisson, hertz)
+                fitted[g].append(self._stage2_log(dt, modulus, poisson, hertz))
         if len(set(groups[seen])) < 2:  # few groups (a 6-group lab): score on every held-out row
             seen[:] = True
         mse = {g: float(np.mean((log_y - stage2[g])[seen] ** 2)) for g in grid}
@@ -272,7 +281,7 @@ class V2FProposed(BaseEstimator, RegressorMixin):
     def predict_log(self, frame: pd.DataFrame, source: str = "data") -> tuple[np.ndarray, np.ndarray, Design]:
         """(log Stage-2 stress, log sigma_hat) in log kPa, and the design."""
         d = self._design(frame, source)
-        stage2, log_hat = self._predict_with(d, (self.modulus_, self.poisson_, self.hertz_, self.residual_net_))
+        stage2, log_hat = self._predict_with(d, self._stages)
         return stage2, log_hat, d
 
     def predict_details(

@@ -14,7 +14,7 @@ $(VENV)/.installed: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q $(TORCH_SPEC)
-	$(BIN)/python -m pip install -q -e ".[dev,vision,ray,hw]"
+	$(BIN)/python -m pip install -q -e ".[dev,vision,ray,hw,rl]"
 	touch $@
 
 setup: $(VENV)/.installed

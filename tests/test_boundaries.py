@@ -4,6 +4,7 @@ one line."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -11,11 +12,12 @@ import numpy as np
 import pytest
 
 from v2f.cli import main
+from v2f.config import build_config
 from v2f.errors import InputError, Refusal
 from v2f.io import atomic_write_text, check_out, staged_dir
 from v2f.lab.dataset import make_dataset
 from v2f.model.eps_prior import with_prior_eps_y
-from v2f.model.setpoint import GraspEnvelopeConfig, check_envelope, compute_setpoint, envelope_problem
+from v2f.model.setpoint import GraspEnvelopeConfig, compute_setpoint, envelope_problem
 
 UNSAFE = [
     {"safety_factor": 5.0},
@@ -34,11 +36,9 @@ UNSAFE = [
 
 @pytest.mark.parametrize("change", UNSAFE)
 def test_unsafe_envelope_settings_are_refused_by_name(change):
-    config = GraspEnvelopeConfig(**change)
     (name,) = change
-    assert name in envelope_problem(config)
     with pytest.raises(Refusal, match=name):
-        check_envelope(config)
+        GraspEnvelopeConfig(**change)
 
 
 def test_the_defaults_and_the_limits_themselves_are_accepted():
@@ -68,13 +68,12 @@ def test_a_higher_lower_bound_percentile_accepts_more_risk(small_model):
 
 
 @pytest.mark.parametrize("change", UNSAFE[:1] + UNSAFE[3:4] + UNSAFE[5:6] + UNSAFE[-2:])
-def test_compute_setpoint_never_sets_a_force_under_an_unsafe_envelope(small_model, change):
-    model, metadata = small_model
-    row = {"date_type": "Ajwa", "hydration_state": "Normal", "Y0_cm": 2.5, "Z0_cm": 3.5, "A0_cm2": 7.0}
-    row |= {"V0_cm3": 11.7, "eps_y": metadata["eps_y_prior"]["by_group"]["Ajwa/Normal"]}
-    assert compute_setpoint(model, row, GraspEnvelopeConfig(), eps_y_from_prior=True).feasible  # the fruit is fine
-    setpoint = compute_setpoint(model, row, GraspEnvelopeConfig(**change), eps_y_from_prior=True)
-    assert not setpoint.feasible and setpoint.F_set_N == 0.0 and "unsafe envelope" in setpoint.reason
+def test_no_unsafe_envelope_can_be_made_so_none_reaches_a_set_point(change):
+    """Validation lives in construction: `replace` and the TOML/--set path meet the same check."""
+    with pytest.raises(Refusal, match=next(iter(change))):
+        dataclasses.replace(GraspEnvelopeConfig(), **change)
+    with pytest.raises(Refusal, match=rf"^x\.toml: unsafe envelope: {next(iter(change))}"):
+        build_config(GraspEnvelopeConfig, change, None, "x.toml")
 
 
 def test_predict_run_and_campaign_refuse_with_status_3(small_model_dir, tmp_path, capsys):

@@ -65,7 +65,7 @@ def test_assumption_errors_reach_the_envelope_only():
     assert f"envelope.friction_coefficient={base.friction * 0.7:.6g}" in low
     assert "envelope.density_g_cm3=1.15" in rollouts["Ajwa-Normal-v2f-sf0.9-density+15%-000"].overrides(c)
     with pytest.raises(InputError, match="assumption_errors"):
-        CampaignConfig(assumption_errors=("mass+10%",)).validate()
+        CampaignConfig(assumption_errors=("mass+10%",))
 
 
 def test_policy_names_resolve_in_one_place():

@@ -24,7 +24,10 @@ def test_shipped_scene_matches_the_factories():
     assert _names(shipped, obj.mjOBJ_BODY, shipped.nbody) == _names(built, obj.mjOBJ_BODY, built.nbody)
     assert _names(shipped, obj.mjOBJ_JOINT, shipped.njnt) == _names(built, obj.mjOBJ_JOINT, built.njnt)
     assert _names(shipped, obj.mjOBJ_GEOM, shipped.ngeom) == _names(built, obj.mjOBJ_GEOM, built.ngeom)
-    arrays = ["body_pos", "body_mass", "jnt_range", "geom_size", "actuator_gainprm", "pair_solref", "pair_solimp"]
+    arrays = ["body_pos", "body_mass", "jnt_range", "geom_size", "actuator_gainprm"]
     for field in [*arrays, "cam_intrinsic"]:
         assert np.allclose(getattr(shipped, field), getattr(built, field), rtol=1e-5, atol=1e-7), field
+    # The contact calibration is rounded to the six digits the MJCF keeps, the same on every CPU: exactly equal.
+    for field in ("pair_solref", "pair_solimp"):
+        assert np.array_equal(getattr(shipped, field), getattr(built, field)), field
     assert shipped.mesh_vertnum[0] == built.mesh_vertnum[0]

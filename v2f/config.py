@@ -1,4 +1,8 @@
-"""Typed configuration: dataclasses filled from a TOML table, then from `--set key=value` overrides."""
+"""Typed configuration: dataclasses filled from a TOML table, then from `--set key=value` overrides.
+
+One convention for every config class: it checks itself in `__post_init__`, so an instance is valid however it was
+made (TOML, `--set`, code, `dataclasses.replace`). Its messages name the section; `build_config` puts the file or
+option in front."""
 
 from __future__ import annotations
 
@@ -9,7 +13,7 @@ import typing
 from pathlib import Path
 from typing import Any, TypeVar
 
-from v2f.errors import InputError
+from v2f.errors import InputError, Refusal
 
 T = TypeVar("T")
 
@@ -68,7 +72,10 @@ def build_config(
         if not sep or key not in fields:
             raise InputError(f"--set {item!r}: expected KEY=VALUE with KEY one of {', '.join(sorted(fields))}")
         values[key] = _coerce(value.strip(), hints[key], f"--set {key}")
-    return cls(**values)
+    try:
+        return cls(**values)  # every config class validates itself in __post_init__
+    except (InputError, Refusal) as exc:
+        raise type(exc)(f"{source}: {exc}") from None
 
 
 def read_toml_table(path: Path | None, section: str, required: bool = False) -> dict[str, Any]:

@@ -45,11 +45,10 @@ class CampaignConfig:
     def from_toml(cls, path: Path) -> CampaignConfig:
         from v2f.config import build_config, read_toml_table
 
-        config = build_config(cls, read_toml_table(path, "campaign", required=True), None, str(path))
-        config.validate(str(path))
-        return config
+        return build_config(cls, read_toml_table(path, "campaign", required=True), None, str(path))
 
-    def validate(self, source: str = "campaign") -> None:
+    def __post_init__(self) -> None:
+        source = "campaign"
         for c, h in itertools.product(self.cultivars, self.hydrations):
             check_group(c, h, source)
         if self.fruits_per_cell < 1 or not self.safety_factors or not self.policies or not self.assumption_errors:
@@ -65,10 +64,10 @@ class CampaignConfig:
         for error in self.assumption_errors:
             assumption_error(error, source)
         # Every rollout's envelope before the first one runs: each safety factor at both ends of the friction range.
-        from v2f.model.setpoint import GraspEnvelopeConfig, check_envelope
+        from v2f.model.setpoint import GraspEnvelopeConfig
 
         for safety, friction in itertools.product(self.safety_factors, self.friction_range):
-            check_envelope(GraspEnvelopeConfig(safety_factor=safety, friction_coefficient=friction), source)
+            GraspEnvelopeConfig(safety_factor=safety, friction_coefficient=friction)
 
 
 def assumption_error(text: str, source: str = "campaign") -> tuple[str, float]:

@@ -12,7 +12,6 @@ from v2f.cli.options import (
     add_seed,
     add_set,
     add_table_options,
-    config_source,
     table_config,
 )
 from v2f.errors import InputError
@@ -50,9 +49,7 @@ def _add_scene_options(p: argparse.ArgumentParser) -> None:
 def _scene_config(args: argparse.Namespace):
     from v2f.sim.config import SceneConfig
 
-    config = table_config(SceneConfig, args, "scene")
-    config.validate(config_source(args))
-    return config
+    return table_config(SceneConfig, args, "scene")
 
 
 def cmd_sim_render(args: argparse.Namespace) -> int:

@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from v2f.cli.options import add_config, add_out, add_seed, add_set, config_source, table_config
+from v2f.cli.options import add_config, add_out, add_seed, add_set, table_config
 from v2f.errors import InputError
 
 
@@ -49,9 +49,7 @@ def _add_vision_options(p: argparse.ArgumentParser) -> None:
 def _vision_config(args: argparse.Namespace):
     from v2f.vision.config import VisionConfig
 
-    config = table_config(VisionConfig, args, "vision")
-    config.validate(config_source(args))
-    return config
+    return table_config(VisionConfig, args, "vision")
 
 
 def cmd_vision_measure(args: argparse.Namespace) -> int:

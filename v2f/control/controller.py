@@ -51,7 +51,7 @@ class ControllerConfig:
     # in-hand refinement subtracts its compression from the closing distance.
     pad_stiffness_n_m: float = 500.0
 
-    def validate(self) -> None:
+    def __post_init__(self) -> None:
         if self.linear_speed_m_s <= 0 or self.joint_speed_rad_s <= 0 or self.close_settle_s <= 0:
             raise InputError("controller: speeds and the settle time must be positive")
         if self.pad_stiffness_n_m <= 0:
@@ -121,7 +121,6 @@ class GraspController:
         truth: FruitTruth | None = None,
     ) -> None:
         """`truth` is the oracle's alone; every other policy sees only the devices."""
-        config.validate()
         self.robot, self.model, self.segmenter = robot, model, segmenter
         self.policy = policy or resolve_policy("v2f")
         self.policy.check_model(model)

@@ -9,7 +9,7 @@ def rollout_sections(toml: Path | None, overrides: list[str]) -> dict:
     """The sections from their defaults, the TOML file and `section.key=value` overrides. The defaults set a pad
     friction of 0.5 in the twin and the same coefficient in the envelope's Coulomb minimum, so the two agree."""
     from v2f.config import build_sections
-    from v2f.model.setpoint import GraspEnvelopeConfig, check_envelope
+    from v2f.model.setpoint import GraspEnvelopeConfig
     from v2f.sim.config import SceneConfig
     from v2f.sim.suite import GraspTaskConfig
 
@@ -18,8 +18,4 @@ def rollout_sections(toml: Path | None, overrides: list[str]) -> dict:
         "scene": SceneConfig(pad_friction=0.5),
         "envelope": GraspEnvelopeConfig(friction_coefficient=0.5),
     }
-    parts = build_sections(defaults, toml, overrides)
-    source = str(toml) if toml else "config"
-    parts["task"].validate(source)
-    check_envelope(parts["envelope"], source)
-    return parts
+    return build_sections(defaults, toml, overrides)

@@ -20,7 +20,7 @@ from v2f.control.episode import EpisodeConfig, EpisodeResult, run_episode
 from v2f.errors import InputError
 from v2f.io import atomic_write, atomic_write_json
 from v2f.lab.priors import check_group
-from v2f.model.setpoint import GraspEnvelopeConfig, check_envelope
+from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.sim.config import SceneConfig
 from v2f.vision.config import VisionConfig
 
@@ -39,10 +39,6 @@ def episode_config(
     check_group(cultivar, hydration)
     defaults = EpisodeConfig()
     parts = build_sections({name: getattr(defaults, name) for name in SECTIONS}, toml, overrides)
-    source = str(toml) if toml else "config"
-    parts["vision"].validate(source)
-    parts["controller"].validate()
-    check_envelope(parts["envelope"], source)
     return EpisodeConfig(cultivar=cultivar, hydration=hydration, seed=seed, **parts)
 
 

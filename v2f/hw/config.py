@@ -86,7 +86,6 @@ def load_hw_config(path: Path, overrides: list[str] | None = None) -> HardwareCo
         raise InputError(f"--config {path}: file not found")
     parts = build_sections({name: cls() for name, cls in HW_SECTIONS.items()}, path, overrides)
     config = HardwareConfig(**parts, source=Path(path))
-    config.safety.validate(f"{path} [safety]")
     if len(config.camera.camera_to_base) not in (0, 16):
         raise InputError(
             f"{path} [camera]: camera_to_base needs 16 numbers (a row-major 4x4), got "

@@ -39,9 +39,10 @@ class SafetyLimits:
     workspace_min_m: tuple[float, float, float] = (0.2, -0.8, 0.03)  # TCP targets, in the robot base frame
     workspace_max_m: tuple[float, float, float] = (1.1, 0.8, 0.9)
 
-    def validate(self, source: str = "safety") -> None:
+    def __post_init__(self) -> None:
         from v2f.errors import InputError
 
+        source = "safety"
         positive = (
             "max_tcp_speed_m_s",
             "max_tcp_accel_m_s2",

@@ -35,6 +35,11 @@ class GraspEnvelopeConfig:
     # yield stress lies below it (5: the one-sided 95 % bound). Higher grips more fruits and damages more.
     lower_bound_percentile: float = LOWER_BOUND_PERCENTILE
 
+    def __post_init__(self) -> None:
+        """The one validation of the envelope, wherever it is made (predict, run, demo, campaign, the hw backend)."""
+        if problem := envelope_problem(self):
+            raise Refusal(problem)
+
     def slip_floor_n(self, f_slip_n: float) -> float:
         """The least set-point the envelope accepts (N): the required multiple of the Coulomb minimum."""
         return self.slip_margin_required * f_slip_n
@@ -66,12 +71,6 @@ def envelope_problem(config: GraspEnvelopeConfig) -> str | None:
         if not (low < value <= high if open_low else low <= value <= high):
             return f"unsafe envelope: {name} {value:g} lies outside {'(' if open_low else '['}{low:g}, {high:g}]"
     return None
-
-
-def check_envelope(config: GraspEnvelopeConfig, source: str = "envelope") -> None:
-    """The one validation of the envelope at every boundary (predict, run, demo, campaign, the hw backend)."""
-    if problem := envelope_problem(config):
-        raise Refusal(f"{source}: {problem}")
 
 
 @dataclass(frozen=True)
@@ -110,14 +109,12 @@ def compute_setpoint(
 ) -> SetPoint:
     """Set-point for one fruit described by the dataset's feature columns, its eps_y measured or (`eps_y_from_prior`)
     the group's prior; infeasible (F_set 0) out of the domain."""
-    unsafe = envelope_problem(config)
-    # An unsafe envelope sets no force; its percentile may be one the predictive distribution has no value at.
-    percentile = LOWER_BOUND_PERCENTILE if unsafe else config.lower_bound_percentile
+    percentile = config.lower_bound_percentile
     frame = pd.DataFrame([row])
     detail = model.predict_details(
         frame, source="measurement", eps_y_from_prior=eps_y_from_prior, lower_percentile=percentile
     ).iloc[0]
-    out_of_domain = unsafe or model.domain_.reason(row)  # the first guard; the twin's abort the second
+    out_of_domain = model.domain_.reason(row)  # the first guard; the twin's abort the second
     area_cm2 = float(row["A0_cm2"])
     mass_kg = config.density_g_cm3 * float(row["V0_cm3"]) / 1000.0
     f_y = stress_force_n(float(detail["sigma_hat_kPa"]), area_cm2)

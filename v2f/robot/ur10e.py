@@ -18,9 +18,19 @@ JOINT_LIMIT_RAD = np.array([2 * np.pi, 2 * np.pi, np.pi, 2 * np.pi, 2 * np.pi, 2
 # Joint torque limits (N m), UR's published maxima for the size-4 (base, shoulder), size-3 (elbow) and size-2 wrists.
 JOINT_TORQUE_LIMIT_NM = np.array([330.0, 330.0, 150.0, 56.0, 56.0, 56.0])
 CONTROL_PERIOD_S = 0.002  # the e-Series controller's 500 Hz
+# Joint commands are rounded to this step before a backend applies them, so that the last-bit differences of the
+# IK's linear algebra under different BLAS kernels never reach the twin's physics. 2^-20 rad (0.95 urad; exact in
+# binary) is 50 times finer than the UR10e's repeatability of +-0.05 mm at its 1.3 m reach (~4e-5 rad), and a
+# command lies within 1e-15 rad of a rounding boundary with a chance of ~1e-9.
+JOINT_COMMAND_QUANTUM_RAD = 2.0**-20
 # Home: the TCP at (0.5, -0.05, 0.2) m in the base frame, pointing +x, elbow up (solved with `solve_ik`): out of
 # the camera's view, and on the same IK branch as the grasps at the stands.
 HOME_Q = np.array([2.0805, -1.9343, 2.7953, -0.861, 0.5097, -1.5708])
+
+
+def quantize_joint_command(q: ArrayLike) -> np.ndarray:
+    """Joint targets on the `JOINT_COMMAND_QUANTUM_RAD` grid (the same numbers on every CPU)."""
+    return np.round(np.asarray(q, float) / JOINT_COMMAND_QUANTUM_RAD) * JOINT_COMMAND_QUANTUM_RAD
 
 
 def _rot_x(angle: float) -> np.ndarray:

@@ -17,7 +17,7 @@ from v2f.robot.camera import Intrinsics
 from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
 from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
 from v2f.robot.planner import joint_trajectory, linear_trajectory
-from v2f.robot.ur10e import CONTROL_PERIOD_S, dh_forward_kinematics, solve_ik
+from v2f.robot.ur10e import CONTROL_PERIOD_S, dh_forward_kinematics, quantize_joint_command, solve_ik
 from v2f.sim.gripper import RobotiqFirmware
 from v2f.sim.render import StereoRenderer, camera_intrinsics
 from v2f.sim.scene import CAMERAS, Twin, pad_contacts
@@ -81,6 +81,13 @@ class SimWorld:
 
     def advance(self, seconds: float) -> None:
         self.step(max(1, round(seconds / self.model.opt.timestep)))
+
+    def command_arm(self, q: np.ndarray) -> np.ndarray:
+        """Set the arm's servo targets (rounded to the command grid); the one place the arm's controls are written.
+        Returns the targets applied."""
+        q = quantize_joint_command(q)
+        self.data.ctrl[self.arm_ctrl] = q
+        return q
 
     # --- measurements --------------------------------------------------------------------------------------------
 
@@ -157,8 +164,7 @@ class SimArm:
 
     def _servo_to(self, q: np.ndarray) -> None:
         w = self.world
-        w.data.ctrl[w.arm_ctrl] = q
-        self._target = q
+        self._target = w.command_arm(q)
         w.step(w._chunk)
 
     def _settle(self) -> bool:
@@ -199,8 +205,7 @@ class SimArm:
 
     def stop(self) -> None:
         w = self.world
-        self._target = w.data.qpos[w.ids.arm_qpos].copy()
-        w.data.ctrl[w.ids.arm_actuators] = self._target
+        self._target = w.command_arm(w.data.qpos[w.arm_qpos])
 
 
 class SimGripper:

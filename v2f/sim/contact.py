@@ -14,7 +14,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import least_squares
 
 from v2f.physics.fruit import FruitBody
 
@@ -65,6 +64,32 @@ def contact_frequency_rad_s(penetration_m: float, stiffness: float, dmin: float,
 LAB_RATE_M_S = 20e-3 / 60.0  # the compression tests' 20 mm/min: the curve the V2F model learned from
 
 
+CALIBRATION_DIGITS = 6  # what the MJCF export keeps; far below the fit's own error (see calibrate_contact)
+
+
+def _significant(value: float, digits: int = CALIBRATION_DIGITS) -> float:
+    """`value` correctly rounded to `digits` significant digits (Python's formatting, the same on every CPU)."""
+    return float(f"{value:.{digits}g}")
+
+
+# Where the shape of the law is searched: d(0) = dmin, d(width) = dmax and width = scale x the top indentation. The
+# values are decimals (exact arithmetic on them is the same everywhere); each refinement searches +-1 step of the
+# level above at a fifth of its step.
+_DMIN_GRID = tuple(round(0.30 + 0.05 * i, 2) for i in range(14))  # 0.30 ... 0.95
+_DMAX_GRID = tuple(round(0.60 + 0.03 * i, 2) for i in range(14))  # 0.60 ... 0.99
+_LOG10_SCALE_GRID = tuple(round(0.1 * i, 1) for i in range(11))  # scale 1 ... 10
+_REFINEMENTS = 2
+_REFINE_POINTS = 11  # per axis: +-5 fifths of the level's step
+
+
+def _best_stiffness(log_shape: np.ndarray, log_force: np.ndarray, log_k_max: np.ndarray):
+    """Per candidate shape (rows), the log k that minimises the squared log-force error in closed form (the mean
+    offset), capped at the stable maximum; and that error."""
+    log_k = np.minimum(np.mean(log_force - log_shape, axis=1), log_k_max)
+    sse = np.sum((log_k[:, None] + log_shape - log_force) ** 2, axis=1)
+    return log_k, sse
+
+
 def calibrate_contact(
     body: FruitBody,
     invweight: float,
@@ -79,6 +104,13 @@ def calibrate_contact(
 
     The fit keeps the contact's natural frequency below `max_frequency_steps / timestep_s` at the top of the range,
     so the stiffest fruit stays stable at the scene's time step.
+
+    The twin must be the same on every CPU, so the fit has one answer: log k is linear in the log-force error and
+    has a closed form for each shape (dmin, dmax, width), and the shape is the best point of a fixed grid, refined
+    twice. An iterative solver lands on different points of the flat optimum under different BLAS kernels (0.8 % in
+    k between two of them); here the candidates' errors differ by rounding only, so the same grid point wins. The
+    parameters are then rounded to `CALIBRATION_DIGITS` significant digits, which absorbs the last-bit differences
+    of the curve itself: 1e-6 relative in k moves the indentation by under 1e-6, against a fit error of ~10 %.
     """
     if body.n != 1:
         raise ValueError("calibrate one fruit at a time")
@@ -91,29 +123,40 @@ def calibrate_contact(
         raise ValueError(f"force range {force_range_n} N is outside this fruit's loading curve below bioyield")
     r_fit, f_fit = r_grid[keep], f_grid[keep]
     r_top = float(r_fit[-1])
+    log_force = np.log(f_fit)
+    omega_max = max_frequency_steps / timestep_s
 
-    def law(params: np.ndarray, r: np.ndarray) -> np.ndarray:
-        log_k, dmin, dmax, width_scale = params
-        return static_contact_force_n(r, float(np.exp(log_k)), dmin, dmax, width_scale * r_top, invweight)
+    def search(dmins, dmaxs, log_scales):
+        dmin, dmax, log_scale = (a.ravel() for a in np.meshgrid(dmins, dmaxs, log_scales, indexing="ij"))
+        ok = dmax >= dmin + 1e-3
+        dmin, dmax, log_scale = dmin[ok], dmax[ok], log_scale[ok]
+        width = 10.0**log_scale * r_top
+        d = impedance(r_fit[None, :] / width[:, None], dmin[:, None], dmax[:, None], 1.0)
+        log_shape = np.log(d**2 * r_fit[None, :] / (dmax[:, None] ** 2 * (1.0 - d) * invweight))
+        # omega = sqrt(k) d(r_top) / dmax <= omega_max caps k.
+        d_top = impedance(r_top / width, dmin, dmax, 1.0)
+        log_k, sse = _best_stiffness(log_shape, log_force, 2.0 * np.log(omega_max * dmax / d_top))
+        best = int(np.argmin(sse))
+        return dmin[best], dmax[best], log_scale[best], log_k[best]
 
-    def residual(params: np.ndarray) -> np.ndarray:
-        log_k, dmin, dmax, width_scale = params
-        omega = contact_frequency_rad_s(r_top, float(np.exp(log_k)), dmin, dmax, width_scale * r_top)
-        stability = 10.0 * max(0.0, omega * timestep_s / max_frequency_steps - 1.0)
-        return np.append(np.log(law(params, r_fit) / f_fit), stability)
-
-    # The log-force error is ~3/2 of the indentation error for a Hertz-like law.
-    k0 = f_fit[-1] * 0.25 * 0.5 * invweight / (0.25 * r_top)
-    fit = least_squares(
-        residual, x0=[np.log(k0), 0.6, 0.9, 1.25], bounds=([-20.0, 0.3, 0.6, 0.3], [30.0, 0.95, 0.99, 10.0])
-    )
-    log_k, dmin, dmax, width_scale = fit.x
-    dmax = max(dmax, dmin + 1e-3)
-    k, width = float(np.exp(log_k)), float(width_scale * r_top)
+    steps = np.array([0.05, 0.03, 0.1])
+    dmin, dmax, log_scale, log_k = search(np.array(_DMIN_GRID), np.array(_DMAX_GRID), np.array(_LOG10_SCALE_GRID))
+    offsets = np.arange(_REFINE_POINTS) - _REFINE_POINTS // 2
+    for _ in range(_REFINEMENTS):
+        steps = steps / 5.0
+        centre = (dmin, dmax, log_scale)
+        axes = [np.round(c + steps[i] * offsets, 6) for i, c in enumerate(centre)]
+        axes[0] = axes[0][(axes[0] >= _DMIN_GRID[0]) & (axes[0] <= _DMIN_GRID[-1])]
+        axes[1] = axes[1][(axes[1] >= _DMAX_GRID[0]) & (axes[1] <= _DMAX_GRID[-1])]
+        axes[2] = axes[2][(axes[2] >= _LOG10_SCALE_GRID[0]) & (axes[2] <= _LOG10_SCALE_GRID[-1])]
+        dmin, dmax, log_scale, log_k = search(*axes)
+    k = _significant(float(np.exp(log_k)))
+    dmin, dmax = _significant(float(dmin)), _significant(float(dmax))
+    width = _significant(float(10.0**log_scale * r_top))
     # Indentation error at each force: invert the fitted law on a fine grid.
     r_fine = np.geomspace(r_fit[0] / 4, width, 4000)
     f_fine = static_contact_force_n(r_fine, k, dmin, dmax, width, invweight)
     r_mujoco = np.interp(f_fit, f_fine, r_fine)
     error = float(np.max(np.abs(r_mujoco / r_fit - 1.0)))
-    damping = float(2.0 * damping_ratio * np.sqrt(k))
-    return ContactCalibration(k, damping, float(dmin), float(dmax), width, (float(lo), float(hi)), error)
+    damping = _significant(2.0 * damping_ratio * np.sqrt(k))
+    return ContactCalibration(k, damping, dmin, dmax, width, (float(lo), float(hi)), error)

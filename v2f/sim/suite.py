@@ -28,7 +28,7 @@ from v2f.lab.sampling import material_of
 from v2f.physics.fruit import FruitBody
 from v2f.robot.grasp import side_grasp_pose
 from v2f.robot.gripper_2f85 import POS_CLOSED, POS_OPEN, TOOL_OFFSET_M, pos_of_width
-from v2f.robot.ur10e import CONTROL_PERIOD_S, dh_forward_kinematics, solve_ik
+from v2f.robot.ur10e import CONTROL_PERIOD_S, dh_forward_kinematics, quantize_joint_command, solve_ik
 from v2f.sim.config import SceneConfig
 from v2f.sim.contact import LAB_RATE_M_S
 from v2f.sim.gripper import RobotiqFirmware
@@ -44,6 +44,19 @@ from dm_env import specs
 ARM_JOINTS = 6
 TOUCH_FORCE_N = 0.02  # a pad whose normal force exceeds this holds the fruit
 FALLEN_M = 0.02  # the fruit this far below its rest height has left the stand
+# Finite bounds of each observation (SI), wide enough for anything the cell can show; a reading beyond them (a joint
+# speed in a collision, say) is clipped to them. The arm's joint range is read from the model.
+OBSERVATION_BOUNDS: dict[str, tuple[float, float]] = {
+    "arm_qvel": (-10.0, 10.0),  # rad/s; the UR10e's joints move at up to 2.1-3.1 rad/s
+    "gripper_pos": (0.0, 255.0),  # the 2F-85's position register
+    "gripper_object": (0.0, 3.0),  # its OBJ status
+    "load_cell_n": (-250.0, 250.0),  # the 2F-85 grips with at most 235 N
+    "tcp_pos": (-2.0, 2.0),  # m, base frame; the arm reaches 1.3 m
+    "tcp_to_date": (-4.0, 4.0),  # m
+    "date_quat": (-1.0, 1.0),
+    "date_height_m": (-2.0, 2.0),  # above its rest height; the floor is 0.8 m below the stand
+    "fruit_size_m": (0.0, 0.2),
+}
 
 
 @dataclass(frozen=True)
@@ -67,7 +80,8 @@ class GraspTaskConfig:
     pixel_width: int = 168
     pixel_height: int = 94
 
-    def validate(self, source: str = "task") -> None:
+    def __post_init__(self) -> None:
+        source = "task"
         if not self.cultivars or not self.hydrations:
             raise InputError(f"{source}: cultivars and hydrations must name known groups, got none")
         for c, h in itertools.product(self.cultivars, self.hydrations):
@@ -144,13 +158,21 @@ class DamageAwareGrasp(base.Task):
     """Lift the date off the pick stand and hold it, never pressing it to bioyield."""
 
     def __init__(self, config: GraspTaskConfig, scene: SceneConfig, random=None) -> None:
-        config.validate()
         super().__init__(random=random)
         self.config, self.scene = config, scene
         self.fruit: EpisodeFruit | None = None
-        # Fruits come from their own stream, so that episode lengths (and the noise they draw) never change which
-        # fruits follow: policies compared at one seed meet the same fruits.
-        self._fruits = np.random.RandomState(self.random.randint(2**31 - 1))
+
+    @property
+    def _random(self) -> np.random.RandomState:
+        return self._task_random
+
+    @_random.setter
+    def _random(self, random: np.random.RandomState) -> None:
+        """Seeding the task (dm_control at construction, shimmy's and our Gymnasium `reset(seed=...)` later) also
+        restarts its fruit stream. Fruits come from their own stream, so that episode lengths (and the noise they
+        draw) never change which fruits follow: policies compared at one seed meet the same fruits."""
+        self._task_random = random
+        self._fruits = np.random.RandomState(random.randint(2**31 - 1))
 
     # --- episodes ------------------------------------------------------------------------------------------------
 
@@ -205,7 +227,7 @@ class DamageAwareGrasp(base.Task):
         step = action[:ARM_JOINTS] * self.config.max_joint_speed_rad_s * self.config.control_timestep_s
         # Servo targets stay near the arm (a blocked arm does not wind up a huge correction).
         q = physics.arm_qpos()
-        self._servo_target = np.clip(self._servo_target + step, q - 0.1, q + 0.1)
+        self._servo_target = quantize_joint_command(np.clip(self._servo_target + step, q - 0.1, q + 0.1))
         physics.data.ctrl[physics.ids.arm_actuators] = self._servo_target
         pos = round(POS_OPEN + (action[ARM_JOINTS] + 1.0) / 2.0 * (POS_CLOSED - POS_OPEN))
         if pos != self._pos_request:  # a new request resets OBJ on the device: send only changes
@@ -218,6 +240,26 @@ class DamageAwareGrasp(base.Task):
         """Plate-to-plate deformation of the fruit by the pads, as a fraction of its bioyield deformation."""
         (left, right), _ = physics.pad_contacts()
         return (left + right) / self.fruit.bioyield_deformation_m
+
+    def observation_bounds(self, physics: GraspPhysics) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        joint_range = np.asarray(physics.model.jnt_range[physics.ids.arm_joints], float)
+        return {"arm_qpos": (joint_range[:, 0], joint_range[:, 1])} | {
+            name: (np.array([low]), np.array([high])) for name, (low, high) in OBSERVATION_BOUNDS.items()
+        }
+
+    def observation_spec(self, physics: GraspPhysics) -> collections.OrderedDict:
+        """Bounded specs, so that Gymnasium bridges (shimmy) get finite Boxes."""
+        bounds = self.observation_bounds(physics)
+        spec = collections.OrderedDict()
+        for name, value in self.get_observation(physics).items():
+            if name == "pixels":
+                spec[name] = specs.BoundedArray(value.shape, np.uint8, 0, 255, name=name)
+            else:
+                low, high = bounds[name]
+                spec[name] = specs.BoundedArray(
+                    value.shape, np.float64, np.broadcast_to(low, value.shape), np.broadcast_to(high, value.shape), name
+                )
+        return spec
 
     def get_observation(self, physics: GraspPhysics) -> collections.OrderedDict:
         tcp = physics.tcp_pose_base()
@@ -235,6 +277,8 @@ class DamageAwareGrasp(base.Task):
         obs["date_height_m"] = np.array([physics.date_position()[2] - self.fruit.rest_height_m])
         # What the vision pipeline measures on the real cell (Y0 and Z0 across and along the fruit).
         obs["fruit_size_m"] = np.array([self.fruit.width_m, self.fruit.length_m])
+        for name, (low, high) in self.observation_bounds(physics).items():
+            obs[name] = np.clip(obs[name], low, high)
         if self.config.pixels:
             obs["pixels"] = physics.render(self.config.pixel_height, self.config.pixel_width, camera_id=CAMERAS[0])
         return obs

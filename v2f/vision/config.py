@@ -27,9 +27,10 @@ class VisionConfig:
     thickness_ratio: float = 0.92  # thickness / width prior, to place the silhouette plane below the top
     maskrcnn_weights: str = ""  # a trained checkpoint for the Mask R-CNN segmenter
 
-    def validate(self, source: str = "vision") -> None:
+    def __post_init__(self) -> None:
         from v2f.errors import InputError
 
+        source = "vision"
         if self.segmenter not in ("classical", "maskrcnn"):
             raise InputError(f"{source}: segmenter must be 'classical' or 'maskrcnn', got {self.segmenter!r}")
         if self.multiple not in ("refuse", "measure"):

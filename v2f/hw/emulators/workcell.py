@@ -145,7 +145,7 @@ class Workcell:
 
     def _drive(self, q: np.ndarray) -> np.ndarray:
         w = self.world
-        w.data.ctrl[w.arm_ctrl] = q
+        w.command_arm(q)
         return w.data.qpos[w.arm_qpos].copy()
 
     def _dashboard(self, command: str) -> str | None:

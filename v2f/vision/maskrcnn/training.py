@@ -33,7 +33,7 @@ class TrainConfig:
     seed: int = 0
     init_weights: str = ""  # a local state dict (e.g. COCO); heads that do not fit are skipped
 
-    def validate(self) -> None:
+    def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
             raise InputError(f"--backbone: expected one of {', '.join(BACKBONES)}, got {self.backbone!r}")
         if self.n_images < 2 or self.epochs < 1 or self.batch_size < 1:
@@ -89,7 +89,6 @@ def train(config: TrainConfig, out: Path, progress: bool = True) -> list[dict]:
     """Train, log every loss component per epoch, keep best.pt (lowest validation loss) and last.pt in `out`."""
     import torch
 
-    config.validate()
     require_torchvision()  # a clear error before the renders when it is missing
     torch.manual_seed(config.seed)
     images, masks = render_training_set(config.n_images, config.seed, config.image_scale, progress)

@@ -19,6 +19,7 @@ $(VENV)/.installed: pyproject.toml
 
 setup: $(VENV)/.installed
 	bash scripts/ensure-gl.sh
+	bash scripts/ensure-browser.sh
 
 demo: setup
 	$(BIN)/v2f demo --out $(OUT)

@@ -38,9 +38,15 @@ TOUR: tuple[Step, ...] = (
     Step("v2f dataset validate data/lab.csv", "dataset validate data/lab.csv"),
     Step("v2f dataset describe data/lab.csv [--json]", "dataset describe data/lab.csv"),
     Step("v2f dataset describe data/lab.csv [--json]", "dataset describe data/lab.csv --json"),
-    Step("v2f dataset plot-curve --seed 0 --sample 3 --out curve.png", "dataset plot-curve --seed 0 --sample 3 --out curve.png"),
+    Step(
+        "v2f dataset plot-curve --seed 0 --sample 3 --out curve.png",
+        "dataset plot-curve --seed 0 --sample 3 --out curve.png",
+    ),
     Step(None, "dataset plot-curve --seed 0 --sample 4 --out sample4.png --save-csv my_test.csv"),
-    Step("v2f dataset plot-curve --curve my_test.csv --out curve.png", "dataset plot-curve --curve my_test.csv --out curve2.png"),
+    Step(
+        "v2f dataset plot-curve --curve my_test.csv --out curve.png",
+        "dataset plot-curve --curve my_test.csv --out curve2.png",
+    ),
     Step("v2f cv --data data/lab.csv --out runs/cv", "cv --data data/lab.csv --out runs/cv"),
     Step(
         "v2f ablate-alpha --data data/lab.csv --alphas 0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1 --seeds 3 --out runs/ablation",
@@ -54,18 +60,19 @@ TOUR: tuple[Step, ...] = (
     Step(
         "v2f predict --model models/v2f --cultivar Ajwa --hydration Normal --y0 2.8 --z0 3.5 --a0 7.5",
         "predict --model models/v2f --cultivar Ajwa --hydration Normal --y0 2.8 --z0 3.5 --a0 7.5",
-        ok=(0, 3),  # 3: a refused fruit, said in one line
     ),
     Step(
         "v2f predict ... --set lower_bound_percentile=20",
         "predict --model models/v2f --cultivar Ajwa --hydration Normal --y0 2.8 --z0 3.5 --a0 7.5 --set lower_bound_percentile=20",
-        ok=(0, 3),
     ),
     Step(
         "v2f sim render --cultivar Sagai --hydration Normal --seed 3 --out runs/render",
         "sim render --cultivar Sagai --hydration Normal --seed 3 --out runs/render",
     ),
-    Step("v2f sim export --cultivar Ajwa --seed 0 --out runs/scene", "sim export --cultivar Ajwa --seed 0 --out runs/scene"),
+    Step(
+        "v2f sim export --cultivar Ajwa --seed 0 --out runs/scene",
+        "sim export --cultivar Ajwa --seed 0 --out runs/scene",
+    ),
     Step(
         "v2f sim rollout --policy v2f --episodes 6 --seed 0 --out runs/env",
         "sim rollout --policy v2f --episodes 1 --seed 0 --model models/v2f --out runs/env",
@@ -90,7 +97,6 @@ TOUR: tuple[Step, ...] = (
     Step(
         "v2f predict --model models/v2f --cultivar Barhi --hydration Dried --measurement fruit.json",
         "predict --model models/v2f --cultivar Barhi --hydration Dried --measurement fruit.json",
-        ok=(0, 3),
     ),
     Step("v2f vision eval --n 100 --seed 1000 [--json]", "vision eval --n 2 --seed 1000"),
     Step("v2f vision eval --n 100 --seed 1000 [--json]", "vision eval --n 2 --seed 1000 --json"),
@@ -101,6 +107,7 @@ TOUR: tuple[Step, ...] = (
     Step(
         "v2f run --backend sim --cultivar Sagai --hydration Normal --seed 3 --out runs/sagai",
         "run --backend sim --cultivar Sagai --hydration Normal --seed 3 --model models/v2f --out runs/sagai",
+        ok=(1,),  # the README's point: a camera's sizes leave this Normal Sagai no safe force, so it is refused
     ),
     Step("v2f replay runs/sagai", "replay runs/sagai"),
     Step("v2f demo --out runs/demo", "demo --model models/v2f --out runs/demo"),
@@ -124,7 +131,6 @@ TOUR: tuple[Step, ...] = (
     Step(
         "v2f run --backend hw --emulate --out runs/dry",
         "run --backend hw --emulate --emulator-host {fresh} --model models/v2f --out runs/dry",
-        ok=(0, 1),  # 1: a safe stop of the dry run, reported in result.json
     ),
     Step("v2f hw emulate --dir runs/emulator", "hw emulate --dir runs/emulator --host {host}"),  # in the background
     Step(
@@ -138,12 +144,10 @@ TOUR: tuple[Step, ...] = (
     Step(
         "v2f handoff --config hw/example.toml --out runs/handoff [--run-hw [--emulate]]",
         "handoff --config hw/example.toml --model models/v2f --out runs/handoff-hw --run-hw --emulate",
-        ok=(0, 1),
     ),
     Step(
         "v2f run --backend hw --config hw/lab.toml --out runs/cell-1",
         "run --backend hw --config {config} --model models/v2f --out runs/cell-1",
-        ok=(0, 1),
     ),
 )
 
@@ -179,7 +183,8 @@ def _run_in_process(argv: list[str], stdout_file: str | None) -> tuple[int, str]
     return code, err.getvalue()
 
 
-def run_tour(workdir: Path) -> list[dict]:
+def run_tour(workdir: Path):
+    """Run every step in `workdir`, yielding each step's result as it finishes."""
     workdir.mkdir(parents=True, exist_ok=True)
     for folder in ("experiments", "hw"):
         shutil.copytree(ROOT / folder, workdir / folder, dirs_exist_ok=True)
@@ -190,7 +195,6 @@ def run_tour(workdir: Path) -> list[dict]:
     host = fresh_host()
     fields: dict[str, str] = {"host": host}
     emulator = None
-    results = []
     try:
         for step in TOUR:
             fields["fresh"] = fresh_host()
@@ -209,12 +213,11 @@ def run_tour(workdir: Path) -> list[dict]:
                     fields["gripper"] = _gripper_url(Path(config))
             else:
                 code, stderr = _run_in_process(argv, step.stdout)
-            results.append({"readme": step.readme, "argv": argv, "code": code, "ok": step.ok, "stderr": stderr[-2000:]})
+            yield {"readme": step.readme, "argv": argv, "code": code, "ok": step.ok, "stderr": stderr[-2000:]}
     finally:
         if emulator is not None:
             emulator.terminate()
             emulator.wait(timeout=10)
-    return results
 
 
 def _gripper_url(config: Path) -> str:

@@ -136,3 +136,46 @@ def test_a_config_without_a_campaign_table_is_a_clear_error(tmp_path):
     path.write_text("[scene]\npad_friction = 0.4\n")
     with pytest.raises(InputError, match=r"other.toml: needs a \[campaign\] table"):
         CampaignConfig.from_toml(path)
+
+
+@pytest.mark.slow  # runs a campaign and a browser
+def test_the_report_reads_in_a_real_browser(uninterrupted, tmp_path):
+    """Headless Chromium (Debian's, driven by playwright) opens report.html: no console error, every image decoded,
+    every table the page holds rendered, and a screenshot of the whole page."""
+    sync_api = pytest.importorskip("playwright.sync_api")
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        pytest.skip("no chromium on PATH (make test installs Debian's)")
+    out, _ = uninterrupted
+    html_path, _ = build_report(out)
+    source = html_path.read_text()
+    errors = []
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium, args=BROWSER_FLAGS)
+        page = browser.new_page(viewport={"width": 1366, "height": 768})  # a laptop screen
+        page.on("console", lambda message: errors.append(message.text) if message.type == "error" else None)
+        page.on("pageerror", lambda error: errors.append(str(error)))
+        page.goto(html_path.resolve().as_uri(), wait_until="load")
+        images = page.eval_on_selector_all("img", "els => els.map(e => [e.complete, e.naturalWidth, e.alt])")
+        tables = page.eval_on_selector_all("table", "els => els.map(e => e.rows.length)")
+        overflow = page.evaluate("document.documentElement.scrollWidth - window.innerWidth")
+        page.screenshot(path=str(tmp_path / "report.png"), full_page=True)
+        browser.close()
+    assert errors == []
+    assert len(images) == source.count("<img") >= 2
+    assert all(complete and width > 0 for complete, width, _ in images), images
+    assert len(tables) == source.count("<table") >= 2 and all(rows >= 2 for rows in tables), tables
+    assert overflow <= 0, "the page scrolls sideways on a 1366 px screen"
+    assert (tmp_path / "report.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# Headless, as root, with none of Chromium's background connections (this machine reaches no network).
+BROWSER_FLAGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]

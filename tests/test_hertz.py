@@ -61,7 +61,8 @@ def test_ellipse_axes_follow_the_flatter_direction():
 
 
 def test_equivalent_radius_sphere_formula_within_facts_bound():
-    # facts.md: R_e = sqrt(R1 R1') in the sphere formulas is within ~1-3 % in delta for R1'/R1 up to 4.
+    # The sphere formulas with the equivalent radius R_e = sqrt(R1 R1') (Johnson 1985, Contact Mechanics, 4.2) stay
+    # within a few per cent of the elliptical contact's indentation for R1'/R1 up to 4.
     for ratio in (1.5, 2.0, 4.0):
         exact = hertz.ellipsoid_plate_indentation_m(1.0, R, ratio * R, E_STAR)
         approx = hertz.sphere_plate_indentation_m(1.0, R * np.sqrt(ratio), E_STAR)

@@ -1,7 +1,9 @@
 """Robotiq 2F-85 with a load cell behind each pad, built with MjSpec, and the gripper's firmware.
 
 The real finger is a four-bar linkage whose pads stay parallel; here each finger is a slide joint, which keeps the
-pads parallel and stops them rotating on a point contact (the failure facts.md measured on the linkage model).
+pads parallel and stops them rotating on a point contact. (MuJoCo Menagerie's linkage model of the 2F-85, BSD-2,
+fails there: its passive fingertip joint rotates on a point contact and an ellipsoid slips at twice the Coulomb
+force; locking the linkage with an extra equality brings slip back to Coulomb only at ~6 N.)
 The actuator takes the real POS register (0-255), the firmware emulation below limits its rate to the real SPE range
 and sets the force limit from FOR, and stalls are reported as the real OBJ codes (the register maths is
 `v2f.robot.gripper_2f85`).

@@ -155,7 +155,7 @@ TOUR: tuple[Step, ...] = (
 def readme_commands(readme: Path) -> list[str]:
     """The `v2f ...` commands of the README's tour block, comments stripped, in order."""
     text = readme.read_text(encoding="utf-8")
-    block = re.search(r"## A tour of the CLI\s+```sh\n(.*?)```", text, re.S)
+    block = re.search(r"## A tour of the CLI\n.*?```sh\n(.*?)```", text, re.S)
     if block is None:
         raise ValueError(f"{readme}: no '## A tour of the CLI' sh block")
     commands = []

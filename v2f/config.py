@@ -7,6 +7,7 @@ option in front."""
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import tomllib
 import typing
@@ -16,6 +17,30 @@ from typing import Any, TypeVar
 from v2f.errors import InputError, Refusal
 
 T = TypeVar("T")
+
+# Every section a V2F TOML file may hold (one file can describe a whole cell and its episode); any other is a typo,
+# refused rather than ignored, so that `[envelop]` never silently keeps the default envelope.
+KNOWN_SECTIONS = (
+    "ablation",
+    "camera",
+    "campaign",
+    "controller",
+    "envelope",
+    "gripper",
+    "lab",
+    "loadcell",
+    "robot",
+    "safety",
+    "scene",
+    "task",
+    "vision",
+)
+
+
+def _nearest(name: str, known) -> str:
+    """' (did you mean X?)' for the closest known name, or '' when none is close."""
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def _coerce(value: Any, kind: Any, where: str) -> Any:
@@ -64,7 +89,9 @@ def build_config(
     values: dict[str, Any] = {}
     for key, value in (table or {}).items():
         if key not in fields:
-            raise InputError(f"{source}: unknown key {key!r} (known: {', '.join(sorted(fields))})")
+            raise InputError(
+                f"{source}: unknown key {key!r}{_nearest(key, fields) or ' (known: ' + ', '.join(sorted(fields)) + ')'}"
+            )
         values[key] = _coerce(value, hints[key], f"{source}: {key}")
     for item in overrides or []:
         key, sep, value = item.partition("=")
@@ -90,6 +117,9 @@ def read_toml_table(path: Path | None, section: str, required: bool = False) -> 
         raise InputError(f"{path}: cannot read ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not valid TOML ({exc})") from None
+    for name in data:
+        if name not in KNOWN_SECTIONS:
+            raise InputError(f"{path}: unknown section [{name}]{_nearest(name, KNOWN_SECTIONS)}")
     if required and section not in data:
         raise InputError(f"{path}: needs a [{section}] table")
     table = data.get(section, {})

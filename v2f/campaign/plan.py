@@ -49,6 +49,11 @@ class CampaignConfig:
 
     def __post_init__(self) -> None:
         source = "campaign"
+        # The name becomes runs/NAME: a plain name, so the run directory stays inside runs/.
+        if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}", self.name):
+            raise InputError(
+                f"{source}: name {self.name!r} must be a plain name (letters, digits, '.', '_', '-'; no path)"
+            )
         for c, h in itertools.product(self.cultivars, self.hydrations):
             check_group(c, h, source)
         if self.fruits_per_cell < 1 or not self.safety_factors or not self.policies or not self.assumption_errors:

@@ -55,10 +55,13 @@ def run_hw(
     """The episode on the cell (or its emulators); writes OUT/result.json; 0 when the fruit was placed."""
     from v2f.control.cell import run_cell_episode
     from v2f.control.runs import load_or_train
+    from v2f.hw.config import load_hw_config
     from v2f.io import atomic_write_json
 
     if cell_config is None and not emulate:
         raise InputError("--backend hw: give the cell's --config (see hw/example.toml), or --emulate for a dry run")
+    if cell_config is not None:  # every device address stated, before a model is trained or a device is reached
+        load_hw_config(cell_config, hw_overrides)
     out = out_dir(out)
     (model, metadata), model_dir = load_or_train(model_dir, out)
     result = run_cell_episode(

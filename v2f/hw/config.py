@@ -18,7 +18,7 @@ from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
 
 @dataclass(frozen=True)
 class RobotConfig:
-    host: str = "192.168.1.10"
+    host: str = ""  # no default: a config must say which robot (see DEVICE_ADDRESSES)
     rtde_frequency_hz: float = 500.0
     tcp_offset_m: tuple[float, float, float] = TOOL_OFFSET_M  # the 2F-85's pinch point from the flange
     stale_s: float = 0.1  # the receive timestamp must advance within this
@@ -27,13 +27,13 @@ class RobotConfig:
 
 @dataclass(frozen=True)
 class GripperConfig:
-    url: str = "socket://192.168.1.10:63352"  # or rtu:///dev/ttyUSB0 (Modbus RTU, 115200 8N1)
+    url: str = ""  # socket://HOST:63352 (the URCap) or rtu:///dev/ttyUSB0 (Modbus RTU, 115200 8N1); no default
     modbus_slave: int = 9
 
 
 @dataclass(frozen=True)
 class LoadCellConfig:
-    url: str = "/dev/ttyACM0"  # any pyserial URL
+    url: str = ""  # any pyserial URL, e.g. /dev/ttyACM0; no default
     baudrate: int = 115200
     stale_s: float = 0.1
     scale: float = 1.0  # reference-weight calibration on top of the firmware's own
@@ -75,6 +75,11 @@ HW_SECTIONS = {
 }
 
 
+# Where each device is: a hardware config names every one itself. A missing section or key is refused before any
+# socket opens, so that a typo never reaches whatever robot sits at a familiar default address.
+DEVICE_ADDRESSES = (("robot", "host"), ("gripper", "url"), ("loadcell", "url"))
+
+
 def split_overrides(overrides: list[str]) -> tuple[list[str], list[str]]:
     """(hardware overrides, episode overrides) from SECTION.KEY=VALUE items."""
     hw = [o for o in overrides if o.partition(".")[0] in HW_SECTIONS]
@@ -86,6 +91,11 @@ def load_hw_config(path: Path, overrides: list[str] | None = None) -> HardwareCo
         raise InputError(f"--config {path}: file not found")
     parts = build_sections({name: cls() for name, cls in HW_SECTIONS.items()}, path, overrides)
     config = HardwareConfig(**parts, source=Path(path))
+    for section, key in DEVICE_ADDRESSES:
+        if not getattr(getattr(config, section), key).strip():
+            raise InputError(
+                f"{path}: [{section}] {key} is not set: the hardware backend has no default device address"
+            )
     if len(config.camera.camera_to_base) not in (0, 16):
         raise InputError(
             f"{path} [camera]: camera_to_base needs 16 numbers (a row-major 4x4), got "

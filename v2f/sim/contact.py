@@ -157,6 +157,6 @@ def calibrate_contact(
     r_fine = np.geomspace(r_fit[0] / 4, width, 4000)
     f_fine = static_contact_force_n(r_fine, k, dmin, dmax, width, invweight)
     r_mujoco = np.interp(f_fit, f_fine, r_fine)
-    error = float(np.max(np.abs(r_mujoco / r_fit - 1.0)))
+    error = _significant(float(np.max(np.abs(r_mujoco / r_fit - 1.0))))
     damping = _significant(2.0 * damping_ratio * np.sqrt(k))
     return ContactCalibration(k, damping, dmin, dmax, width, (float(lo), float(hi)), error)

@@ -83,9 +83,9 @@ def test_the_scene_and_a_fixed_force_episode_are_identical_under_every_kernel(sm
         )
         episodes[name] = _states_digest(out)
     # The variants really ran different code: another BLAS kernel, and numpy without its dispatched SIMD.
-    assert (
-        "Prescott" in prints["prescott"]["openblas"] and prints["prescott"]["openblas"] != prints["default"]["openblas"]
-    )
+    assert "Prescott" in prints["prescott"]["openblas"]
+    if "Prescott" not in prints["default"]["openblas"]:  # a CPU whose own kernel is Prescott tests one kernel less
+        assert prints["prescott"]["openblas"] != prints["default"]["openblas"]
     if prints["default"]["simd"]:
         assert prints["no-simd"]["simd"] == []
     assert prints["default"]["models"] == prints["prescott"]["models"] == prints["no-simd"]["models"]

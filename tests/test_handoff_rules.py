@@ -7,7 +7,7 @@ import pytest
 from v2f.control.cell import emulated_hw_config
 from v2f.control.handoff import agrees, cell_report
 from v2f.errors import InputError
-from v2f.hw.config import GripperConfig, HardwareConfig, RobotConfig, to_toml
+from v2f.hw.config import GripperConfig, HardwareConfig, LoadCellConfig, RobotConfig, to_toml
 from v2f.hw.safety import SafetyLimits
 
 
@@ -38,10 +38,21 @@ def _write(path, config):
     return path
 
 
+def _devices(host: str) -> dict:
+    """Every device address, as every hardware config must state them (there is no default address)."""
+    return {
+        "robot": RobotConfig(host=host),
+        "gripper": GripperConfig(url=f"socket://{host}:63352"),
+        "loadcell": LoadCellConfig(url=f"socket://{host}:5000"),
+    }
+
+
 def test_dry_run_takes_the_emulators_devices_and_the_cells_safety_limits(tmp_path):
-    generated = _write(tmp_path / "generated.toml", HardwareConfig(robot=RobotConfig(host="127.0.0.7"),
-                                                                   gripper=GripperConfig(url="socket://127.0.0.7:63352")))  # fmt: skip
-    cell = _write(tmp_path / "cell.toml", HardwareConfig(safety=SafetyLimits(max_force_n=3.0, max_tcp_speed_m_s=0.1)))
+    generated = _write(tmp_path / "generated.toml", HardwareConfig(**_devices("127.0.0.7")))
+    cell = _write(
+        tmp_path / "cell.toml",
+        HardwareConfig(**_devices("127.0.0.9"), safety=SafetyLimits(max_force_n=3.0, max_tcp_speed_m_s=0.1)),
+    )
     hw = emulated_hw_config(generated, cell, ["robot.stale_s=0.2", "safety.max_force_n=2.5"])
     assert hw.robot.host == "127.0.0.7" and hw.robot.stale_s == 0.2
     assert hw.gripper.url == "socket://127.0.0.7:63352"
@@ -50,7 +61,9 @@ def test_dry_run_takes_the_emulators_devices_and_the_cells_safety_limits(tmp_pat
 
 
 def test_dry_run_without_a_cell_config_keeps_the_generated_limits(tmp_path):
-    generated = _write(tmp_path / "generated.toml", HardwareConfig(safety=SafetyLimits(max_force_n=4.0)))
+    generated = _write(
+        tmp_path / "generated.toml", HardwareConfig(**_devices("127.0.0.7"), safety=SafetyLimits(max_force_n=4.0))
+    )
     assert emulated_hw_config(generated, None, []).safety.max_force_n == 4.0
     with pytest.raises(InputError, match="max_force_n"):
         emulated_hw_config(generated, None, ["safety.max_force_n=-1"])

@@ -89,9 +89,8 @@ def build_config(
     values: dict[str, Any] = {}
     for key, value in (table or {}).items():
         if key not in fields:
-            raise InputError(
-                f"{source}: unknown key {key!r}{_nearest(key, fields) or ' (known: ' + ', '.join(sorted(fields)) + ')'}"
-            )
+            hint = _nearest(key, fields) or f" (known: {', '.join(sorted(fields))})"
+            raise InputError(f"{source}: unknown key {key!r}{hint}")
         values[key] = _coerce(value, hints[key], f"{source}: {key}")
     for item in overrides or []:
         key, sep, value = item.partition("=")

@@ -109,10 +109,9 @@ def compute_setpoint(
 ) -> SetPoint:
     """Set-point for one fruit described by the dataset's feature columns, its eps_y measured or (`eps_y_from_prior`)
     the group's prior; infeasible (F_set 0) out of the domain."""
-    percentile = config.lower_bound_percentile
     frame = pd.DataFrame([row])
     detail = model.predict_details(
-        frame, source="measurement", eps_y_from_prior=eps_y_from_prior, lower_percentile=percentile
+        frame, source="measurement", eps_y_from_prior=eps_y_from_prior, lower_percentile=config.lower_bound_percentile
     ).iloc[0]
     out_of_domain = model.domain_.reason(row)  # the first guard; the twin's abort the second
     area_cm2 = float(row["A0_cm2"])

@@ -70,8 +70,7 @@ class DateGraspEnv(gymnasium.Env):
         }
 
     def _info(self) -> dict[str, Any]:
-        fruit = self.task.fruit
-        return {"fruit": fruit.to_json(), "failure": self.task.failure(self.physics)}
+        return {"fruit": self.task.fruit.to_json(), "failure": self.task.failure(self.physics)}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)

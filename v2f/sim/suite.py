@@ -209,6 +209,10 @@ class DamageAwareGrasp(base.Task):
             float(body.ramp_force_n(body.bioyield_deformation_m, LAB_RATE_M_S)[0, 0]),
             float(physics.date_position()[2]),
         )
+        joint_range = np.asarray(physics.model.jnt_range[physics.ids.arm_joints], float)
+        self._bounds = {"arm_qpos": (joint_range[:, 0], joint_range[:, 1])} | {
+            name: (np.array([low]), np.array([high])) for name, (low, high) in OBSERVATION_BOUNDS.items()
+        }
         self._servo_target = physics.arm_qpos()
         self._pos_request = -1
         self._tare_n = physics.load_cell_n()
@@ -241,27 +245,19 @@ class DamageAwareGrasp(base.Task):
         (left, right), _ = physics.pad_contacts()
         return (left + right) / self.fruit.bioyield_deformation_m
 
-    def observation_bounds(self, physics: GraspPhysics) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        joint_range = np.asarray(physics.model.jnt_range[physics.ids.arm_joints], float)
-        return {"arm_qpos": (joint_range[:, 0], joint_range[:, 1])} | {
-            name: (np.array([low]), np.array([high])) for name, (low, high) in OBSERVATION_BOUNDS.items()
-        }
-
     def observation_spec(self, physics: GraspPhysics) -> collections.OrderedDict:
-        """Bounded specs, so that Gymnasium bridges (shimmy) get finite Boxes."""
-        bounds = self.observation_bounds(physics)
+        """Bounded specs, so that Gymnasium bridges (shimmy) get finite Boxes; reading them draws no noise."""
         spec = collections.OrderedDict()
-        for name, value in self.get_observation(physics).items():
-            if name == "pixels":
-                spec[name] = specs.BoundedArray(value.shape, np.uint8, 0, 255, name=name)
-            else:
-                low, high = bounds[name]
-                spec[name] = specs.BoundedArray(
-                    value.shape, np.float64, np.broadcast_to(low, value.shape), np.broadcast_to(high, value.shape), name
-                )
+        for name, value in self._readings(physics, load_cell_noise_n=0.0).items():
+            low, high = (np.broadcast_to(bound, value.shape) for bound in self._bounds[name])
+            spec[name] = specs.BoundedArray(value.shape, np.float64, low, high, name)
+        if self.config.pixels:
+            shape = (self.config.pixel_height, self.config.pixel_width, 3)
+            spec["pixels"] = specs.BoundedArray(shape, np.uint8, 0, 255, name="pixels")
         return spec
 
-    def get_observation(self, physics: GraspPhysics) -> collections.OrderedDict:
+    def _readings(self, physics: GraspPhysics, load_cell_noise_n: float) -> collections.OrderedDict:
+        """Every observation but the image, clipped to its bounds."""
         tcp = physics.tcp_pose_base()
         date = physics.date_position() - physics.base
         obs = collections.OrderedDict()
@@ -269,16 +265,19 @@ class DamageAwareGrasp(base.Task):
         obs["arm_qvel"] = physics.arm_qvel()
         obs["gripper_pos"] = np.array([physics.firmware.actual_pos()])
         obs["gripper_object"] = np.array([float(physics.firmware.registers.obj)])
-        noise = self.random.normal(0.0, self.config.load_cell_noise_n)
-        obs["load_cell_n"] = np.array([physics.load_cell_n() - self._tare_n + noise])
+        obs["load_cell_n"] = np.array([physics.load_cell_n() - self._tare_n + load_cell_noise_n])
         obs["tcp_pos"] = tcp[:3, 3]
         obs["tcp_to_date"] = tcp[:3, :3].T @ (date - tcp[:3, 3])
         obs["date_quat"] = physics.date_quat()
         obs["date_height_m"] = np.array([physics.date_position()[2] - self.fruit.rest_height_m])
         # What the vision pipeline measures on the real cell (Y0 and Z0 across and along the fruit).
         obs["fruit_size_m"] = np.array([self.fruit.width_m, self.fruit.length_m])
-        for name, (low, high) in self.observation_bounds(physics).items():
+        for name, (low, high) in self._bounds.items():
             obs[name] = np.clip(obs[name], low, high)
+        return obs
+
+    def get_observation(self, physics: GraspPhysics) -> collections.OrderedDict:
+        obs = self._readings(physics, self.random.normal(0.0, self.config.load_cell_noise_n))
         if self.config.pixels:
             obs["pixels"] = physics.render(self.config.pixel_height, self.config.pixel_width, camera_id=CAMERAS[0])
         return obs

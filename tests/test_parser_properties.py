@@ -9,7 +9,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from v2f.errors import InputError
@@ -84,6 +84,9 @@ json_documents = st.one_of(measurement_like.map(json.dumps), json_values.map(jso
 
 @SETTINGS
 @given(json_documents, st.sampled_from(["utf-8", "latin-1", "utf-16"]))
+@example('{"Y0_cm": -9223372036854775809}', "utf-8")  # below int64: numpy's isfinite raised a TypeError (found here)
+@example('{"Y0_cm": 1' + "0" * 400 + "}", "utf-8")  # beyond any float
+@example('{"Y0_cm": 1' + "0" * 5000 + "}", "utf-8")  # beyond Python's int-to-str limit: no repr in the message
 def test_measurement_parses_or_is_an_input_error(text, encoding):
     from v2f.vision.io import read_measurement
 

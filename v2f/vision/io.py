@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import numbers
 from pathlib import Path
 
@@ -52,6 +53,8 @@ def read_json_object(path: Path, what: str) -> dict:
     except (json.JSONDecodeError, RecursionError) as exc:
         reason = exc.msg if isinstance(exc, json.JSONDecodeError) else "nested too deeply"
         raise InputError(f"{path}: not valid JSON ({reason})") from None
+    except ValueError:  # Python's 4300-digit limit on integers
+        raise InputError(f"{path}: not valid JSON (a number with too many digits)") from None
     if not isinstance(data, dict):
         raise InputError(f"{path}: expected a JSON object")
     return data
@@ -70,10 +73,16 @@ def parse_measurement(data: dict, source: str = "measurement") -> dict[str, floa
                 continue
             raise InputError(f"{source}: missing {key}")
         value = data[key]
-        # JSON true is a Python int: it must not pass as a 1 cm fruit.
-        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value) or value <= 0:
-            raise InputError(f"{source}: {key} must be a positive finite number, got {value!r}")
-        measured[key] = float(value)
+        # JSON true is a Python int: it must not pass as a 1 cm fruit. JSON integers are unbounded: past int64 numpy
+        # cannot take them, past 1e308 not even a float.
+        try:
+            number = float(value) if isinstance(value, numbers.Real) and not isinstance(value, bool) else math.nan
+        except OverflowError:
+            number = math.inf
+        if not (math.isfinite(number) and number > 0):
+            shown = repr(value) if len(repr(value)) <= 40 else repr(value)[:37] + "..."
+            raise InputError(f"{source}: {key} must be a positive finite number, got {shown}")
+        measured[key] = number
     return measured
 
 

@@ -14,12 +14,13 @@ $(VENV)/.installed: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q $(TORCH_SPEC)
-	$(BIN)/python -m pip install -q -e ".[dev,vision,ray,hw,rl]"
+	$(BIN)/python -m pip install -q -e ".[dev,vision,ray,hw,rl,dataset]"
 	touch $@
 
 setup: $(VENV)/.installed
 	bash scripts/ensure-gl.sh
 	bash scripts/ensure-browser.sh
+	bash scripts/ensure-lerobot.sh $(VENV)/lerobot-site $(BIN)/python
 
 demo: setup
 	$(BIN)/v2f demo --out $(OUT)

@@ -17,8 +17,9 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from v2f.control.scripted import ScriptedGrasp
 from v2f.sim.gymnasium_env import DateGraspEnv
-from v2f.sim.suite import TOUCH_FORCE_N, GraspTaskConfig, ScriptedGrasp
+from v2f.sim.suite import TOUCH_FORCE_N, GraspTaskConfig
 
 EVAL_SEED = 10_000
 

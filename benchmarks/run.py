@@ -119,6 +119,7 @@ def bench_episode(seed: int) -> dict:
     import mujoco
 
     from v2f.control.episode import EpisodeConfig, run_episode
+    from v2f.control.recorder import RecorderConfig
     from v2f.lab.dataset import make_dataset
     from v2f.model.proposed import V2FProposed
 
@@ -138,12 +139,23 @@ def bench_episode(seed: int) -> dict:
     for _ in range(steps):
         mujoco.mj_step(m, d)
     raw_rate = steps / (time.perf_counter() - t0)
+    # The same episode recorded at the protocol boundary (25 Hz, the camera at 5 Hz): the recorder's cost.
+    start = time.perf_counter()
+    recorded = run_episode(
+        EpisodeConfig(cultivar="Barhi", seed=seed), model, metadata, rescan_deformed=False, record=RecorderConfig()
+    )
+    wall_recorded = time.perf_counter() - start
     _row("episode: wall time, Barhi (s)", wall)
+    _row("episode: wall time, recorded (s)", wall_recorded)
+    _row("episode: recorder's cost (s per episode)", wall_recorded - wall)
+    _row("episode: recorded frames, camera images", len(recorded.recorder))
     _row("episode: simulated time (s)", world.samples[-1].time_s)
     _row("episode: controller loop (steps/s)", loop_rate)
     _row("episode: loop / raw mj_step", loop_rate / raw_rate, 0.5)
     return {
         "wall_seconds": wall,
+        "wall_seconds_recorded": wall_recorded,
+        "recorded_frames": len(recorded.recorder),
         "sim_seconds": world.samples[-1].time_s,
         "loop_steps_per_second": loop_rate,
         "raw_steps_per_second": raw_rate,
@@ -157,7 +169,8 @@ def bench_env(seed: int) -> dict:
     import mujoco
     import numpy as np
 
-    from v2f.sim.suite import GraspTaskConfig, ScriptedGrasp, load
+    from v2f.control.scripted import ScriptedGrasp
+    from v2f.sim.suite import GraspTaskConfig, load
 
     config = GraspTaskConfig(time_limit_s=6.0)
     env = load(config, seed=seed)

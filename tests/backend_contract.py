@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from v2f.control.motion import move_joints, move_linear
+from v2f.robot.command import GripperRequest, StepCommand
 from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
 from v2f.robot.ur10e import dh_forward_kinematics
 
@@ -34,11 +36,11 @@ def check_time_advances(robot: Robot) -> None:
 def check_arm_moves(robot: Robot) -> None:
     start = robot.arm.observe()
     target_q = start.q + np.array([0.05, -0.05, 0.05, 0.05, -0.05, 0.1])
-    assert robot.arm.move_joints(target_q, 1.0, 2.0)
+    assert move_joints(robot, target_q, 1.0, 2.0)
     assert np.allclose(robot.arm.observe().q, target_q, atol=3e-3)
     pose = robot.arm.observe().tcp_pose.copy()
     pose[:3, 3] += [0.02, -0.01, 0.03]
-    assert robot.arm.move_linear(pose, 0.1, 0.5)
+    assert move_linear(robot, pose, 0.1, 0.5)
     reached = robot.arm.observe().tcp_pose
     assert np.linalg.norm(reached[:3, 3] - pose[:3, 3]) < 1.5e-3
     # The reported TCP is the DH flange plus the tool offset: the controller's kinematics, not the simulator's.
@@ -66,4 +68,28 @@ def check_gripper_and_load_cell(robot: Robot) -> None:
     assert abs(np.mean(readings)) < 0.01  # nothing between the pads after a tare
 
 
-ALL_CHECKS = (check_connect_and_observe, check_time_advances, check_arm_moves, check_gripper_and_load_cell)
+def check_step_commands_report_what_was_sent(robot: Robot) -> None:
+    """A step command is limited, never silently: a joint target beyond the speed limit arrives clamped and says so;
+    a gripper request goes out once, not again while it is unchanged."""
+    start = robot.arm.observe().q
+    period = robot.arm.period_s
+    far = start + np.array([0.5, 0.0, 0.0, 0.0, 0.0, 0.0])  # 0.5 rad in one tick: far beyond 120 deg/s
+    sent = robot.send_action(StepCommand(far, gripper=GripperRequest(20), dt_s=period))
+    assert "speed" in sent.clamps and sent.gripper == GripperRequest(20)
+    assert abs(sent.q_target_rad[0] - start[0]) <= np.radians(120.0) * period + 1e-6
+    assert np.allclose(sent.q_target_rad[1:], start[1:], atol=1e-5)
+    again = robot.send_action(StepCommand(sent.q_target_rad, gripper=GripperRequest(20), dt_s=period))
+    assert again.gripper is None and again.clamps == ()
+    # Velocity commands integrate over the tick.
+    moving = robot.send_action(StepCommand(np.full(6, 0.002), "velocity", dt_s=period))
+    assert np.allclose(moving.q_target_rad - again.q_target_rad, 0.002 * period, atol=2e-6) and moving.clamps == ()
+    assert move_joints(robot, start, 1.0, 2.0)
+
+
+ALL_CHECKS = (
+    check_connect_and_observe,
+    check_time_advances,
+    check_arm_moves,
+    check_gripper_and_load_cell,
+    check_step_commands_report_what_was_sent,
+)

@@ -79,7 +79,7 @@ TOUR: tuple[Step, ...] = (
     ),
     Step(
         "v2f sim rollout --policy v2f --episodes 6 --seed 0 --out runs/env",
-        "sim rollout --policy fixed --hold-force 0.5 --episodes 1 --seed 0 --out runs/env-fixed",
+        "sim rollout --policy fixed:0.5 --episodes 1 --seed 0 --model models/v2f --out runs/env-fixed",
     ),
     Step(
         "v2f sim rollout --policy v2f --episodes 6 --seed 0 --out runs/env",
@@ -110,6 +110,10 @@ TOUR: tuple[Step, ...] = (
         ok=(1,),  # the README's point: a camera's sizes leave this Normal Sagai no safe force, so it is refused
     ),
     Step("v2f replay runs/sagai", "replay runs/sagai"),
+    Step(
+        "v2f run --backend sim --cultivar Ajwa --seed 1 --out runs/ajwa-1",
+        "run --backend sim --cultivar Ajwa --seed 1 --model models/v2f --out runs/ajwa-1",
+    ),
     Step("v2f demo --out runs/demo", "demo --model models/v2f --out runs/demo"),
     Step(
         "v2f campaign --config experiments/campaign_smoke.toml --workers 2",
@@ -126,6 +130,10 @@ TOUR: tuple[Step, ...] = (
     Step(
         "v2f run --backend sim --policy fixed:0.5 --cultivar Ajwa --out runs/fixed",
         "run --backend sim --policy fixed:0.5 --cultivar Ajwa --model models/v2f --out runs/fixed",
+    ),
+    Step(
+        "v2f export lerobot runs/ajwa-1 runs/fixed --out runs/lerobot",
+        "export lerobot runs/ajwa-1 runs/fixed --out runs/lerobot",
     ),
     Step("v2f report runs/campaign_cells", "report runs/campaign_cells"),
     Step(

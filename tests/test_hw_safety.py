@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from hw_fixtures import dashboard, ur_emulator, wait_until
 
+from v2f.control.motion import move_linear
 from v2f.hw.backend import WallClock
 from v2f.hw.emulators.loadcell import LoadCellEmulator
 from v2f.hw.emulators.robotiq_socket import EmulatedGripper, RobotiqSocketEmulator
@@ -77,15 +78,15 @@ def _assert_safe_stop(cell: Cell, excinfo, device: str, reason: str, arm_action:
     assert record.actions == [arm_action, "gripper open sent"]
     assert cell.gripper_emulator.registers["PRE"] == OPEN
     # Latched: nothing moves again until a new connect().
-    with pytest.raises(SafetyStop, match="moveL refused: the safety layer tripped"):
-        cell.robot.arm.move_linear(np.eye(4), 0.05, 0.5)
+    with pytest.raises(SafetyStop, match="servo refused: the safety layer tripped"):
+        cell.robot.arm.servo(np.zeros(6), cell.robot.arm.period_s)
 
 
 def test_over_force_during_a_move_opens_the_gripper_and_stops_the_arm(cell):
     target = cell.long_move()
     cell.during(0.4, lambda: setattr(cell.load_cell_emulator, "force_n", 2.5))
     with pytest.raises(SafetyStop) as excinfo:
-        cell.robot.arm.move_linear(target, 0.05, 0.5)
+        move_linear(cell.robot, target, 0.05, 0.5)
     _assert_safe_stop(cell, excinfo, "load cell", "over-force 2.500 N > 2.000 N")
     stopped = cell.robot.arm.inner.observe().tcp_pose[:3, 3]
     time.sleep(0.3)
@@ -97,7 +98,7 @@ def test_a_killed_controller_mid_move_ends_in_a_safe_stop(cell):
     target = cell.long_move()
     cell.during(0.4, cell.process.kill)
     with pytest.raises(SafetyStop) as excinfo:  # how soon after the kill: benchmarks/run.py --only hw
-        cell.robot.arm.move_linear(target, 0.05, 0.5)
+        move_linear(cell.robot, target, 0.05, 0.5)
     _assert_safe_stop(cell, excinfo, "arm", "", arm_action=NOT_SENT)
 
 
@@ -109,7 +110,7 @@ def test_stale_timestamps_or_a_protective_stop_mid_move_end_in_a_safe_stop(cell,
     target = cell.long_move()
     cell.during(0.4, lambda: dashboard(cell.host, f"emulate {fault}"))
     with pytest.raises(SafetyStop) as excinfo:
-        cell.robot.arm.move_linear(target, 0.05, 0.5)
+        move_linear(cell.robot, target, 0.05, 0.5)
     _assert_safe_stop(cell, excinfo, "arm", reason, arm_action=arm_action)
 
 
@@ -155,15 +156,21 @@ def test_clamps_and_the_workspace_apply_before_any_command(cell):
     pose = arm.observe().tcp_pose.copy()
     pose[:3, 3] += [0.0, 0.0, 0.01]
     start_s = _controller_time_s(cell.host)
-    assert arm.move_linear(pose, 50.0, 50.0)  # asked for 50 m/s: clamped to 0.25 m/s and 1 m/s^2
-    # On the controller's clock 10 mm at 1 m/s^2 takes 0.2 s (unclamped, at 50 m/s^2: 0.03 s).
-    assert _controller_time_s(cell.host) - start_s > 0.15
+    sent = []
+    cell.robot.listeners.append(sent.append)
+    assert move_linear(cell.robot, pose, 50.0, 50.0)  # asked for 50 m/s and 50 m/s^2
+    # Clamped, and said so: speeding up at 1 m/s^2 (2 rad/s^2 at the joints), 10 mm take over 0.1 s on the
+    # controller's clock (unclamped, at 50 m/s^2: 0.03 s).
+    assert _controller_time_s(cell.host) - start_s > 0.1
+    clamps = {clamp for command in sent for clamp in command.clamps}
+    assert clamps & {"safety: TCP acceleration", "safety: joint acceleration"}
+    assert np.linalg.norm(arm.observe().tcp_pose[:3, 3] - pose[:3, 3]) < 1e-3
     cell.robot.gripper.move(100, 255, 255)
     assert cell.gripper_emulator.registers["FOR"] == 0  # the FOR ceiling
     outside = pose.copy()
     outside[2, 3] = -0.05  # below the table
     with pytest.raises(SafetyStop, match="outside the workspace"):
-        arm.move_linear(outside, 0.1, 0.5)
+        move_linear(cell.robot, outside, 0.1, 0.5)
 
 
 def _controller_time_s(host: str) -> float:

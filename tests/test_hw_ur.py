@@ -10,8 +10,11 @@ import numpy as np
 import pytest
 from hw_fixtures import dashboard, ur_emulator, wait_until
 
+from v2f.control.motion import move_joints, move_linear
+from v2f.hw.backend import WallClock
 from v2f.hw.emulators.ur_motion import tcp_pose
 from v2f.hw.ur_arm import ArmFault, URArm
+from v2f.robot.interfaces import Robot
 
 rtde_control = pytest.importorskip("rtde_control")
 rtde_receive = pytest.importorskip("rtde_receive")
@@ -68,6 +71,21 @@ def test_the_real_client_stops_an_asynchronous_move(ur):
     assert stopped < goal[2] - 0.05
 
 
+def test_the_real_client_follows_a_servoj_stream_and_holds_its_last_target(ur):
+    _, _, control, receive = ur
+    q0 = np.array(receive.getActualQ())
+    ramp = np.linspace(0.0, 0.05, 40)[:, None] * np.array([1.0, -1.0, 1.0, 1.0, -1.0, 1.0])
+    for q in q0 + ramp:  # 40 targets at 125 Hz: 0.05 rad in 0.32 s
+        start = control.initPeriod()
+        assert control.servoJ(q.tolist(), 0.0, 0.0, 0.008, 0.1, 300.0)
+        control.waitPeriod(start)
+    time.sleep(0.1)  # the stream stopped: the arm holds the last target
+    assert np.allclose(receive.getActualQ(), q0 + ramp[-1], atol=1e-6)
+    assert control.servoStop()
+    time.sleep(0.05)
+    assert np.allclose(receive.getActualQ(), q0 + ramp[-1], atol=1e-6) and control.isProgramRunning()
+
+
 def test_the_watchdog_stops_the_program_when_the_pc_goes_quiet(ur):
     _, host, control, _ = ur
     assert control.setWatchdog(20.0)  # 50 ms
@@ -100,10 +118,12 @@ def test_urarm_reports_its_tcp_in_the_controllers_kinematics():
             assert np.allclose(state.tcp_pose[:3, 3], tcp_pose(state.q, np.array(TCP))[:3], atol=1e-9)
             pose = state.tcp_pose.copy()
             pose[:3, 3] += [0.02, -0.01, 0.03]
-            assert arm.move_linear(pose, 0.1, 0.5)
-            # Moves follow each other although the watchdog is kicked between them (see ur_arm's docstring).
-            assert arm.move_joints(state.q, 1.0, 2.0)
-            assert np.allclose(arm.observe().q, state.q, atol=1e-4)  # the receive link may be a packet behind
+            robot = Robot(arm, None, None, None, WallClock())  # the motions need the arm and a clock alone
+            assert move_linear(robot, pose, 0.1, 0.5)
+            assert np.linalg.norm(arm.observe().tcp_pose[:3, 3] - pose[:3, 3]) < 1e-3
+            time.sleep(0.3)  # the keepalive kicks the watchdog while nothing streams; the next stream still runs
+            assert move_joints(robot, state.q, 1.0, 2.0)
+            assert np.allclose(arm.observe().q, state.q, atol=1e-3)
         finally:
             arm.disconnect()
 

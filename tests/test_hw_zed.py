@@ -23,7 +23,7 @@ def recorded(tmp_path_factory):
     """Three identical side-by-side frames of a twin scene as a PNG sequence, its calibration and the truth."""
     out = tmp_path_factory.mktemp("zed")
     world = SimWorld(make_twin(SceneConfig(pad_friction=0.5), "Ajwa", "Normal", 3))
-    camera = SimCamera(world)
+    camera = SimCamera(world.twin)
     frame = camera.observe()
     mask = camera.renderer.mask()
     camera.disconnect()

@@ -13,7 +13,9 @@ from dm_env import test_utils
 
 from tests.sim_fixtures import pad_contact
 from v2f.cli import main
-from v2f.control.env_rollouts import run_env_rollouts, v2f_setpoint
+from v2f.control.env_rollouts import run_env_rollouts
+from v2f.control.episode import EpisodeConfig, run_episode
+from v2f.control.scripted import ScriptedGrasp
 from v2f.errors import InputError
 from v2f.lab.sampling import draw_fruit, material_of, sample_rng
 from v2f.model.setpoint import GraspEnvelopeConfig
@@ -21,7 +23,7 @@ from v2f.physics.fruit import FruitBody
 from v2f.physics.slip import coulomb_min_grip_force_n
 from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
 from v2f.robot.ur10e import dh_forward_kinematics
-from v2f.sim.suite import GraspTaskConfig, ScriptedGrasp, load
+from v2f.sim.suite import GraspTaskConfig, load
 
 SHORT = GraspTaskConfig(time_limit_s=0.2)
 
@@ -165,10 +167,10 @@ def test_a_bad_task_config_is_a_clear_error():
 
 
 @pytest.mark.slow  # several whole episodes
-def test_rollout_command_writes_its_run_directory(tmp_path, capsys):
+def test_rollout_command_writes_its_run_directory(tmp_path, capsys, small_model_dir):
     out = tmp_path / "rollouts"
-    argv = ["sim", "rollout", "--policy", "fixed", "--hold-force", "0.3", "--episodes", "2", "--seed", "1"]
-    argv += ["--out", str(out), "--set", "task.time_limit_s=0.5"]
+    argv = ["sim", "rollout", "--policy", "fixed:0.3", "--model", str(small_model_dir), "--episodes", "2"]
+    argv += ["--seed", "1", "--out", str(out), "--set", "task.time_limit_s=0.5"]
     assert main(argv) == 0
     rows = list(csv.DictReader((out / "episodes.csv").open()))
     results = json.loads((out / "results.json").read_text())
@@ -185,9 +187,10 @@ def test_rollout_command_writes_its_run_directory(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (["--policy", "fixed"], "--hold-force N"),
-        (["--policy", "random", "--hold-force", "0.5"], "does not take it"),
-        (["--policy", "greedy"], "expected one of v2f, fixed, random"),
+        (["--policy", "fixed"], "unknown policy 'fixed'"),
+        (["--policy", "fixed:-1"], "fixed:<N> needs a force"),
+        (["--policy", "v2f-refine"], "in-hand refinement runs in the controller"),
+        (["--policy", "greedy"], "oracle, random"),
         (["--policy", "random", "--set", "task.cultivars=Medjool"], "cultivars"),
         (["--policy", "random", "--set", "task.bogus=1"], "expected KEY=VALUE"),
         (["--policy", "random", "--episodes", "0"], "at least 1"),
@@ -201,18 +204,28 @@ def test_rollout_command_rejects_bad_input_leaving_nothing(tmp_path, capsys, ext
     assert not out.exists()
 
 
-def test_the_v2f_policy_holds_at_the_models_set_point_or_refuses(small_model):
+def test_the_v2f_policy_sets_the_same_force_as_v2f_run_from_the_same_camera_frame(small_model):
     model, metadata = small_model
     config = GraspTaskConfig(cultivars=("Ajwa",), hydrations=("Normal",), time_limit_s=6.0)
     env = load(config, seed=0)
     envelope = GraspEnvelopeConfig(friction_coefficient=0.5)
     (held,) = run_env_rollouts(env, "v2f", 1, 0, model=model, metadata=metadata, envelope=envelope)
-    setpoint = v2f_setpoint(model, metadata, envelope, held.fruit)
-    assert setpoint.feasible and held.hold_force_n == setpoint.F_set_N
+    # The controller on the sim backend, on the same fruit: the same measurement, hence the same F_set.
+    run = run_episode(EpisodeConfig("Ajwa", "Normal", held.fruit.fruit_seed), model, metadata, rescan_deformed=False)
+    assert held.measurement.to_json() == run.log.measurement.to_json()
+    assert held.setpoint.feasible and held.hold_force_n == run.log.setpoint.F_set_N
     assert held.end == "time limit" and held.height_m[-1] > 0.035
-    assert setpoint.F_set_N <= max(held.load_cell_n) < setpoint.F_y_N  # closed to F_set, stayed under F_y
+    assert held.setpoint.F_set_N <= max(held.load_cell_n) < held.setpoint.F_y_N  # closed to F_set, under F_y
+    assert held.checks.success and not held.checks.damage and held.checks.coulomb_ok
     # A safety factor that leaves no room above the Coulomb minimum: the envelope refuses, the gripper stays open.
     timid = GraspEnvelopeConfig(friction_coefficient=0.5, safety_factor=0.01)
     (refused,) = run_env_rollouts(env, "v2f", 1, 0, model=model, metadata=metadata, envelope=timid)
-    assert refused.end == "refused" and refused.hold_force_n is None
+    assert refused.end == "refused" and refused.hold_force_n is None and refused.checks.outcome == "refused"
     assert max(refused.deformation_fraction) == 0.0 and refused.height_m[-1] == pytest.approx(0.0, abs=1e-3)
+
+
+def test_env_checks_judge_a_crushing_grasp_as_damage(small_model):
+    model, metadata = small_model
+    config = GraspTaskConfig(cultivars=("Sagai",), hydrations=("Normal",), time_limit_s=6.0)
+    (crushed,) = run_env_rollouts(load(config, seed=0), "fixed:15", 1, 0, model=model, metadata=metadata)
+    assert crushed.end == "damage" and crushed.checks.damage and not crushed.checks.success

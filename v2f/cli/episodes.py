@@ -38,6 +38,11 @@ def add_run(sub) -> None:
             "oracle (sim); a v2f policy may end in :p<P>, the percentile of its lower bound (e.g. v2f-least:p20)"
         ),
     )
+    run.add_argument(
+        "--no-record",
+        action="store_true",
+        help="skip the episode's recording (recording.npz/json: observations and commands at 25 Hz, for datasets)",
+    )
     run.set_defaults(func=cmd_run)
 
 
@@ -82,6 +87,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from v2f.control.episode import run_episode
     from v2f.control.policy import resolve_policy
+    from v2f.control.recorder import RecorderConfig
     from v2f.control.runs import episode_config, load_or_train, save_run
     from v2f.hw.config import split_overrides
 
@@ -95,17 +101,29 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.backend == "hw":
         if policy.oracle:  # before any device or emulator starts
             raise InputError("--policy oracle: needs the twin's truth; the hardware backend has none")
-        return run_hw(config, args.out, args.model, args.config, hw_overrides, args.emulate, args.emulator_host, policy)
+        return run_hw(
+            config,
+            args.out,
+            args.model,
+            args.config,
+            hw_overrides,
+            args.emulate,
+            args.emulator_host,
+            policy,
+            not args.no_record,
+        )
     if hw_overrides or args.emulate:
         raise InputError("--backend sim: hardware settings and --emulate belong to --backend hw")
     out = args.out
     check_out(out)
     (model, metadata), model_dir = load_or_train(args.model, out)
     with staged_dir(out) as stage:
-        result = run_episode(config, model, metadata, policy=policy)
+        record = None if args.no_record else RecorderConfig()
+        result = run_episode(config, model, metadata, policy=policy, record=record)
         save_run(result, model_dir, stage)
     print(json.dumps(result.table_row()))
-    print(f"wrote {out}: run.json, result.json, states.npz, episode.rrd")
+    recording = "" if args.no_record else ", recording.npz/json"
+    print(f"wrote {out}: run.json, result.json, states.npz, episode.rrd{recording}")
     return 0 if result.checks.success else 1
 
 

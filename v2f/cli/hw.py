@@ -51,6 +51,7 @@ def run_hw(
     emulate: bool,
     emulator_host: str,
     policy=None,
+    record: bool = True,
 ) -> int:
     """The episode on the cell (or its emulators); writes OUT/result.json; 0 when the fruit was placed."""
     from v2f.control.cell import run_cell_episode
@@ -65,7 +66,16 @@ def run_hw(
     out = out_dir(out)
     (model, metadata), model_dir = load_or_train(model_dir, out)
     result = run_cell_episode(
-        episode, model, metadata, cell_config, hw_overrides, emulate, out / "emulator", emulator_host, policy
+        episode,
+        model,
+        metadata,
+        cell_config,
+        hw_overrides,
+        emulate,
+        out / "emulator",
+        emulator_host,
+        policy,
+        out if record else None,
     )
     result["model"] = str(model_dir)
     atomic_write_json(out / "result.json", result)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from v2f.cli import campaign, dataset, episodes, hw, model, sim, vision
+from v2f.cli import campaign, dataset, episodes, export, hw, model, sim, vision
 
 COMMANDS = (
     dataset.add_dataset,
@@ -21,6 +21,7 @@ COMMANDS = (
     campaign.add_campaign,
     campaign.add_report,
     episodes.add_replay,
+    export.add_export,
 )
 
 

@@ -28,8 +28,12 @@ def add_sim(sub) -> None:
     _add_scene_options(export)
     export.set_defaults(func=cmd_sim_export)
     rollout = ssub.add_parser("rollout", help="episodes of the dm_control grasp environment under a reference policy")
-    rollout.add_argument("--policy", default="v2f", help="v2f (hold at the model's F_set), fixed, or random")
-    rollout.add_argument("--hold-force", type=float, help="with --policy fixed: the force (N) held on every fruit")
+    rollout.add_argument(
+        "--policy",
+        default="v2f",
+        help="a grasp policy of v2f run (v2f, v2f-paper, v2f-least, fixed:<N>, oracle; :p<P> as there; the "
+        "scripted grasp holds the fruit at its force) or random (uniform actions)",
+    )
     add_model(rollout, "V2F model directory (default: train one into OUT/model)")
     rollout.add_argument("--episodes", type=int, default=3)
     add_seed(rollout, "draws the fruits, the noise and random actions")
@@ -81,22 +85,23 @@ def cmd_sim_rollout(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise InputError(f"--episodes {args.episodes}: expected at least 1")
-    rollouts.check_policy(args.policy, args.hold_force)
+    policy = rollouts.check_policy(args.policy)
+    if policy is not None and policy.model == "paper" and args.model is None:
+        raise InputError(f"--policy {args.policy}: give --model DIR of a paper-faithful model (v2f train --kind paper)")
     parts = rollout_sections(args.config, args.set)
     out = args.out
     check_out(out)
     model = metadata = model_dir = None
-    if args.policy == "v2f":
+    if policy is not None:
         (model, metadata), model_dir = load_or_train(args.model, out)
+        policy.check_model(model)
     with staged_dir(out) as stage:
         env = load(parts["task"], parts["scene"], seed=args.seed)
         results = rollouts.run_env_rollouts(
-            env, args.policy, args.episodes, args.seed, args.hold_force, model, metadata, parts["envelope"], True
+            env, args.policy, args.episodes, args.seed, model, metadata, parts["envelope"], progress=True
         )
         atomic_write_text(stage / "episodes.csv", rollouts.episodes_csv(results))
-        config = rollouts.rollout_config(
-            env, args.policy, args.episodes, args.seed, args.hold_force, model_dir, parts["envelope"]
-        )
+        config = rollouts.rollout_config(env, args.policy, args.episodes, args.seed, model_dir, parts["envelope"])
         atomic_write_json(stage / "results.json", {"config": config, "summary": rollouts.summary(results)})
         rollouts.plot_env_rollouts(results, stage / "rollouts.png")
     print(rollouts.episodes_csv(results), end="")

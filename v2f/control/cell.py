@@ -31,15 +31,17 @@ def run_cell_episode(
     emulator_dir: Path,
     emulator_host: str,
     policy: Policy | None = None,
+    record_to: Path | None = None,
 ) -> dict:
     """The episode on the cell of `cell_config`, or on emulators started in `emulator_dir` and serving on
     `emulator_host` when `emulate` (their summary under "emulator"); the hardware run's JSON result."""
     from v2f.control.hw_episode import emulated_workcell, emulator_summary, run_hw_episode
 
     if not emulate:
-        return run_hw_episode(load_hw_config(cell_config, overrides), episode, model, metadata, policy).to_json()
+        hw = load_hw_config(cell_config, overrides)
+        return run_hw_episode(hw, episode, model, metadata, policy, record_to).to_json()
     with emulated_workcell(episode, emulator_dir, emulator_host, cell_config) as ready:
         hw = emulated_hw_config(Path(ready["config"]), cell_config, overrides)
-        result = run_hw_episode(hw, episode, model, metadata, policy).to_json()
+        result = run_hw_episode(hw, episode, model, metadata, policy, record_to).to_json()
         result["emulator"] = emulator_summary(emulator_host)
     return result

@@ -13,20 +13,22 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from v2f.control.motion import move_joints, move_linear
 from v2f.control.policy import FruitTruth, Policy, resolve_policy
 from v2f.control.refine import Refinement, fit_stiffness, refine_bioyield
 from v2f.errors import InputError
 from v2f.model.eps_prior import prior_eps_y
 from v2f.model.features import fruit_row
 from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint, stress_force_n
+from v2f.robot.command import GripperRequest
 from v2f.robot.faults import Abort
-from v2f.robot.grasp import side_grasp_pose
+from v2f.robot.grasp import APPROACH_OFFSET_M, approach_poses, side_grasp_pose
 from v2f.robot.gripper_2f85 import OBJ_AT_TARGET, POS_CLOSED, TOOL_OFFSET_M, pos_of_width
-from v2f.robot.interfaces import Robot
+from v2f.robot.interfaces import Robot, StereoImage
 from v2f.robot.ur10e import HOME_Q, solve_ik
 from v2f.vision.config import VisionConfig
 from v2f.vision.measure import Measurement
-from v2f.vision.pipeline import measure_frame
+from v2f.vision.pipeline import Detection, measure_frame
 from v2f.vision.segment import Segmenter
 
 
@@ -34,7 +36,7 @@ from v2f.vision.segment import Segmenter
 class ControllerConfig:
     home_q: tuple[float, ...] = tuple(HOME_Q.tolist())
     place_offset_m: tuple[float, float, float] = (0.0, 0.10, 0.0)  # place = pick + this (the place stand)
-    approach_offset_m: float = 0.08  # pre-grasp distance back along the approach axis
+    approach_offset_m: float = APPROACH_OFFSET_M  # pre-grasp distance back along the approach axis
     lift_m: float = 0.03
     open_clearance_m: float = 0.012  # open to Y0 + this before the approach
     joint_speed_rad_s: float = 1.0
@@ -101,6 +103,32 @@ def grasp_pose(measurement: Measurement) -> np.ndarray:
     return side_grasp_pose(np.asarray(measurement.centre_m, float), np.array([np.cos(yaw), np.sin(yaw), 0.0]))
 
 
+def measure_fruit(frame: StereoImage, vision: VisionConfig, segmenter: Segmenter) -> Detection:
+    """The one fruit in a stereo frame, measured (raises InputError when there is none to measure)."""
+    (detection, *_) = measure_frame(frame.left, frame.depth, frame.intrinsics, vision, segmenter, source="camera")
+    return detection
+
+
+def grasp_setpoint(
+    policy: Policy,
+    model,
+    envelope: GraspEnvelopeConfig,
+    eps_y_prior: dict,
+    m: Measurement,
+    cultivar: str,
+    hydration: str,
+    truth: FruitTruth | None,
+) -> SetPoint:
+    """The set-point `policy` grips a measured fruit at: the model's prediction from the camera's sizes, under the
+    policy's envelope, then the policy's decision. The controller and the learning environment's rollouts both
+    call this."""
+    row = fruit_row(
+        cultivar, hydration, m.Y0_cm, m.Z0_cm, m.A0_cm2, m.V0_cm3, prior_eps_y(eps_y_prior, cultivar, hydration)
+    )
+    predicted = compute_setpoint(model, row, envelope, eps_y_from_prior=True)
+    return policy.decide(predicted, envelope, truth)
+
+
 def _shifted(pose: np.ndarray, offset: np.ndarray) -> np.ndarray:
     moved = pose.copy()
     moved[:3, 3] = pose[:3, 3] + offset
@@ -138,27 +166,31 @@ class GraspController:
     def _event(self, text: str) -> None:
         self.log.events.append(f"{self.robot.clock.now():8.3f} s  {text}")
 
+    def _grip(self, position: int, speed: int, seconds: float) -> None:
+        """Request POS `position` (FOR 0), then let `seconds` pass with the arm held."""
+        robot = self.robot
+        robot.send_action(robot.hold(GripperRequest(position, speed, 0)))
+        robot.wait(seconds - robot.arm.period_s)
+
     def _open(self, width_m: float) -> None:
-        gripper = self.robot.gripper
-        gripper.move(int(np.floor(pos_of_width(width_m))), 255, 0)
-        deadline = self.robot.clock.now() + 2.0
-        while self.robot.clock.now() < deadline:
-            self.robot.clock.sleep(0.02)
-            if gripper.observe().object_status == OBJ_AT_TARGET:
-                return
+        robot = self.robot
+        self._grip(int(np.floor(pos_of_width(width_m))), 255, 0.02)
+        deadline = robot.clock.now() + 2.0 - 0.02
+        while robot.gripper.observe().object_status != OBJ_AT_TARGET and robot.clock.now() < deadline:
+            robot.wait(0.02)
 
     def _safe_stop(self, reason: str) -> None:
         self.log.outcome, self.log.reason = "aborted", reason
         self._event(f"abort: {reason}")
         # Best effort: a device that failed may fail again here; that must not hide the first reason.
-        for action, step in (("stop the arm", self.robot.arm.stop), ("open", lambda: self._open(self.open_width))):
+        for action, step in (("stop the arm", self.robot.stop), ("open", lambda: self._open(self.open_width))):
             try:
                 step()
             except Exception as exc:  # any device error: the abort is already recorded
                 self._event(f"safe stop: could not {action}: {exc}")
 
     def _move_linear(self, pose: np.ndarray, accel: float, what: str) -> None:
-        if not self.robot.arm.move_linear(pose, self.config.linear_speed_m_s, accel):
+        if not move_linear(self.robot, pose, self.config.linear_speed_m_s, accel):
             raise Abort(f"{what}: the arm could not follow the line (no IK or not settled)")
 
     # --- phases -------------------------------------------------------------------------------------------------
@@ -168,9 +200,7 @@ class GraspController:
         frame = self.robot.camera.observe()
         self.log.images["perceive"] = frame.left
         try:
-            (detection, *_) = measure_frame(
-                frame.left, frame.depth, frame.intrinsics, self.vision, self.segmenter, source="camera"
-            )
+            detection = measure_fruit(frame, self.vision, self.segmenter)
         except InputError as exc:
             raise Abort(f"perception: {exc}") from None
         self.log.contour = detection.contour.tolist()
@@ -183,17 +213,9 @@ class GraspController:
 
     def predict(self, m: Measurement, cultivar: str, hydration: str) -> SetPoint:
         self._mark("predict")
-        row = fruit_row(
-            cultivar,
-            hydration,
-            m.Y0_cm,
-            m.Z0_cm,
-            m.A0_cm2,
-            m.V0_cm3,
-            prior_eps_y(self.eps_y_prior, cultivar, hydration),
+        setpoint = grasp_setpoint(
+            self.policy, self.model, self.envelope, self.eps_y_prior, m, cultivar, hydration, self.truth
         )
-        predicted = compute_setpoint(self.model, row, self.envelope, eps_y_from_prior=True)
-        setpoint = self.policy.decide(predicted, self.envelope, self.truth)
         if self.config.force_override_n > 0:
             setpoint = replace(
                 setpoint,
@@ -207,15 +229,14 @@ class GraspController:
     def approach(self, target: np.ndarray) -> None:
         self._mark("approach")
         c = self.config
-        pre = _shifted(target, -c.approach_offset_m * target[:3, 2])
-        above = _shifted(pre, np.array([0.0, 0.0, 0.05]))
+        above, pre = approach_poses(target, c.approach_offset_m)
         self._open(self.open_width)
         home = np.asarray(c.home_q, float)
         try:
             q_above = solve_ik(above, home, tool_offset_m=TOOL_OFFSET_M)
         except ValueError:
             raise Abort("approach: the pre-grasp pose is out of reach") from None
-        if not self.robot.arm.move_joints(q_above, c.joint_speed_rad_s, c.joint_accel_rad_s2):
+        if not move_joints(self.robot, q_above, c.joint_speed_rad_s, c.joint_accel_rad_s2):
             raise Abort("approach: joint move to the pre-grasp pose failed")
         self._move_linear(pre, 0.5, "approach")
         self._move_linear(target, 0.5, "approach")
@@ -225,7 +246,7 @@ class GraspController:
         never below the envelope's floor."""
         self._mark("close")
         c = self.config
-        gripper, cell, clock = self.robot.gripper, self.robot.load_cell, self.robot.clock
+        cell, clock = self.robot.load_cell, self.robot.clock
         limit = c.hard_force_limit_n or self.policy.force_limit_n(setpoint, self.truth)
         target = setpoint.F_set_N
         # Never hold below the envelope's floor: stopping half an increment early would, on a stiff fruit gripped
@@ -243,8 +264,7 @@ class GraspController:
             pos += 1 if fine else 2
             if pos > POS_CLOSED or clock.now() > deadline:
                 raise Abort(f"close: force {last:.3f} N not reached {setpoint.F_set_N:.3f} N at full close or timeout")
-            gripper.move(pos, 0, 0)
-            clock.sleep(c.close_settle_s if fine else 0.03)
+            self._grip(pos, 0, c.close_settle_s if fine else 0.03)
             force = cell.observe().force_n
             self.log.force_trace.append((clock.now(), pos, force))
             if force > limit:
@@ -303,10 +323,10 @@ class GraspController:
         self._open(self.open_width)
         self._mark("retreat")
         self._move_linear(_shifted(place, -c.approach_offset_m * place[:3, 2]), 0.5, "retreat")
-        self.robot.arm.move_joints(np.asarray(c.home_q, float), c.joint_speed_rad_s, c.joint_accel_rad_s2)
+        move_joints(self.robot, np.asarray(c.home_q, float), c.joint_speed_rad_s, c.joint_accel_rad_s2)
 
     def rescan(self) -> None:
-        self.robot.clock.sleep(self.config.rescan_delay_s)
+        self.robot.wait(self.config.rescan_delay_s)
         self._mark("rescan")
         frame = self.robot.camera.observe()
         self.log.images["rescan"] = frame.left

@@ -16,6 +16,7 @@ import v2f.sim  # noqa: F401  (GL backend first)
 from v2f.control.checks import EpisodeChecks, grip_checks
 from v2f.control.controller import ControllerConfig, EpisodeLog, GraspController
 from v2f.control.policy import FruitTruth, Policy
+from v2f.control.recorder import EpisodeRecorder, RecorderConfig
 from v2f.lab.sampling import material_of
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.fruit import FruitBody
@@ -51,6 +52,20 @@ class EpisodeResult:
     log: EpisodeLog
     world: SimWorld
     checks: EpisodeChecks
+    recorder: EpisodeRecorder | None = None
+
+    def recording_meta(self) -> dict:
+        """What a recording of this episode says about it (recording.json's "episode")."""
+        c = self.config
+        return {
+            "backend": "sim",
+            "policy": self.log.policy,
+            "cultivar": c.cultivar,
+            "hydration": c.hydration,
+            "seed": c.seed,
+            "outcome": self.log.outcome,
+            "checks": self.checks.to_json(),
+        }
 
     def table_row(self) -> dict:
         c, s = self.checks, self.log.setpoint
@@ -155,13 +170,15 @@ def run_episode(
     segmenter=None,
     rescan_deformed: bool = True,
     policy: Policy | None = None,
+    record: RecorderConfig | None = None,
 ):
     """Build the twin for the episode's fruit, run the controller (with `policy`, v2f by default) on the sim
-    backend, judge the result."""
+    backend, judge the result; with `record`, record it at the protocol boundary."""
     segmenter = segmenter or make_segmenter(config.vision)
     twin = make_twin(config.scene, config.cultivar, config.hydration, config.seed)
     world = SimWorld(twin, seed=config.seed)
     robot = sim_robot(world)
+    recorder = EpisodeRecorder(robot, record) if record is not None else None
     truth = fruit_truth(twin)
     controller = GraspController(
         robot,
@@ -177,7 +194,7 @@ def run_episode(
     log = controller.run(config.cultivar, config.hydration)
     robot.disconnect()
     checks = judge(log, world, twin, config, segmenter, rescan_deformed)
-    return EpisodeResult(config, log, world, checks)
+    return EpisodeResult(config, log, world, checks, recorder)
 
 
 def judge(

@@ -17,6 +17,7 @@ from v2f.control.checks import EpisodeChecks, grip_checks
 from v2f.control.controller import EpisodeLog, GraspController
 from v2f.control.episode import EpisodeConfig
 from v2f.control.policy import Policy
+from v2f.control.recorder import EpisodeRecorder, RecorderConfig
 from v2f.errors import InputError
 from v2f.hw.config import HardwareConfig
 from v2f.robot.gripper_2f85 import TCP_OFFSET_M, TOOL_OFFSET_M
@@ -48,9 +49,15 @@ class HwEpisodeResult:
 
 
 def run_hw_episode(
-    hw: HardwareConfig, episode: EpisodeConfig, model, metadata: dict, policy: Policy | None = None
+    hw: HardwareConfig,
+    episode: EpisodeConfig,
+    model,
+    metadata: dict,
+    policy: Policy | None = None,
+    record_to: Path | None = None,
 ) -> HwEpisodeResult:
-    """The controller on the hardware backend behind the safety layer, with `policy` (v2f by default)."""
+    """The controller on the hardware backend behind the safety layer, with `policy` (v2f by default); with
+    `record_to`, the episode's recording is written there."""
     from v2f.hw.backend import hw_robot
 
     if policy is not None and policy.oracle:
@@ -59,6 +66,9 @@ def run_hw_episode(
         policy.check_model(model)  # before any device is connected
 
     robot, monitor = hw_robot(hw, stereo_depth)
+    # No camera frames on the cell: each one costs the ZED driver a capture (and the emulator a render) in the
+    # servo loop's thread, which stalls the 8 ms stream; the perceive and re-scan frames are in the log.
+    recorder = EpisodeRecorder(robot, RecorderConfig(camera_hz=0.0)) if record_to is not None else None
     controller = GraspController(
         robot,
         model,
@@ -80,6 +90,9 @@ def run_hw_episode(
     checks = EpisodeChecks(
         log.outcome, log.reason, **grip_checks(log, episode.envelope), success=log.outcome == "placed"
     )
+    if recorder is not None:
+        meta = {"backend": "hw", "policy": log.policy, "cultivar": episode.cultivar, "hydration": episode.hydration}
+        recorder.save(record_to, meta | {"seed": episode.seed, "outcome": log.outcome, "checks": checks.to_json()})
     return HwEpisodeResult(hw, episode, log, monitor.to_json(), checks)
 
 

@@ -123,7 +123,8 @@ def oracle_force_n(truth: FruitTruth, envelope: GraspEnvelopeConfig) -> tuple[fl
     return math.sqrt(low * high), f"oracle: between {low:.3f} N (slip) and {high:.3f} N (bioyield)"
 
 
-def resolve_policy(name: str, source: str = "--policy") -> Policy:
+def resolve_policy(name: str, source: str = "--policy", also: tuple[str, ...] = ()) -> Policy:
+    """The policy called `name`; `also` lists names the caller accepts besides these (for the error message)."""
     base, marker, percentile = name.partition(":p")
     if marker and base in MODEL_POLICIES:
         low, high = LIMITS["lower_bound_percentile"]
@@ -149,4 +150,4 @@ def resolve_policy(name: str, source: str = "--policy") -> Policy:
         if not 0 < force < FORCE_RANGE_N[0]:
             raise InputError(f"{source}: {name!r}: fixed:<N> needs a force 0 < N < {FORCE_RANGE_N[0]:g} newtons")
         return Policy(name, fixed_force_n=force)
-    raise InputError(f"{source}: unknown policy {name!r}; expected one of {', '.join(NAMES)}")
+    raise InputError(f"{source}: unknown policy {name!r}; expected one of {', '.join((*NAMES, *also))}")

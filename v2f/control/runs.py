@@ -98,6 +98,8 @@ def save_run(result: EpisodeResult, model_dir: Path, out: Path, recording: bool 
     times = np.array([s.time_s for s in result.world.samples])
     states = np.stack([s.state for s in result.world.samples])
     atomic_write(out / "states.npz", lambda tmp: np.savez_compressed(tmp.open("wb"), time_s=times, state=states))
+    if result.recorder is not None:
+        result.recorder.save(out, result.recording_meta())
     if recording:
         from v2f.viz.rerun_log import write_recording
 

@@ -1,7 +1,7 @@
 """The safety layer between the controller and the hardware drivers. It fails closed.
 
-- Software clamps before every command: TCP and joint speed and acceleration, a workspace box for targets, the
-  gripper's speed and force registers. The controller's safety configuration on the UR cannot be overridden
+- Software clamps on every servo target: joint speed and acceleration and TCP speed, each named in what the arm
+  returns; a workspace box for targets; the gripper's speed and force registers. The controller's safety configuration on the UR cannot be overridden
   from the PC, so these sit below it, not instead of it.
 - Over-force from the load cell (checked at every read and every arm cycle): open the gripper, stop the arm.
 - Stale or missing data, a fault or a lost connection from any device: stop the arm, open the gripper.
@@ -22,7 +22,7 @@ import numpy as np
 from v2f.robot.faults import Abort, DeviceFault
 from v2f.robot.gripper_2f85 import POS_OPEN
 from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
-from v2f.robot.ur10e import dh_forward_kinematics
+from v2f.robot.ur10e import JOINT_COMMAND_QUANTUM_RAD, dh_forward_kinematics
 
 OPEN = int(POS_OPEN)  # the POS request that opens fully
 
@@ -156,10 +156,14 @@ class SafeArm(_Guarded):
     def __init__(self, monitor: SafetyMonitor) -> None:
         super().__init__(monitor, monitor.inner.arm)
         self.inner.monitor = monitor.cycle
+        self._sent: np.ndarray | None = None  # the last target sent, and the step that reached it
+        self._step: np.ndarray | None = None
+        self._tcp_speed = 0.0  # m/s over the last tick
 
     def connect(self) -> None:
         super().connect()
         self.monitor.latched = False
+        self._sent, self._step, self._tcp_speed = None, None, 0.0
 
     def observe(self) -> ArmState:
         state = self._guard(self.inner.observe)
@@ -167,32 +171,52 @@ class SafeArm(_Guarded):
             raise self.monitor.trip("arm", "protective stop")
         return state
 
-    def _check_target(self, what: str, position: np.ndarray) -> None:
-        self.monitor.refuse_if_latched(what)
-        lo, hi = np.asarray(self.monitor.limits.workspace_min_m), np.asarray(self.monitor.limits.workspace_max_m)
+    @property
+    def period_s(self) -> float:
+        return self.inner.period_s
+
+    def _tool_position(self, q: np.ndarray) -> np.ndarray:
+        flange = dh_forward_kinematics(q)
+        return flange[:3, 3] + flange[:3, :3] @ np.asarray(self.inner.tcp_offset_m)
+
+    def servo(self, q_target_rad: np.ndarray, dt_s: float) -> tuple[np.ndarray, tuple[str, ...]]:
+        """The target within the joint and TCP speed limits and the joint acceleration limit (each clamp named in
+        the result), refused outside the workspace, then sent."""
+        self.monitor.refuse_if_latched("servo")
+        lim = self.monitor.limits
+        previous = self._sent if self._sent is not None else self.observe().q
+        step, clamps = np.asarray(q_target_rad, float) - previous, []
+        # A target on the command grid may lie up to one quantum either way of an exact profile.
+        slack = 2 * JOINT_COMMAND_QUANTUM_RAD
+        speed = np.abs(step).max() / (lim.max_joint_speed_rad_s * dt_s + slack)
+        if speed > 1:
+            step, clamps = step / speed, [*clamps, "safety: joint speed"]
+        # Speeding up is limited, slowing down never is: stopping is always allowed.
+        last = self._step if self._step is not None else np.zeros(6)
+        allowed = np.where(np.sign(step) == np.sign(last), np.abs(last), 0.0) + lim.max_joint_accel_rad_s2 * dt_s**2
+        speed_up = float((np.abs(step) / (allowed + slack)).max())
+        if speed_up > 1:
+            step, clamps = step / speed_up, [*clamps, "safety: joint acceleration"]
+        here = self._tool_position(previous)
+        travel = np.linalg.norm(self._tool_position(previous + step) - here) / (lim.max_tcp_speed_m_s * dt_s + 1e-9)
+        if travel > 1:
+            step, clamps = step / travel, [*clamps, "safety: TCP speed"]
+        tcp_speed = np.linalg.norm(self._tool_position(previous + step) - here) / dt_s
+        speed_up = tcp_speed / (self._tcp_speed + lim.max_tcp_accel_m_s2 * dt_s + 1e-9)
+        if speed_up > 1:
+            step, clamps = step / speed_up, [*clamps, "safety: TCP acceleration"]
+        target = previous + step
+        position = self._tool_position(target)
+        lo, hi = np.asarray(lim.workspace_min_m), np.asarray(lim.workspace_max_m)
         if not (np.all(position >= lo) and np.all(position <= hi)):
-            raise self.monitor.trip("arm", f"{what} target {np.round(position, 3).tolist()} outside the workspace")
-
-    def move_joints(self, q: np.ndarray, speed_rad_s: float, accel_rad_s2: float) -> bool:
-        flange = dh_forward_kinematics(np.asarray(q, float))
-        self._check_target("moveJ", flange[:3, 3] + flange[:3, :3] @ np.asarray(self.inner.tcp_offset_m))
-        lim = self.monitor.limits
-        return self._guard(
-            lambda: self.inner.move_joints(
-                q, min(speed_rad_s, lim.max_joint_speed_rad_s), min(accel_rad_s2, lim.max_joint_accel_rad_s2)
-            )
-        )
-
-    def move_linear(self, pose: np.ndarray, speed_m_s: float, accel_m_s2: float) -> bool:
-        self._check_target("moveL", np.asarray(pose)[:3, 3])
-        lim = self.monitor.limits
-        return self._guard(
-            lambda: self.inner.move_linear(
-                pose, min(speed_m_s, lim.max_tcp_speed_m_s), min(accel_m_s2, lim.max_tcp_accel_m_s2)
-            )
-        )
+            raise self.monitor.trip("arm", f"servo target {np.round(position, 3).tolist()} outside the workspace")
+        sent, inner_clamps = self._guard(lambda: self.inner.servo(target, dt_s))
+        self._sent, self._step = sent, sent - previous
+        self._tcp_speed = float(np.linalg.norm(self._tool_position(sent) - here)) / dt_s
+        return sent, (*clamps, *inner_clamps)
 
     def stop(self) -> None:
+        self._sent, self._step, self._tcp_speed = None, None, 0.0
         # A dead link cannot be commanded; the controller's RTDE watchdog stops the arm then.
         with contextlib.suppress(DeviceFault):
             self.inner.stop()
@@ -259,8 +283,8 @@ class SafeCamera(_Guarded):
     def __init__(self, monitor: SafetyMonitor) -> None:
         super().__init__(monitor, monitor.inner.camera)
 
-    def observe(self) -> StereoImage:
-        return self._guard(self.inner.observe)
+    def observe(self, left_only: bool = False) -> StereoImage:
+        return self._guard(lambda: self.inner.observe(left_only))
 
 
 def safe_robot(robot: Robot, limits: SafetyLimits) -> tuple[Robot, SafetyMonitor]:

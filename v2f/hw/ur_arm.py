@@ -1,11 +1,12 @@
 """The UR10e through ur_rtde: the `Arm` protocol.
 
-Every move is sent asynchronously and then watched, one cycle at a time, so that nothing runs unattended: each cycle
-kicks the controller's RTDE watchdog (the program stops the arm by itself if the PC goes quiet), checks that the
-receive timestamp still advances, checks protective and emergency stop, and calls the safety monitor (over-force,
-stale devices). Between moves a background thread keeps the watchdog fed; it never kicks during a move, so a
-controller that hangs mid-move stops the arm. ur_rtde reports failure as False, never as an exception, so every
-result is checked.
+The arm is streamed one servoJ target per tick (`period_s`), and nothing runs unattended: each target kicks the
+controller's RTDE watchdog (it watches the command register; the program stops the arm by itself if the PC goes
+quiet), and each tick checks that the receive timestamp still advances, checks protective and emergency stop, and
+calls the safety monitor (over-force, stale devices). When no stream runs, a background thread keeps the watchdog
+fed. A PC that stops streaming leaves the arm
+at its last target, one tick ahead of where it was. ur_rtde reports failure as False, never as an exception, so
+every result is checked.
 
 A measured property of ur_rtde 1.6's control script: after `kickWatchdog` the script stays in its "done" state, and
 the next non-realtime command waits for "ready" until the watchdog stops the program. A realtime command
@@ -24,10 +25,13 @@ import numpy as np
 from v2f.robot.faults import DeviceFault
 from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
 from v2f.robot.interfaces import ArmState
-from v2f.robot.so3 import matrix_to_pose, pose_to_matrix
+from v2f.robot.so3 import pose_to_matrix
 
-MAX_TOOL_SPEED_M_S = 3.0  # ur_rtde's own argument limits
-MAX_JOINT_SPEED_RAD_S = 3.14
+# ur_rtde's servoJ defaults: how far ahead the controller's servo smooths the target stream, and its gain.
+SERVO_LOOKAHEAD_S = 0.1
+SERVO_GAIN = 300.0
+MAX_SERVO_TIME_S = 0.05  # after a longer pause the next target is reached in one nominal tick
+STOP_DECEL_RAD_S2 = 2.0
 # Interfaces that a ur_rtde call may still be running inside: never called again, and never freed, since freeing
 # or disconnecting one under a running call is a native use-after-free.
 _ABANDONED: list[object] = []
@@ -45,19 +49,20 @@ class URArm:
         frequency_hz: float = 500.0,
         stale_s: float = 0.1,
         watchdog_hz: float = 10.0,
-        cycle_s: float = 0.008,
+        period_s: float = 0.008,
         reconnect_attempts: int = 2,
-        move_timeout_s: float = 30.0,
     ) -> None:
         self.host, self.tcp_offset_m, self.frequency_hz = host, tcp_offset_m, frequency_hz
-        self.stale_s, self.watchdog_hz, self.cycle_s = stale_s, watchdog_hz, cycle_s
-        self.reconnect_attempts, self.move_timeout_s = reconnect_attempts, move_timeout_s
+        self.stale_s, self.watchdog_hz, self.period_s = stale_s, watchdog_hz, period_s
+        self.reconnect_attempts = reconnect_attempts
         self.monitor: Callable[[], None] | None = None  # the safety layer's per-cycle check; raises to abort
         self.control = self.receive = None
         self._kicked = False
         self._stamp = (-1.0, time.monotonic())  # (controller timestamp, when it last changed locally)
         self._lock = threading.RLock()  # one ur_rtde call at a time
-        self._moving = False
+        self._moving = False  # inside a servo call: the keepalive does not kick then
+        self._servoing = False  # a servo stream was started since the last stop
+        self._last_servo_s = -np.inf  # when the last servo target was sent (monotonic)
         self._keepalive: threading.Thread | None = None
         self._closing = threading.Event()
         self._dead = False  # a call hung on the link: nothing more is sent until a new connect()
@@ -104,7 +109,8 @@ class URArm:
                 stamp = float(self.receive.getTimestamp())
                 if stamp != self._stamp[0]:
                     self._stamp = (stamp, time.monotonic())
-                if not self._moving:
+                # A servo stream kicks the watchdog itself; a kick between its targets could hide one.
+                if not self._moving and time.monotonic() - self._last_servo_s > 0.5 / self.watchdog_hz:
                     self.control.kickWatchdog()
                     self._kicked = True
 
@@ -208,11 +214,11 @@ class URArm:
         stamp = self._fresh_timestamp()
         if self.receive.isEmergencyStopped():
             raise ArmFault("arm: emergency stop")
-        q = np.array(self.receive.getActualQ())
+        q, qd = np.array(self.receive.getActualQ()), np.array(self.receive.getActualQd())
         pose = pose_to_matrix(np.array(self.receive.getActualTCPPose()))
-        return ArmState(q, pose, stamp, protective_stop=bool(self.receive.isProtectiveStopped()))
+        return ArmState(q, qd, pose, stamp, protective_stop=bool(self.receive.isProtectiveStopped()))
 
-    # --- moves -------------------------------------------------------------------------------------------------
+    # --- servoing ----------------------------------------------------------------------------------------------
 
     def _ready(self) -> None:
         if self._kicked:
@@ -221,56 +227,38 @@ class URArm:
                 self.control.getJointTorques()
             self._kicked = False
 
-    def _watch(self, start: Callable[[], bool], what: str) -> bool:
+    def servo(self, q_target_rad: np.ndarray, dt_s: float) -> tuple[np.ndarray, tuple[str, ...]]:
+        """One servoJ target, reached over `dt_s`; then the cycle's checks (watchdog kick, fresh data, protective
+        and emergency stop, the safety monitor) and a wait to the end of the tick. If the PC stops streaming, the
+        arm holds the last target: a stalled stream stops the arm, as a hung move would not."""
+        start = time.monotonic()
+        q = [float(v) for v in q_target_rad]
         with self._lock:
             self._moving = True
             try:
-                return self._run_move(start, what)
-            except DeviceFault:
-                raise
+                self._ensure_connected()
+                # The controller interpolates to the target over `time`: the stream's actual cadence, so that a PC
+                # that falls behind its tick slows the arm down instead of moving it in bursts.
+                gap = start - self._last_servo_s
+                cadence = gap if dt_s < gap <= MAX_SERVO_TIME_S else dt_s
+                # The command register is the watchdog's: a servoJ kicks it, and a separate kick would overwrite the
+                # command before the controller's loop reads it.
+                if not self.control.servoJ(q, 0.0, 0.0, cadence, SERVO_LOOKAHEAD_S, SERVO_GAIN):
+                    raise ArmFault(f"arm: servoJ refused ({self._diagnosis()})")
+                self._servoing, self._last_servo_s = True, start
+                if self.observe().protective_stop:  # raises on stale data and e-stop
+                    raise ArmFault("arm: protective stop")
+                if self.monitor is not None:
+                    self.monitor()
             except RuntimeError as exc:  # ur_rtde itself raises when the controller vanished under a call
+                if isinstance(exc, DeviceFault):
+                    raise
                 self._dead = True
-                raise ArmFault(f"arm at {self.host}: {what}: link lost ({exc})") from None
+                raise ArmFault(f"arm at {self.host}: servoJ: link lost ({exc})") from None
             finally:
                 self._moving = False
-
-    def _run_move(self, start: Callable[[], bool], what: str) -> bool:
-        self._ensure_connected()
-        self._ready()
-        before = self.control.getAsyncOperationProgressEx().operationId()
-        if not start():
-            raise ArmFault(f"arm: {what} refused ({self._diagnosis()})")
-        deadline = time.monotonic() + self.move_timeout_s
-        while True:
-            time.sleep(self.cycle_s)
-            self._kicked = True
-            if not self.control.kickWatchdog():
-                self.stop()
-                raise ArmFault(f"arm: {what}: watchdog kick failed ({self._diagnosis()})")
-            state = self.observe()  # raises on stale data and e-stop
-            if state.protective_stop:
-                raise ArmFault(f"arm: {what}: protective stop")
-            if self.monitor is not None:
-                self.monitor()
-            status = self.control.getAsyncOperationProgressEx()
-            if status.operationId() != before and not status.isAsyncOperationRunning():
-                break
-            if not self.control.isProgramRunning():
-                raise ArmFault(f"arm: {what}: control program stopped ({self._diagnosis()})")
-            if time.monotonic() > deadline:
-                self.stop()
-                raise ArmFault(f"arm: {what} did not finish within {self.move_timeout_s:.0f} s")
-        self._ready()
-        return True
-
-    def move_joints(self, q: np.ndarray, speed_rad_s: float, accel_rad_s2: float) -> bool:
-        speed = min(speed_rad_s, MAX_JOINT_SPEED_RAD_S)
-        return self._watch(lambda: self.control.moveJ([float(v) for v in q], speed, accel_rad_s2, True), "moveJ")
-
-    def move_linear(self, pose: np.ndarray, speed_m_s: float, accel_m_s2: float) -> bool:
-        target = [float(v) for v in matrix_to_pose(np.asarray(pose, float))]
-        speed = min(speed_m_s, MAX_TOOL_SPEED_M_S)
-        return self._watch(lambda: self.control.moveL(target, speed, accel_m_s2, True), "moveL")
+        time.sleep(max(0.0, start + dt_s - time.monotonic()))
+        return np.asarray(q), ()
 
     def stop(self) -> bool:
         """Decelerate now, if the link is live (fresh data, connected); False when no stop could be sent: the
@@ -279,4 +267,8 @@ class URArm:
             if not self._link_alive():
                 return False
             self._ready()
-            return self._bounded(lambda: self.control.stopL(2.0), "stopL")
+            servoing, self._servoing = self._servoing, False
+            if servoing and not self._bounded(lambda: self.control.servoStop(STOP_DECEL_RAD_S2), "servoStop"):
+                return False
+            self._ready()
+            return self._bounded(lambda: self.control.stopJ(STOP_DECEL_RAD_S2), "stopJ")

@@ -236,9 +236,9 @@ class ZedCamera:
             self.sdk[1].close()
             self.sdk = None
 
-    def observe(self) -> StereoImage:
+    def observe(self, left_only: bool = False) -> StereoImage:
         if self.sdk is not None:
-            return self._observe_sdk()
+            return self._observe_sdk(left_only)
         import cv2
 
         if self.capture is None:
@@ -262,10 +262,12 @@ class ZedCamera:
             cv2.cvtColor(cv2.remap(half, mx, my, cv2.INTER_LINEAR), cv2.COLOR_BGR2RGB)
             for half, (mx, my) in zip((frame[:, :width], frame[:, width:]), self.maps, strict=True)
         )
+        if left_only:
+            return StereoImage(left, None, None, self.intrinsics, time.monotonic())
         depth = self.depth_from_pair(left, right, self.intrinsics, self.max_disparity)
         return StereoImage(left, right, depth, self.intrinsics, time.monotonic())
 
-    def _observe_sdk(self) -> StereoImage:
+    def _observe_sdk(self, left_only: bool) -> StereoImage:
         sl, camera = self.sdk
         if camera.grab() != sl.ERROR_CODE.SUCCESS:
             raise CameraFault("camera: ZED SDK grab failed")
@@ -274,6 +276,8 @@ class ZedCamera:
             mat = sl.Mat()
             camera.retrieve_image(mat, view)
             images.append(np.ascontiguousarray(mat.get_data()[:, :, 2::-1]))  # BGRA -> RGB
+        if left_only:
+            return StereoImage(images[0], None, None, self.intrinsics, time.monotonic())
         depth = sl.Mat()
         camera.retrieve_measure(depth, sl.MEASURE.DEPTH)
         return StereoImage(images[0], images[1], depth.get_data().astype(np.float32), self.intrinsics, time.monotonic())

@@ -14,10 +14,8 @@ import mujoco
 import numpy as np
 
 from v2f.robot.camera import Intrinsics
-from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
 from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
-from v2f.robot.planner import joint_trajectory, linear_trajectory
-from v2f.robot.ur10e import CONTROL_PERIOD_S, dh_forward_kinematics, quantize_joint_command, solve_ik
+from v2f.robot.ur10e import CONTROL_PERIOD_S, quantize_joint_command
 from v2f.sim.gripper import RobotiqFirmware
 from v2f.sim.render import StereoRenderer, camera_intrinsics
 from v2f.sim.scene import CAMERAS, Twin, pad_contacts
@@ -38,6 +36,31 @@ class Sample:
     state: np.ndarray  # mj_getState, full physics
 
 
+class ArmServos:
+    """The twin arm's position servos: the one place that writes the arm's controls, for the sim backend and the
+    dm_env task alike. Targets go in on the command grid (`quantize_joint_command`), so that the last bits of
+    whatever computed them never reach the physics."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, ids) -> None:
+        self.data = data
+        # The arm's joints and servos are contiguous: slices are cheaper than index lists in the control loop.
+        self.qpos = slice(ids.arm_qpos[0], ids.arm_qpos[-1] + 1)
+        self.dofs = slice(ids.arm_dofs[0], ids.arm_dofs[-1] + 1)
+        self.ctrl = slice(ids.arm_actuators[0], ids.arm_actuators[-1] + 1)
+        if (
+            list(range(model.nq)[self.qpos]) != ids.arm_qpos
+            or list(range(model.nv)[self.dofs]) != ids.arm_dofs
+            or list(range(model.nu)[self.ctrl]) != ids.arm_actuators
+        ):
+            raise RuntimeError("the scene's arm joints or servos are not contiguous")
+
+    def command(self, q_rad: np.ndarray) -> np.ndarray:
+        """Set the servo targets; returns the targets applied (on the command grid)."""
+        q = quantize_joint_command(q_rad)
+        self.data.ctrl[self.ctrl] = q
+        return q
+
+
 @dataclass
 class SimWorld:
     twin: Twin
@@ -49,19 +72,12 @@ class SimWorld:
     def __post_init__(self) -> None:
         self.model, self.data, self.ids = self.twin.model, self.twin.data, self.twin.ids
         self.firmware = RobotiqFirmware(self.model, self.data)
-        self.rng = np.random.default_rng(np.random.SeedSequence(entropy=self.seed, spawn_key=(7,)))
         self.base = np.asarray(self.twin.config.robot_base_m, float)
         self._chunk = self.firmware.chunk
         # Record on control-period boundaries, at (about) record_hz.
         self._record_every = self._chunk * max(1, round(1.0 / (self.record_hz * CONTROL_PERIOD_S)))
-        # The arm's joints and servos are contiguous: slices are cheaper than index lists in the control loop.
-        self.arm_qpos = slice(self.ids.arm_qpos[0], self.ids.arm_qpos[-1] + 1)
-        self.arm_ctrl = slice(self.ids.arm_actuators[0], self.ids.arm_actuators[-1] + 1)
-        if (
-            list(range(self.model.nq)[self.arm_qpos]) != self.ids.arm_qpos
-            or list(range(self.model.nu)[self.arm_ctrl]) != self.ids.arm_actuators
-        ):
-            raise RuntimeError("the scene's arm joints or servos are not contiguous")
+        self.servos = ArmServos(self.model, self.data, self.ids)
+        self.arm_qpos, self.arm_dofs = self.servos.qpos, self.servos.dofs
         self._state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         self._state_size = mujoco.mj_stateSize(self.model, self._state_spec)
         self.record()
@@ -81,13 +97,6 @@ class SimWorld:
 
     def advance(self, seconds: float) -> None:
         self.step(max(1, round(seconds / self.model.opt.timestep)))
-
-    def command_arm(self, q: np.ndarray) -> np.ndarray:
-        """Set the arm's servo targets (rounded to the command grid); the one place the arm's controls are written.
-        Returns the targets applied."""
-        q = quantize_joint_command(q)
-        self.data.ctrl[self.arm_ctrl] = q
-        return q
 
     # --- measurements --------------------------------------------------------------------------------------------
 
@@ -140,15 +149,13 @@ class SimClock:
 
 
 class SimArm:
-    """Blocking moves like ur_rtde's moveJ / moveL: servo targets every control period, then a settle."""
+    """The arm's servos, one target per control period (like ur_rtde's servoJ)."""
 
-    settle_tolerance_rad = 2e-3
-    settle_timeout_s = 1.0
+    period_s = CONTROL_PERIOD_S
 
     def __init__(self, world: SimWorld) -> None:
         self.world = world
         self.connected = False
-        self._target = world.data.qpos[world.ids.arm_qpos].copy()
 
     def connect(self) -> None:
         self.connected = True
@@ -160,52 +167,16 @@ class SimArm:
         w = self.world
         pose = w.tcp_world()
         pose[:3, 3] -= w.base
-        return ArmState(w.data.qpos[w.ids.arm_qpos].copy(), pose, float(w.data.time))
+        return ArmState(w.data.qpos[w.arm_qpos].copy(), w.data.qvel[w.arm_dofs].copy(), pose, float(w.data.time))
 
-    def _servo_to(self, q: np.ndarray) -> None:
-        w = self.world
-        self._target = w.command_arm(q)
-        w.step(w._chunk)
-
-    def _settle(self) -> bool:
-        w = self.world
-        waited = 0.0
-        while waited < self.settle_timeout_s:
-            error = np.abs(w.data.qpos[w.arm_qpos] - self._target).max()
-            if error < self.settle_tolerance_rad and np.abs(w.data.qvel[w.ids.arm_dofs]).max() < 0.01:
-                return True
-            w.step(w._chunk)
-            waited += CONTROL_PERIOD_S
-        return False
-
-    def move_joints(self, q: np.ndarray, speed_rad_s: float, accel_rad_s2: float) -> bool:
-        for target in joint_trajectory(self._target.copy(), q, speed_rad_s, accel_rad_s2, CONTROL_PERIOD_S):
-            self._servo_to(target)
-        return self._settle()
-
-    def move_linear(self, pose: np.ndarray, speed_m_s: float, accel_m_s2: float) -> bool:
-        """Straight TCP line (orientation interpolated on the geodesic); False when a waypoint has no IK."""
-        start = dh_forward_kinematics(self._target)
-        start[:3, 3] += start[:3, :3] @ np.array(TOOL_OFFSET_M)
-        try:
-            targets = linear_trajectory(
-                self._target.copy(),
-                start,
-                pose,
-                speed_m_s,
-                accel_m_s2,
-                CONTROL_PERIOD_S,
-                lambda waypoint, seed: solve_ik(waypoint, seed, tool_offset_m=TOOL_OFFSET_M, max_iterations=50),
-            )
-        except ValueError:
-            return False
-        for target in targets:
-            self._servo_to(target)
-        return self._settle()
+    def servo(self, q_target_rad: np.ndarray, dt_s: float) -> tuple[np.ndarray, tuple[str, ...]]:
+        sent = self.world.servos.command(q_target_rad)
+        self.world.advance(dt_s)
+        return sent, ()
 
     def stop(self) -> None:
         w = self.world
-        self._target = w.command_arm(w.data.qpos[w.arm_qpos])
+        w.servos.command(w.data.qpos[w.arm_qpos])
 
 
 class SimGripper:
@@ -230,11 +201,16 @@ class SimGripper:
 
 
 class SimLoadCell:
-    """The left pad's load cell with the lab's noise (seeded), tare like the real amplifier."""
+    """The left pad's load cell with the lab's noise, tare like the real amplifier. The amplifier samples once per
+    control period; a reading is the latest sample, its noise a function of the world's seed and the sample's index
+    alone. So reading it more often (a recorder beside the controller) changes nothing the controller sees."""
+
+    sample_period_s = CONTROL_PERIOD_S
 
     def __init__(self, world: SimWorld) -> None:
         self.world = world
         self.offset = 0.0
+        self._key = np.random.SeedSequence(entropy=world.seed, spawn_key=(7,)).generate_state(2, np.uint64)
 
     def connect(self) -> None:
         pass
@@ -246,18 +222,23 @@ class SimLoadCell:
         self.offset = self.world.load_cell_true_n()
 
     def observe(self) -> ForceReading:
-        noise = self.world.rng.normal(0.0, self.world.load_cell_noise_n)
+        sample = int(round(self.world.data.time / self.sample_period_s, 6))  # the sample taken at or before now
+        noise = np.random.Generator(np.random.Philox(key=self._key, counter=sample)).normal(
+            0.0, self.world.load_cell_noise_n
+        )
         return ForceReading(self.world.load_cell_true_n() - self.offset + noise, float(self.world.data.time))
 
 
 class SimCamera:
-    def __init__(self, world: SimWorld) -> None:
-        self.world = world
+    """The ZED-like pair over a twin's current state: rendered RGB for both eyes, metric depth for the left."""
+
+    def __init__(self, twin: Twin) -> None:
+        self.twin = twin
         self.renderer = None
 
     def connect(self) -> None:
         if self.renderer is None:
-            self.renderer = StereoRenderer(self.world.twin)
+            self.renderer = StereoRenderer(self.twin)
 
     def disconnect(self) -> None:
         if self.renderer is not None:
@@ -265,20 +246,19 @@ class SimCamera:
             self.renderer = None
 
     def intrinsics(self) -> Intrinsics:
-        data = camera_intrinsics(self.world.twin)
+        data = camera_intrinsics(self.twin)
         pose = np.asarray(data["extrinsics"][CAMERAS[0]]["camera_to_world"])
-        pose[:3, 3] -= self.world.base
+        pose[:3, 3] -= np.asarray(self.twin.config.robot_base_m, float)
         return Intrinsics(
             data["fx"], data["fy"], data["cx"], data["cy"], data["width"], data["height"], data["baseline_m"], pose
         )
 
-    def observe(self) -> StereoImage:
+    def observe(self, left_only: bool = False) -> StereoImage:
         self.connect()
         r = self.renderer
-        return StereoImage(
-            r.rgb(CAMERAS[0]), r.rgb(CAMERAS[1]), r.depth(CAMERAS[0]), self.intrinsics(), float(self.world.data.time)
-        )
+        right, depth = (None, None) if left_only else (r.rgb(CAMERAS[1]), r.depth(CAMERAS[0]))
+        return StereoImage(r.rgb(CAMERAS[0]), right, depth, self.intrinsics(), float(self.twin.data.time))
 
 
 def sim_robot(world: SimWorld) -> Robot:
-    return Robot(SimArm(world), SimGripper(world), SimLoadCell(world), SimCamera(world), SimClock(world))
+    return Robot(SimArm(world), SimGripper(world), SimLoadCell(world), SimCamera(world.twin), SimClock(world))

@@ -2,9 +2,10 @@
 
 Kept apart as in dm_control's suite: `GraspPhysics` is the twin's physics with its readings and the 2F-85's own
 firmware (run once per 2 ms control period, like the device's loop); `DamageAwareGrasp` draws a fruit per episode,
-turns actions into UR10e servo targets and a POS request, and scores lifting the date off the pick stand without
-crushing it; `load` assembles the `control.Environment`. `ScriptedGrasp` is a reference policy (IK to the fruit,
-close to a given force, lift) for baselines and demonstrations.
+turns actions into step commands (`v2f.robot.command`) that the sim backend's servos and the gripper firmware
+execute, and scores lifting the date off the pick stand without crushing it; `load` assembles the
+`control.Environment`. Policies for it live in `v2f.control` (the scripted reference grasp in
+`v2f.control.scripted`).
 
 Actions are 7 numbers in [-1, 1]: six joint speeds (scaled by `max_joint_speed_rad_s`, integrated into the servo
 targets like speedJ) and the POS request, -1 open to +1 closed. The reward lies in [0, 1]; an episode ends early,
@@ -26,9 +27,10 @@ from v2f.errors import InputError
 from v2f.lab.priors import CULTIVARS, HYDRATION_STATES, check_group
 from v2f.lab.sampling import material_of
 from v2f.physics.fruit import FruitBody
-from v2f.robot.grasp import side_grasp_pose
-from v2f.robot.gripper_2f85 import POS_CLOSED, POS_OPEN, TOOL_OFFSET_M, pos_of_width
-from v2f.robot.ur10e import CONTROL_PERIOD_S, dh_forward_kinematics, quantize_joint_command, solve_ik
+from v2f.robot.command import GripperRequest, JointLimits, StepCommand, limit_step
+from v2f.robot.gripper_2f85 import POS_CLOSED, POS_OPEN
+from v2f.robot.ur10e import CONTROL_PERIOD_S
+from v2f.sim.backend import ArmServos
 from v2f.sim.config import SceneConfig
 from v2f.sim.contact import LAB_RATE_M_S
 from v2f.sim.gripper import RobotiqFirmware
@@ -42,6 +44,7 @@ from dm_control.utils import rewards
 from dm_env import specs
 
 ARM_JOINTS = 6
+JOINT_LIMITS = JointLimits()  # the cell's, as `Robot.send_action` applies them
 TOUCH_FORCE_N = 0.02  # a pad whose normal force exceeds this holds the fruit
 FALLEN_M = 0.02  # the fruit this far below its rest height has left the stand
 # Finite bounds of each observation (SI), wide enough for anything the cell can show; a reading beyond them (a joint
@@ -104,6 +107,7 @@ class GraspPhysics(mujoco.Physics):
         self.ids = SceneIds(self.model.ptr)
         self.firmware = RobotiqFirmware(self.model.ptr, self.data.ptr)
         self.firmware.activate()
+        self.servos = ArmServos(self.model.ptr, self.data.ptr, self.ids)
         self.base = np.asarray(scene.robot_base_m, float)
 
     def step(self, nstep: int = 1) -> None:
@@ -161,6 +165,7 @@ class DamageAwareGrasp(base.Task):
         super().__init__(random=random)
         self.config, self.scene = config, scene
         self.fruit: EpisodeFruit | None = None
+        self.twin: Twin | None = None
 
     @property
     def _random(self) -> np.random.RandomState:
@@ -184,7 +189,9 @@ class DamageAwareGrasp(base.Task):
         return make_twin(self.scene, cultivar, hydration, seed, yaw_jitter_rad=self.config.yaw_jitter_rad)
 
     def load_twin(self, physics: GraspPhysics, twin: Twin) -> None:
-        """Put `twin`'s fruit, calibrated contact and settled state into `physics`."""
+        """Put `twin`'s fruit, calibrated contact and settled state into `physics`. The twin is kept as the
+        episode's start (`self.twin`): rendering it shows what the camera sees at the first step."""
+        self.twin = twin
         physics.reload_from_xml_string(twin.spec.to_xml(), twin.assets)
         # The XML keeps six significant digits; the calibrated contact goes in exactly.
         physics.model.pair_solref[:] = twin.model.pair_solref
@@ -214,7 +221,8 @@ class DamageAwareGrasp(base.Task):
             name: (np.array([low]), np.array([high])) for name, (low, high) in OBSERVATION_BOUNDS.items()
         }
         self._servo_target = physics.arm_qpos()
-        self._pos_request = -1
+        self._request: GripperRequest | None = None
+        self.clamps: tuple[str, ...] = ()  # what limited the last action's joint targets
         self._tare_n = physics.load_cell_n()
 
     def initialize_episode(self, physics: GraspPhysics) -> None:
@@ -226,17 +234,25 @@ class DamageAwareGrasp(base.Task):
     def action_spec(self, physics: GraspPhysics) -> specs.BoundedArray:
         return specs.BoundedArray((ARM_JOINTS + 1,), np.float64, -1.0, 1.0, name="joint_speeds_then_gripper")
 
-    def before_step(self, action, physics: GraspPhysics) -> None:
+    def command(self, action) -> StepCommand:
+        """The step command an action stands for: joint speeds (speedJ-like) and the POS request."""
         action = np.clip(np.asarray(action, float), -1.0, 1.0)
-        step = action[:ARM_JOINTS] * self.config.max_joint_speed_rad_s * self.config.control_timestep_s
-        # Servo targets stay near the arm (a blocked arm does not wind up a huge correction).
-        q = physics.arm_qpos()
-        self._servo_target = quantize_joint_command(np.clip(self._servo_target + step, q - 0.1, q + 0.1))
-        physics.data.ctrl[physics.ids.arm_actuators] = self._servo_target
         pos = round(POS_OPEN + (action[ARM_JOINTS] + 1.0) / 2.0 * (POS_CLOSED - POS_OPEN))
-        if pos != self._pos_request:  # a new request resets OBJ on the device: send only changes
-            physics.firmware.request(pos, self.config.gripper_speed, self.config.gripper_force)
-            self._pos_request = pos
+        return StepCommand(
+            action[:ARM_JOINTS] * self.config.max_joint_speed_rad_s,
+            "velocity",
+            GripperRequest(int(pos), self.config.gripper_speed, self.config.gripper_force),
+            self.config.control_timestep_s,
+        )
+
+    def before_step(self, action, physics: GraspPhysics) -> None:
+        """Act through the sim backend's servos under the same limits as `Robot.send_action`."""
+        command = self.command(action)
+        target, self.clamps = limit_step(command, self._servo_target, physics.arm_qpos(), JOINT_LIMITS)
+        self._servo_target = physics.servos.command(target)
+        if command.gripper != self._request:  # a new request resets OBJ on the device: send only changes
+            physics.firmware.request(command.gripper.position, command.gripper.speed, command.gripper.force)
+            self._request = command.gripper
 
     # --- observing and scoring -----------------------------------------------------------------------------------
 
@@ -332,82 +348,3 @@ def load(task: GraspTaskConfig | None = None, scene: SceneConfig | None = None, 
 def gripper_action(pos: float) -> float:
     """The action value that requests POS `pos`."""
     return float(np.clip(2.0 * (pos - POS_OPEN) / (POS_CLOSED - POS_OPEN) - 1.0, -1.0, 1.0))
-
-
-class ScriptedGrasp:
-    """Reference policy from the observation alone: IK waypoints to a side grasp (the controller's approach along
-    the fruit's length), close one POS count at a time until the load cell reads `hold_force_n`, lift by `lift_m`,
-    then hold."""
-
-    def __init__(
-        self,
-        config: GraspTaskConfig,
-        hold_force_n: float,
-        lift_m: float = 0.04,
-        gain_per_s: float = 8.0,
-        steps_per_count: int = 2,
-    ) -> None:
-        self.config, self.hold_force_n, self.lift_m = config, hold_force_n, lift_m
-        self.gain, self.steps_per_count = gain_per_s, steps_per_count
-        self.phase = "plan"
-        self.pos = POS_OPEN
-        self._ticks = 0
-
-    def _plan(self, obs) -> None:
-        q = obs["arm_qpos"]
-        flange = dh_forward_kinematics(q)
-        tcp_rot, tcp_pos = flange[:3, :3], flange[:3, 3] + flange[:3, :3] @ np.asarray(TOOL_OFFSET_M)
-        centre = tcp_pos + tcp_rot @ obs["tcp_to_date"]
-        w, x, y, z = obs["date_quat"]
-        length_axis = np.array([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 0.0])  # the body's x axis, level
-        pose = side_grasp_pose(centre, length_axis)
-        pre = centre - 0.08 * pose[:3, 2]
-
-        def joints(points) -> list[np.ndarray]:
-            nonlocal q
-            path = []
-            for point in points:
-                pose[:3, 3] = point
-                q = solve_ik(pose, q, tool_offset_m=TOOL_OFFSET_M)
-                path.append(q)
-            return path
-
-        # Above the pre-grasp, down to it, then 5 mm steps along the approach: a straight line for the pads.
-        up = np.array([0.0, 0.0, 1.0])
-        self.reach = joints([pre + 0.05 * up, *np.linspace(pre, centre, 17)])
-        self.lift = joints([centre + h * up for h in np.linspace(0.005, self.lift_m, 8)])
-        self.close_from = float(np.floor(pos_of_width(obs["fruit_size_m"][0] + 0.004)))
-
-    def _follow(self, path: list[np.ndarray], q: np.ndarray) -> np.ndarray:
-        """Joint speeds towards the path's first waypoint; the waypoint is dropped once reached."""
-        tolerance = 1e-3 if len(path) == 1 else 5e-3
-        if path and np.abs(path[0] - q).max() < tolerance:
-            path.pop(0)
-        if not path:
-            return np.zeros(ARM_JOINTS)
-        vmax = self.config.max_joint_speed_rad_s
-        return np.clip(self.gain * (path[0] - q), -vmax, vmax) / vmax
-
-    def __call__(self, timestep) -> np.ndarray:
-        obs = timestep.observation
-        if self.phase == "plan":
-            self._plan(obs)
-            self.phase = "reach"
-        q, speeds = obs["arm_qpos"], np.zeros(ARM_JOINTS)
-        if self.phase == "reach":
-            speeds = self._follow(self.reach, q)
-            if not self.reach:
-                self.phase = "close"
-        elif self.phase == "close":
-            self._ticks += 1
-            if obs["load_cell_n"][0] >= self.hold_force_n:
-                self.phase = "lift"
-            elif self.pos < self.close_from:
-                self.pos = self.close_from
-            elif self._ticks % self.steps_per_count == 0:
-                self.pos += 1
-        elif self.phase == "lift":
-            speeds = self._follow(self.lift, q)
-            if not self.lift:
-                self.phase = "hold"
-        return np.append(speeds, gripper_action(self.pos))

@@ -162,6 +162,7 @@ class Motion:
     trajectory: np.ndarray  # (n, 6) joint targets, one per control period
     blocking: bool  # the program's main loop waits for it
     index: int = 0
+    servo: bool = False  # a servoJ target: no async operation to report
 
 
 @dataclass
@@ -241,7 +242,7 @@ class ControlProgram:
             blocking = m.blocking
             if finished:
                 self.motion = None
-                if not blocking:
+                if not blocking and not m.servo:
                     self._async_finished()
             self._command_q(q_target)
             if blocking:
@@ -285,7 +286,7 @@ class ControlProgram:
             self._out_int(0, DONE)
 
     def _stop_motion(self, decel: float) -> None:
-        if self.motion is not None and not self.motion.blocking:
+        if self.motion is not None and not self.motion.blocking and not self.motion.servo:
             self._async_finished()
         self.motion = None
         if np.abs(self.s.qd).max() > 1e-9:
@@ -308,6 +309,12 @@ class ControlProgram:
                 self._stop_async()
                 trajectory = linear_trajectory(s.q, target, s.tcp_offset, speed, accel, CONTROL_PERIOD_S)
                 self._start(trajectory, asynchronous)
+                return True
+            if cmd == 11:  # servoj: reach the target in `time` (one command period), then hold it
+                q, ticks = self._vector(0), max(1, round(self._in_double(8) / CONTROL_PERIOD_S))
+                self._stop_async()
+                path = s.q + (np.arange(1, ticks + 1) / ticks)[:, None] * (q - s.q)
+                self.motion = Motion(path, blocking=False, servo=True)
                 return True
             if cmd in (33, 34, 15, 16):  # stopl, stopj, speed_stop, servo_stop
                 self._stop_async()
@@ -357,8 +364,9 @@ class ControlProgram:
 
     def _stop_async(self) -> None:
         if self.motion is not None and not self.motion.blocking:
-            self.motion = None
-            self._async_finished()
+            servo, self.motion = self.motion.servo, None
+            if not servo:
+                self._async_finished()
 
 
 class URController:
@@ -439,9 +447,10 @@ class URController:
                 s.runtime_state = RUNTIME_STOPPED if s.safety_bits == SAFETY_NORMAL else RUNTIME_PAUSED
             elif self._coast_motion is not None:  # a stopped program's arm decelerates to rest
                 m = self._coast_motion
-                s.qd = (m.trajectory[m.index] - s.q) / CONTROL_PERIOD_S
-                s.q = m.trajectory[m.index]
-                m.index += 1
+                if m.index < len(m.trajectory):  # a motion may have ended in its settle ticks, past its last target
+                    s.qd = (m.trajectory[m.index] - s.q) / CONTROL_PERIOD_S
+                    s.q = m.trajectory[m.index]
+                    m.index += 1
                 if m.index >= len(m.trajectory):
                     self._coast_motion, s.qd = None, np.zeros(6)
             if self.program is None and self._coast_motion is None:

@@ -100,7 +100,7 @@ class Workcell:
         self.socket = RobotiqSocketEmulator(self.gripper, port=gripper_port, host=host)
         self.modbus = RobotiqModbusEmulator(self.gripper)
         self.loadcell = LoadCellEmulator(loadcell_rate_hz)
-        self.camera = SimCamera(w)
+        self.camera = SimCamera(w.twin)
         self._frames: Queue = Queue()
         self._camera_server = ThreadingHTTPServer((host, camera_port), self._camera_handler())
         self._camera_server.daemon_threads = True
@@ -145,7 +145,7 @@ class Workcell:
 
     def _drive(self, q: np.ndarray) -> np.ndarray:
         w = self.world
-        w.command_arm(q)
+        w.servos.command(q)
         return w.data.qpos[w.arm_qpos].copy()
 
     def _dashboard(self, command: str) -> str | None:

@@ -1,0 +1,77 @@
+"""The controller's arm motions on any backend: planned as joint targets at the arm's own tick (`v2f.robot.planner`),
+sent one tick at a time through `Robot.send_action`, then held until the arm has settled.
+
+The same plan runs on the twin (a 2 ms tick) and on the UR10e (servoJ at the driver's tick), so that a motion
+differs between them only by what the servos do with it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from v2f.robot.command import StepCommand
+from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
+from v2f.robot.interfaces import Robot
+from v2f.robot.planner import joint_trajectory, linear_trajectory
+from v2f.robot.ur10e import dh_forward_kinematics, solve_ik
+
+SETTLE_TOLERANCE_RAD = 2e-3
+SETTLE_SPEED_RAD_S = 0.01
+SETTLE_TIMEOUT_S = 1.0  # without coming SETTLE_PROGRESS_RAD closer
+SETTLE_PROGRESS_RAD = 1e-4
+
+
+def _start(robot: Robot) -> np.ndarray:
+    """Where a new plan starts: the last target sent, or the arm's position before any."""
+    return robot.arm.observe().q if robot.last_target is None else robot.last_target.copy()
+
+
+def follow(robot: Robot, targets: np.ndarray) -> None:
+    for q in targets:
+        robot.send_action(StepCommand(q, dt_s=robot.arm.period_s))
+
+
+def settle(robot: Robot, goal: np.ndarray) -> bool:
+    """Hold `goal` until the joints are within tolerance of it and at rest; False once they have come no closer for
+    the settle timeout. (A safety layer that slows the stream leaves the arm behind the plan: it catches up here.)"""
+    hold, stalled, closest = StepCommand(goal, dt_s=robot.arm.period_s), 0.0, np.inf
+    while True:
+        state = robot.arm.observe()
+        error = float(np.abs(state.q - goal).max())
+        if error < SETTLE_TOLERANCE_RAD and np.abs(state.qd).max() < SETTLE_SPEED_RAD_S:
+            return True
+        if error < closest - SETTLE_PROGRESS_RAD:
+            closest, stalled = error, 0.0
+        elif stalled >= SETTLE_TIMEOUT_S:
+            return False
+        robot.send_action(hold)
+        stalled += hold.dt_s
+
+
+def move_joints(robot: Robot, q: np.ndarray, speed_rad_s: float, accel_rad_s2: float) -> bool:
+    """A joint move (movej): all joints start and stop together on a trapezoid; False if it does not settle."""
+    goal = np.asarray(q, float)
+    follow(robot, joint_trajectory(_start(robot), goal, speed_rad_s, accel_rad_s2, robot.arm.period_s))
+    return settle(robot, goal)
+
+
+def move_linear(robot: Robot, pose: np.ndarray, speed_m_s: float, accel_m_s2: float) -> bool:
+    """A straight TCP line to `pose` (movel; the orientation on the geodesic); False when a waypoint has no IK or
+    the arm does not settle."""
+    q0 = _start(robot)
+    start = dh_forward_kinematics(q0)
+    start[:3, 3] += start[:3, :3] @ np.array(TOOL_OFFSET_M)
+    try:
+        targets = linear_trajectory(
+            q0,
+            start,
+            pose,
+            speed_m_s,
+            accel_m_s2,
+            robot.arm.period_s,
+            lambda waypoint, seed: solve_ik(waypoint, seed, tool_offset_m=TOOL_OFFSET_M, max_iterations=50),
+        )
+    except ValueError:
+        return False
+    follow(robot, targets)
+    return settle(robot, targets[-1])

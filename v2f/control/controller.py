@@ -174,8 +174,8 @@ class GraspController:
 
     def _open(self, width_m: float) -> None:
         robot = self.robot
+        deadline = robot.clock.now() + 2.0
         self._grip(int(np.floor(pos_of_width(width_m))), 255, 0.02)
-        deadline = robot.clock.now() + 2.0 - 0.02
         while robot.gripper.observe().object_status != OBJ_AT_TARGET and robot.clock.now() < deadline:
             robot.wait(0.02)
 

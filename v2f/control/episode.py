@@ -55,17 +55,7 @@ class EpisodeResult:
     recorder: EpisodeRecorder | None = None
 
     def recording_meta(self) -> dict:
-        """What a recording of this episode says about it (recording.json's "episode")."""
-        c = self.config
-        return {
-            "backend": "sim",
-            "policy": self.log.policy,
-            "cultivar": c.cultivar,
-            "hydration": c.hydration,
-            "seed": c.seed,
-            "outcome": self.log.outcome,
-            "checks": self.checks.to_json(),
-        }
+        return recording_meta("sim", self.config, self.log, self.checks)
 
     def table_row(self) -> dict:
         c, s = self.checks, self.log.setpoint
@@ -88,6 +78,19 @@ class EpisodeResult:
             "checks": self.checks.to_json(),
             "table_row": self.table_row(),
         }
+
+
+def recording_meta(backend: str, config: EpisodeConfig, log: EpisodeLog, checks: EpisodeChecks) -> dict:
+    """What a recording of an episode says about it (recording.json's "episode"), on either backend."""
+    return {
+        "backend": backend,
+        "policy": log.policy,
+        "cultivar": config.cultivar,
+        "hydration": config.hydration,
+        "seed": config.seed,
+        "outcome": log.outcome,
+        "checks": checks.to_json(),
+    }
 
 
 def _phase_window(log: EpisodeLog, world: SimWorld, start: str, end: str):

@@ -15,7 +15,7 @@ import numpy as np
 
 from v2f.control.checks import EpisodeChecks, grip_checks
 from v2f.control.controller import EpisodeLog, GraspController
-from v2f.control.episode import EpisodeConfig
+from v2f.control.episode import EpisodeConfig, recording_meta
 from v2f.control.policy import Policy
 from v2f.control.recorder import EpisodeRecorder, RecorderConfig
 from v2f.errors import InputError
@@ -91,8 +91,7 @@ def run_hw_episode(
         log.outcome, log.reason, **grip_checks(log, episode.envelope), success=log.outcome == "placed"
     )
     if recorder is not None:
-        meta = {"backend": "hw", "policy": log.policy, "cultivar": episode.cultivar, "hydration": episode.hydration}
-        recorder.save(record_to, meta | {"seed": episode.seed, "outcome": log.outcome, "checks": checks.to_json()})
+        recorder.save(record_to, recording_meta("hw", episode, log, checks))
     return HwEpisodeResult(hw, episode, log, monitor.to_json(), checks)
 
 

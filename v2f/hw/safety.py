@@ -1,8 +1,8 @@
 """The safety layer between the controller and the hardware drivers. It fails closed.
 
-- Software clamps on every servo target: joint speed and acceleration and TCP speed, each named in what the arm
-  returns; a workspace box for targets; the gripper's speed and force registers. The controller's safety configuration on the UR cannot be overridden
-  from the PC, so these sit below it, not instead of it.
+- Software clamps on every servo target: joint and TCP speed and acceleration, each named in what the arm returns;
+  a workspace box for targets; the gripper's speed and force registers. The controller's safety configuration on
+  the UR cannot be overridden from the PC, so these sit below it, not instead of it.
 - Over-force from the load cell (checked at every read and every arm cycle): open the gripper, stop the arm.
 - Stale or missing data, a fault or a lost connection from any device: stop the arm, open the gripper.
 - After a trip the layer is latched: only stopping and opening are passed on until a new `connect()`.
@@ -22,9 +22,10 @@ import numpy as np
 from v2f.robot.faults import Abort, DeviceFault
 from v2f.robot.gripper_2f85 import POS_OPEN
 from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
-from v2f.robot.ur10e import JOINT_COMMAND_QUANTUM_RAD, dh_forward_kinematics
+from v2f.robot.ur10e import dh_forward_kinematics
 
 OPEN = int(POS_OPEN)  # the POS request that opens fully
+SLACK_RAD = 1e-9  # rounding: a profile planned exactly at a limit is not clamped
 
 
 @dataclass(frozen=True)
@@ -180,31 +181,34 @@ class SafeArm(_Guarded):
         return flange[:3, 3] + flange[:3, :3] @ np.asarray(self.inner.tcp_offset_m)
 
     def servo(self, q_target_rad: np.ndarray, dt_s: float) -> tuple[np.ndarray, tuple[str, ...]]:
-        """The target within the joint and TCP speed limits and the joint acceleration limit (each clamp named in
-        the result), refused outside the workspace, then sent."""
+        """The target within the joint speed and acceleration and the TCP speed and acceleration limits (each clamp
+        named in the result), refused outside the workspace, then sent."""
         self.monitor.refuse_if_latched("servo")
         lim = self.monitor.limits
         previous = self._sent if self._sent is not None else self.observe().q
         step, clamps = np.asarray(q_target_rad, float) - previous, []
-        # A target on the command grid may lie up to one quantum either way of an exact profile.
-        slack = 2 * JOINT_COMMAND_QUANTUM_RAD
-        speed = np.abs(step).max() / (lim.max_joint_speed_rad_s * dt_s + slack)
-        if speed > 1:
-            step, clamps = step / speed, [*clamps, "safety: joint speed"]
+
+        def clamp(ratio: float, name: str) -> None:
+            nonlocal step
+            if ratio > 1:
+                step = step / ratio
+                clamps.append(f"safety: {name}")
+
+        clamp(np.abs(step).max() / (lim.max_joint_speed_rad_s * dt_s + SLACK_RAD), "joint speed")
         # Speeding up is limited, slowing down never is: stopping is always allowed.
         last = self._step if self._step is not None else np.zeros(6)
         allowed = np.where(np.sign(step) == np.sign(last), np.abs(last), 0.0) + lim.max_joint_accel_rad_s2 * dt_s**2
-        speed_up = float((np.abs(step) / (allowed + slack)).max())
-        if speed_up > 1:
-            step, clamps = step / speed_up, [*clamps, "safety: joint acceleration"]
+        clamp(float((np.abs(step) / (allowed + SLACK_RAD)).max()), "joint acceleration")
         here = self._tool_position(previous)
-        travel = np.linalg.norm(self._tool_position(previous + step) - here) / (lim.max_tcp_speed_m_s * dt_s + 1e-9)
-        if travel > 1:
-            step, clamps = step / travel, [*clamps, "safety: TCP speed"]
+        # Over one tick the TCP's travel is linear in the joint step: scaling the step scales the travel.
         tcp_speed = np.linalg.norm(self._tool_position(previous + step) - here) / dt_s
-        speed_up = tcp_speed / (self._tcp_speed + lim.max_tcp_accel_m_s2 * dt_s + 1e-9)
-        if speed_up > 1:
-            step, clamps = step / speed_up, [*clamps, "safety: TCP acceleration"]
+        for limit_m_s, name in (
+            (lim.max_tcp_speed_m_s, "TCP speed"),
+            (self._tcp_speed + lim.max_tcp_accel_m_s2 * dt_s, "TCP acceleration"),
+        ):
+            ratio = tcp_speed / (limit_m_s + 1e-9)
+            clamp(ratio, name)
+            tcp_speed /= max(ratio, 1.0)
         target = previous + step
         position = self._tool_position(target)
         lo, hi = np.asarray(lim.workspace_min_m), np.asarray(lim.workspace_max_m)
@@ -212,7 +216,7 @@ class SafeArm(_Guarded):
             raise self.monitor.trip("arm", f"servo target {np.round(position, 3).tolist()} outside the workspace")
         sent, inner_clamps = self._guard(lambda: self.inner.servo(target, dt_s))
         self._sent, self._step = sent, sent - previous
-        self._tcp_speed = float(np.linalg.norm(self._tool_position(sent) - here)) / dt_s
+        self._tcp_speed = float(np.linalg.norm(position - here)) / dt_s
         return sent, (*clamps, *inner_clamps)
 
     def stop(self) -> None:

@@ -4,9 +4,8 @@ The arm is streamed one servoJ target per tick (`period_s`), and nothing runs un
 controller's RTDE watchdog (it watches the command register; the program stops the arm by itself if the PC goes
 quiet), and each tick checks that the receive timestamp still advances, checks protective and emergency stop, and
 calls the safety monitor (over-force, stale devices). When no stream runs, a background thread keeps the watchdog
-fed. A PC that stops streaming leaves the arm
-at its last target, one tick ahead of where it was. ur_rtde reports failure as False, never as an exception, so
-every result is checked.
+fed. A PC that stops streaming leaves the arm at its last target, one tick ahead of where it was. ur_rtde reports
+failure as False, never as an exception, so every result is checked.
 
 A measured property of ur_rtde 1.6's control script: after `kickWatchdog` the script stays in its "done" state, and
 the next non-realtime command waits for "ready" until the watchdog stops the program. A realtime command
@@ -228,9 +227,9 @@ class URArm:
             self._kicked = False
 
     def servo(self, q_target_rad: np.ndarray, dt_s: float) -> tuple[np.ndarray, tuple[str, ...]]:
-        """One servoJ target, reached over `dt_s`; then the cycle's checks (watchdog kick, fresh data, protective
-        and emergency stop, the safety monitor) and a wait to the end of the tick. If the PC stops streaming, the
-        arm holds the last target: a stalled stream stops the arm, as a hung move would not."""
+        """One servoJ target, reached over `dt_s`; then the tick's checks (fresh data, protective and emergency stop,
+        the safety monitor) and a wait to the end of the tick. If the PC stops streaming, the arm holds the last
+        target: a stalled stream stops the arm."""
         start = time.monotonic()
         q = [float(v) for v in q_target_rad]
         with self._lock:
@@ -250,9 +249,9 @@ class URArm:
                     raise ArmFault("arm: protective stop")
                 if self.monitor is not None:
                     self.monitor()
+            except DeviceFault:
+                raise
             except RuntimeError as exc:  # ur_rtde itself raises when the controller vanished under a call
-                if isinstance(exc, DeviceFault):
-                    raise
                 self._dead = True
                 raise ArmFault(f"arm at {self.host}: servoJ: link lost ({exc})") from None
             finally:

@@ -14,7 +14,7 @@ from typing import Literal
 
 import numpy as np
 
-from v2f.robot.ur10e import CONTROL_PERIOD_S, JOINT_LIMIT_RAD, quantize_joint_command
+from v2f.robot.ur10e import CONTROL_PERIOD_S, JOINT_LIMIT_RAD
 
 # UR's published joint speed limits for the UR10e: 120 deg/s at the base and shoulder, 180 deg/s elsewhere.
 UR10E_JOINT_SPEED_RAD_S = np.radians([120.0, 120.0, 180.0, 180.0, 180.0, 180.0])
@@ -77,8 +77,8 @@ class JointLimits:
 def limit_step(
     command: StepCommand, previous_target: np.ndarray, measured_q: np.ndarray, limits: JointLimits
 ) -> tuple[np.ndarray, tuple[str, ...]]:
-    """(servo target on the command grid, the names of the limits that changed it) for `command`, given the last
-    target sent and the joints as measured."""
+    """(servo target, the names of the limits that changed it) for `command`, given the last target sent and the
+    joints as measured. The twin's servos put it on the command grid (`v2f.sim.backend.ArmServos`)."""
     previous = np.asarray(previous_target, float)
     asked = previous + command.joints * command.dt_s if command.mode == "velocity" else command.joints
     clamps = []
@@ -93,4 +93,4 @@ def limit_step(
     ranged = np.clip(lead, -span, span)
     if np.any(ranged != lead):
         clamps.append("range")
-    return quantize_joint_command(ranged), tuple(clamps)
+    return ranged, tuple(clamps)

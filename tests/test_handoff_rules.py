@@ -5,7 +5,7 @@ from types import SimpleNamespace
 import pytest
 
 from v2f.control.cell import emulated_hw_config
-from v2f.control.handoff import agrees, cell_report
+from v2f.control.handoff import agrees, cell_report, last_count_step_n
 from v2f.errors import InputError
 from v2f.hw.config import GripperConfig, HardwareConfig, LoadCellConfig, RobotConfig, to_toml
 from v2f.hw.safety import SafetyLimits
@@ -23,8 +23,16 @@ def test_cell_agrees_with_the_twin_on_outcome_and_hold_force_within_15_percent(c
     assert agrees("placed", 4.0, cell_outcome, cell_hold_n) is expected
 
 
+def test_a_cell_one_pos_count_from_the_twin_agrees_when_the_count_exceeds_15_percent():
+    # The twin stopped at 0.376 N, the cell one count later at 0.453 N (+20 %); that count added 0.09 N.
+    assert agrees("placed", 0.376, "placed", 0.453, count_step_n=0.09)
+    assert not agrees("placed", 0.376, "placed", 0.453, count_step_n=0.05)
+    assert last_count_step_n([(0.0, 164, 0.292), (0.1, 165, 0.363), (0.2, 166, 0.453)]) == pytest.approx(0.09)
+    assert last_count_step_n([(0.0, 164, 0.292)]) == 0.0
+
+
 def test_cell_report_carries_the_cell_log_and_the_verdict():
-    twin = SimpleNamespace(log=SimpleNamespace(outcome="placed", hold_force_n=2.0))
+    twin = SimpleNamespace(log=SimpleNamespace(outcome="placed", hold_force_n=2.0, force_trace=[]))
     log = {"outcome": "placed", "reason": "", "hold_force_n": 2.2, "setpoint": {"F_set_N": 2.1}}
     assert cell_report(log, twin) == {"outcome": "placed", "reason": "", "hold_force_N": 2.2, "F_set_N": 2.1,
                                       "twin_hold_force_N": 2.0, "agrees_with_twin": True}  # fmt: skip

@@ -135,10 +135,25 @@ TOUR: tuple[Step, ...] = (
         "v2f export lerobot runs/ajwa-1 runs/fixed --out runs/lerobot",
         "export lerobot runs/ajwa-1 runs/fixed --out runs/lerobot",
     ),
+    Step(
+        "v2f campaign --config experiments/bc_demos.toml --workers 2",
+        "campaign --config experiments/bc_demos.toml --workers 2 --limit 4",
+    ),
+    Step("v2f export lerobot runs/bc_demos --out runs/bc_data", "export lerobot runs/bc_demos --out runs/bc_data"),
+    Step("v2f train-bc runs/bc_data --out models/bc", "train-bc runs/bc_data --epochs 600 --out models/bc"),
+    Step(
+        "v2f run --backend sim --policy learned:models/bc --cultivar Ajwa --seed 7 --out runs/learned",
+        "run --backend sim --policy learned:models/bc --cultivar Ajwa --seed 7 --model models/v2f --out runs/learned",
+    ),
     Step("v2f report runs/campaign_cells", "report runs/campaign_cells"),
     Step(
         "v2f run --backend hw --emulate --out runs/dry",
         "run --backend hw --emulate --emulator-host {fresh} --model models/v2f --out runs/dry",
+    ),
+    Step(
+        "v2f run --backend hw --emulate --policy learned:models/bc --out runs/learned-cell",
+        "run --backend hw --emulate --emulator-host {fresh} --policy learned:models/bc --model models/v2f "
+        "--out runs/learned-cell",
     ),
     Step("v2f hw emulate --dir runs/emulator", "hw emulate --dir runs/emulator --host {host}"),  # in the background
     Step(

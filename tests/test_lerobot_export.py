@@ -14,7 +14,15 @@ import pytest
 
 from v2f.cli import main
 from v2f.control.motion import move_joints
-from v2f.control.recorder import ACTION_NAMES, IMAGE_SIZE, STATE_NAMES, EpisodeRecorder, RecorderConfig, load_recording
+from v2f.control.recorder import (
+    ACTION_NAMES,
+    GOAL_NAMES,
+    IMAGE_SIZE,
+    STATE_NAMES,
+    EpisodeRecorder,
+    RecorderConfig,
+    load_recording,
+)
 from v2f.errors import InputError
 from v2f.robot.command import GripperRequest
 from v2f.sim.backend import SimWorld, sim_robot
@@ -33,6 +41,7 @@ print(json.dumps({
     "episodes": ds.num_episodes, "frames": ds.num_frames, "fps": ds.fps,
     "lengths": [int(x) for x in ds.meta.episodes["length"]],
     "state": [list(i["observation.state"].shape) for i in items],
+    "goal": [i["observation.environment_state"].tolist() for i in items],
     "action": [i["action"].tolist() for i in items],
     "episode_index": [int(i["episode_index"]) for i in items],
     "image": [
@@ -47,7 +56,8 @@ def _record(directory: Path, seed: int, moves: int, camera_hz: float = 5.0) -> P
     """A short episode on the sim backend: joint moves and gripper requests, recorded."""
     twin = make_twin(SceneConfig(), "Ajwa", "Normal", seed)
     robot = sim_robot(SimWorld(twin, seed=seed))
-    recorder = EpisodeRecorder(robot, RecorderConfig(rate_hz=25.0, camera_hz=camera_hz))
+    goal = np.arange(len(GOAL_NAMES), dtype=float) + seed  # a perceived fruit, per recording
+    recorder = EpisodeRecorder(robot, RecorderConfig(rate_hz=25.0, camera_hz=camera_hz), lambda: goal)
     robot.connect()
     start = robot.arm.observe().q
     for k in range(moves):
@@ -90,6 +100,7 @@ def test_the_recorder_samples_observations_and_sent_commands_at_its_rates(runs):
     # The commands are what was sent: the arm follows them (joints within the servo lag of their targets).
     assert np.abs(recording.state[:, :6] - recording.action[:, :6]).max() < 0.05  # 1 rad/s: ~30 mrad of lag
     assert set(np.unique(recording.action[:, 6])) <= {40.0, 80.0}
+    assert np.all(recording.goal == np.arange(len(GOAL_NAMES)) + 1)  # every frame carries the episode's goal
 
 
 def test_lerobots_loader_reads_the_export_frame_for_frame(runs, tmp_path, capsys):
@@ -102,6 +113,7 @@ def test_lerobots_loader_reads_the_export_frame_for_frame(runs, tmp_path, capsys
     assert loaded["episodes"] == 2 and loaded["frames"] == sum(lengths) and loaded["fps"] == 25
     assert loaded["lengths"] == lengths and loaded["episode_index"] == [0, 1, 1]
     assert loaded["state"] == [[len(STATE_NAMES)]] * 3
+    assert np.allclose(loaded["goal"], [recordings[0].goal[0], recordings[1].goal[7], recordings[1].goal[-1]])
     expected_actions = [recordings[0].action[0], recordings[1].action[7], recordings[1].action[-1]]
     assert np.allclose(loaded["action"], expected_actions, atol=1e-6)
     # One decoded frame against the run directory's image (H.264 is lossy: a few levels on average).
@@ -143,6 +155,22 @@ def test_a_bad_recording_is_refused_with_one_line_leaving_nothing(runs, tmp_path
     assert str(bad) in err and len(err.splitlines()) == 1 and not out.exists()
     with pytest.raises(InputError):
         load_recording(bad)
+
+
+def test_a_campaign_directory_exports_its_recorded_rollouts_and_leaves_out_refused_ones(runs, tmp_path, capsys):
+    campaign = tmp_path / "campaign"
+    (campaign / "rollouts").mkdir(parents=True)
+    (campaign / "campaign.json").write_text("{}")
+    for name, run in (("a-000", runs[0]), ("b-000", runs[1])):
+        (campaign / "rollouts" / name).symlink_to(run.resolve(), target_is_directory=True)
+    refused = campaign / "rollouts" / "c-000"
+    refused.mkdir()
+    (refused / "run.json").write_text("{}")  # a refused fruit: a run directory without a recording
+    out = tmp_path / "dataset"
+    assert main(["export", "lerobot", str(campaign), "--out", str(out)]) == 0
+    assert "2 episodes" in capsys.readouterr().out
+    info = json.loads((out / "meta" / "info.json").read_text())
+    assert info["total_episodes"] == 2 and info["v2f_left_out"] == 1
 
 
 def test_recording_an_episode_changes_nothing_the_controller_sees(small_model):

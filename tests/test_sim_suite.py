@@ -184,13 +184,21 @@ def test_rollout_command_writes_its_run_directory(tmp_path, capsys, small_model_
     assert (tmp_path / "again" / "episodes.csv").read_text() == (out / "episodes.csv").read_text()
 
 
+def test_rollout_command_refuses_a_learned_policy_the_scripted_grasp_would_replace(tmp_path, capsys):
+    (tmp_path / "bc").mkdir()
+    (tmp_path / "bc" / "metadata.json").write_text("{}")
+    assert main(["sim", "rollout", "--out", str(tmp_path / "never"), "--policy", f"learned:{tmp_path / 'bc'}"]) == 2
+    assert "steps the controller's planners" in capsys.readouterr().err and not (tmp_path / "never").exists()
+
+
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
         (["--policy", "fixed"], "unknown policy 'fixed'"),
         (["--policy", "fixed:-1"], "fixed:<N> needs a force"),
         (["--policy", "v2f-refine"], "in-hand refinement runs in the controller"),
-        (["--policy", "greedy"], "oracle, random"),
+        (["--policy", "greedy"], "learned:<DIR>, random"),
+        (["--policy", "learned:."], "not a learned policy's directory"),
         (["--policy", "random", "--set", "task.cultivars=Medjool"], "cultivars"),
         (["--policy", "random", "--set", "task.bogus=1"], "expected KEY=VALUE"),
         (["--policy", "random", "--episodes", "0"], "at least 1"),

@@ -38,7 +38,7 @@ class CampaignConfig:
     mass_scale_range: tuple[float, float] = (0.9, 1.1)
     stiffness_scale_range: tuple[float, float] = (0.85, 1.15)
     camera_jitter_m: float = 0.005
-    recordings: bool = False  # an .rrd per rollout (large)
+    recordings: bool = False  # per rollout, a run directory with its .rrd and recording.npz/json (large)
     episode_overrides: tuple[str, ...] = field(default_factory=tuple)  # SECTION.KEY=VALUE for every episode
 
     @classmethod
@@ -66,6 +66,9 @@ class CampaignConfig:
                 raise InputError(f"{source}: randomisation ranges must be (low, high) with 0 < low <= high")
         for name in self.policies:
             resolve_policy(name, source)
+        labels = [policy_label(name) for name in self.policies]
+        if len(set(labels)) != len(labels):
+            raise InputError(f"{source}: policies {list(self.policies)} repeat a name (learned policies by directory)")
         for error in self.assumption_errors:
             assumption_error(error, source)
         # Every rollout's envelope before the first one runs: each safety factor at both ends of the friction range.
@@ -124,6 +127,12 @@ def fruit_rng(seed: int, cultivar: str, hydration: str, k: int) -> np.random.Gen
     return np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=key))
 
 
+def policy_label(policy: str) -> str:
+    """The policy as a rollout id (a directory name) spells it: a learned policy by its directory's name."""
+    base, _, directory = policy.partition("learned:")
+    return f"learned-{Path(directory).name}" if not base and directory else policy
+
+
 def plan(campaign: CampaignConfig) -> list[Rollout]:
     """Every rollout of the campaign, in a fixed order: fruit k of every cell before fruit k + 1, each fruit under
     every policy, safety factor and assumption error, so a partial run (`--limit`) is a paired, balanced sample."""
@@ -143,7 +152,7 @@ def plan(campaign: CampaignConfig) -> list[Rollout]:
                 suffix = "" if error == "none" else f"-{error}"
                 rollouts.append(
                     Rollout(
-                        rollout_id=f"{cultivar}-{hydration}-{policy}-sf{safety:g}{suffix}-{k:03d}",
+                        rollout_id=f"{cultivar}-{hydration}-{policy_label(policy)}-sf{safety:g}{suffix}-{k:03d}",
                         seed=seed,
                         cultivar=cultivar,
                         hydration=hydration,

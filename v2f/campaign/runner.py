@@ -28,6 +28,7 @@ def run_rollout(rollout: Rollout, campaign: CampaignConfig, model_dirs: dict[str
     import v2f.sim  # noqa: F401  (GL backend before mujoco)
     from v2f.control.episode import run_episode
     from v2f.control.policy import resolve_policy
+    from v2f.control.recorder import RecorderConfig
     from v2f.control.runs import episode_config, save_run
     from v2f.model.artifacts import load_model
 
@@ -40,7 +41,8 @@ def run_rollout(rollout: Rollout, campaign: CampaignConfig, model_dirs: dict[str
     model, metadata = _MODELS[model_dir]
     start = time.perf_counter()
     config = episode_config(rollout.cultivar, rollout.hydration, rollout.seed, None, rollout.overrides(campaign))
-    result = run_episode(config, model, metadata, rescan_deformed=False, policy=policy)
+    record = RecorderConfig() if campaign.recordings else None
+    result = run_episode(config, model, metadata, rescan_deformed=False, policy=policy, record=record)
     if campaign.recordings:
         save_run(result, Path(model_dir), Path(out_dir) / "rollouts" / rollout.rollout_id)
     c, s, r = result.checks, result.log.setpoint, result.log.refinement

@@ -7,7 +7,15 @@ import json
 from pathlib import Path
 
 from v2f.cli.hw import run_hw
-from v2f.cli.options import add_emulate_options, add_episode_options, add_fruit, add_model, add_out, add_seed
+from v2f.cli.options import (
+    add_emulate_options,
+    add_episode_options,
+    add_fruit,
+    add_model,
+    add_out,
+    add_policy,
+    add_seed,
+)
 from v2f.errors import InputError
 from v2f.io import check_out, staged_dir
 
@@ -30,14 +38,7 @@ def add_run(sub) -> None:
     add_out(run)
     add_model(run)
     add_episode_options(run)
-    run.add_argument(
-        "--policy",
-        default="v2f",
-        help=(
-            "v2f (default), v2f-paper (with --model of a paper-faithful model), v2f-least, v2f-refine, fixed:<N>, "
-            "oracle (sim); a v2f policy may end in :p<P>, the percentile of its lower bound (e.g. v2f-least:p20)"
-        ),
-    )
+    add_policy(run)
     run.add_argument(
         "--no-record",
         action="store_true",

@@ -8,7 +8,17 @@ import json
 import sys
 from pathlib import Path
 
-from v2f.cli.options import add_config, add_emulate_options, add_fruit, add_model, add_out, add_seed, add_set, out_dir
+from v2f.cli.options import (
+    add_config,
+    add_emulate_options,
+    add_fruit,
+    add_model,
+    add_out,
+    add_policy,
+    add_seed,
+    add_set,
+    out_dir,
+)
 from v2f.errors import InputError
 
 
@@ -37,6 +47,7 @@ def add_handoff(sub) -> None:
     add_seed(hand)
     add_out(hand)
     add_model(hand)
+    add_policy(hand)
     hand.add_argument("--run-hw", action="store_true", help="after the twin passes, run the episode on the cell")
     add_emulate_options(hand)
     hand.set_defaults(func=cmd_handoff)
@@ -53,7 +64,8 @@ def run_hw(
     policy=None,
     record: bool = True,
 ) -> int:
-    """The episode on the cell (or its emulators); writes OUT/result.json; 0 when the fruit was placed."""
+    """The episode on the cell (or its emulators); writes OUT/result.json; 0 when the fruit was placed and the
+    re-scan saw it there."""
     from v2f.control.cell import run_cell_episode
     from v2f.control.runs import load_or_train
     from v2f.hw.config import load_hw_config
@@ -87,12 +99,13 @@ def run_hw(
                 "outcome": log["outcome"],
                 "reason": log["reason"],
                 "hold_force_N": round(log["hold_force_n"], 4),
+                "seen_on_place_stand": result["checks"].get("seen_on_place_stand"),
                 "safety_trips": len(result["safety"]),
             }
         )
     )
     print(f"wrote {out / 'result.json'}")
-    return 0 if log["outcome"] == "placed" else 1
+    return 0 if result["checks"]["success"] else 1
 
 
 def cmd_hw_probe(args: argparse.Namespace) -> int:
@@ -142,10 +155,14 @@ def cmd_handoff(args: argparse.Namespace) -> int:
     from v2f.control.episode import run_episode
     from v2f.control.handoff import cell_report, twin_report
     from v2f.control.hw_episode import handoff_checks
+    from v2f.control.policy import resolve_policy
     from v2f.control.runs import episode_config, load_or_train, save_run
     from v2f.hw.config import load_hw_config, split_overrides
     from v2f.io import atomic_write_json
 
+    policy = resolve_policy(args.policy)
+    if policy.oracle:
+        raise InputError("--policy oracle: needs the twin's truth; the cell has none to agree with")
     hw_overrides, episode_overrides = split_overrides(args.set)
     hw = load_hw_config(args.config, hw_overrides)
     config = episode_config(args.cultivar, args.hydration, args.seed, args.config, episode_overrides)
@@ -161,13 +178,15 @@ def cmd_handoff(args: argparse.Namespace) -> int:
         atomic_write_json(out / "handoff.json", report)
         raise InputError(f"--config {args.config}: the twin and the cell disagree; see the FAIL lines above")
     (model, metadata), model_dir = load_or_train(args.model, out)
-    twin = run_episode(config, model, metadata)
+    twin = run_episode(config, model, metadata, policy=policy)
     save_run(twin, model_dir, out / "twin")
     report["twin"] = twin_report(twin)
     print(f"twin: {json.dumps(report['twin'])}")
     ok = twin.checks.success
     if ok and args.run_hw:
-        status = run_hw(config, out / "hw", args.model, args.config, hw_overrides, args.emulate, args.emulator_host)
+        status = run_hw(
+            config, out / "hw", args.model, args.config, hw_overrides, args.emulate, args.emulator_host, policy
+        )
         report["hw"] = cell_report(json.loads((out / "hw" / "result.json").read_text())["log"], twin)
         print(f"cell: {json.dumps(report['hw'])}")
         ok = status == 0 and report["hw"]["agrees_with_twin"]

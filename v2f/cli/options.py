@@ -87,3 +87,14 @@ def out_dir(path: Path) -> Path:
     """The --out run directory, created."""
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+POLICY_HELP = (
+    "v2f (default), v2f-paper (with --model of a paper-faithful model), v2f-least, v2f-refine, fixed:<N>, "
+    "oracle (sim), learned:DIR (v2f train-bc); a v2f policy may end in :p<P>, the percentile of its lower bound "
+    "(e.g. v2f-least:p20)"
+)
+
+
+def add_policy(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--policy", default="v2f", help=POLICY_HELP)

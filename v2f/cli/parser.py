@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from v2f.cli import campaign, dataset, episodes, export, hw, model, sim, vision
+from v2f.cli import campaign, dataset, episodes, export, hw, learn, model, sim, vision
 
 COMMANDS = (
     dataset.add_dataset,
@@ -22,6 +22,7 @@ COMMANDS = (
     campaign.add_report,
     episodes.add_replay,
     export.add_export,
+    learn.add_train_bc,
 )
 
 

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import numpy as np
+
 from v2f.control.controller import EpisodeLog
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.slip import slip_margin
@@ -32,10 +34,23 @@ class EpisodeChecks:
     residual_mm: float | None = None
     residual_over_bioyield_deformation: float | None = None
     rescan_residual_mm: float | None = None  # the same, measured by vision on the re-scan
+    seen_on_place_stand: bool | None = None  # the cell's evidence: the re-scan found the fruit where it was placed
     success: bool = False
 
     def to_json(self) -> dict:
         return {k: v for k, v in asdict(self).items() if v is not None}
+
+
+PLACE_TOLERANCE_M = 0.02  # the re-scanned fruit's centre from the place position, in the table's plane
+
+
+def seen_on_place_stand(log: EpisodeLog, place_offset_m) -> bool:
+    """Whether the re-scan found the fruit within PLACE_TOLERANCE_M of where the controller placed it (a fruit
+    dropped on the way is not there, whatever the controller's outcome says)."""
+    if log.rescan is None or log.grasp_pose is None:
+        return False
+    place = np.asarray(log.grasp_pose)[:2, 3] + np.asarray(place_offset_m)[:2]
+    return bool(np.linalg.norm(np.asarray(log.rescan.centre_m)[:2] - place) < PLACE_TOLERANCE_M)
 
 
 def grip_checks(log: EpisodeLog, envelope: GraspEnvelopeConfig) -> dict:

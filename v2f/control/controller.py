@@ -350,6 +350,12 @@ class GraspController:
 
     # --- the episode ---------------------------------------------------------------------------------------------
 
+    def manipulate(self, target: np.ndarray, setpoint: SetPoint) -> None:
+        """From the open gripper at home to the fruit placed and the arm home again (raises Abort)."""
+        self.approach(target)
+        self.close(setpoint)
+        self.transport_and_place(target)
+
     def run(self, cultivar: str, hydration: str) -> EpisodeLog:
         robot = self.robot
         self.open_width = 0.085
@@ -367,9 +373,7 @@ class GraspController:
                 return self.log
             target = grasp_pose(m)
             self.log.grasp_pose = target.tolist()
-            self.approach(target)
-            self.close(setpoint)
-            self.transport_and_place(target)
+            self.manipulate(target, setpoint)
             self.log.outcome = "placed"
             self.rescan()
         except Abort as exc:

@@ -85,6 +85,11 @@ def check_policy(name: str) -> Policy | None:
             f"--policy {name}: the in-hand refinement runs in the controller (v2f run); the environment's scripted "
             "grasp holds one force"
         )
+    if policy.learned_dir is not None:
+        raise InputError(
+            f"--policy {name}: a learned policy steps the controller's planners (v2f run); the environment's "
+            "scripted grasp would run in its place"
+        )
     return policy
 
 

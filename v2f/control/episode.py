@@ -14,9 +14,10 @@ import numpy as np
 
 import v2f.sim  # noqa: F401  (GL backend first)
 from v2f.control.checks import EpisodeChecks, grip_checks
-from v2f.control.controller import ControllerConfig, EpisodeLog, GraspController
+from v2f.control.controller import ControllerConfig, EpisodeLog
+from v2f.control.learned import make_controller
 from v2f.control.policy import FruitTruth, Policy
-from v2f.control.recorder import EpisodeRecorder, RecorderConfig
+from v2f.control.recorder import EpisodeRecorder, RecorderConfig, goal_of
 from v2f.lab.sampling import material_of
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.fruit import FruitBody
@@ -181,9 +182,8 @@ def run_episode(
     twin = make_twin(config.scene, config.cultivar, config.hydration, config.seed)
     world = SimWorld(twin, seed=config.seed)
     robot = sim_robot(world)
-    recorder = EpisodeRecorder(robot, record) if record is not None else None
     truth = fruit_truth(twin)
-    controller = GraspController(
+    controller = make_controller(
         robot,
         model,
         segmenter,
@@ -194,6 +194,7 @@ def run_episode(
         policy,
         truth if policy is not None and policy.oracle else None,
     )
+    recorder = EpisodeRecorder(robot, record, goal_of(controller.log)) if record is not None else None
     log = controller.run(config.cultivar, config.hydration)
     robot.disconnect()
     checks = judge(log, world, twin, config, segmenter, rescan_deformed)

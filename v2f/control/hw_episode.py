@@ -13,11 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
-from v2f.control.checks import EpisodeChecks, grip_checks
-from v2f.control.controller import EpisodeLog, GraspController
+from v2f.control.checks import EpisodeChecks, grip_checks, seen_on_place_stand
+from v2f.control.controller import EpisodeLog
 from v2f.control.episode import EpisodeConfig, recording_meta
+from v2f.control.learned import make_controller
 from v2f.control.policy import Policy
-from v2f.control.recorder import EpisodeRecorder, RecorderConfig
+from v2f.control.recorder import EpisodeRecorder, RecorderConfig, goal_of
 from v2f.errors import InputError
 from v2f.hw.config import HardwareConfig
 from v2f.robot.gripper_2f85 import TCP_OFFSET_M, TOOL_OFFSET_M
@@ -66,10 +67,7 @@ def run_hw_episode(
         policy.check_model(model)  # before any device is connected
 
     robot, monitor = hw_robot(hw, stereo_depth)
-    # No camera frames on the cell: each one costs the ZED driver a capture (and the emulator a render) in the
-    # servo loop's thread, which stalls the 8 ms stream; the perceive and re-scan frames are in the log.
-    recorder = EpisodeRecorder(robot, RecorderConfig(camera_hz=0.0)) if record_to is not None else None
-    controller = GraspController(
+    controller = make_controller(
         robot,
         model,
         make_segmenter(episode.vision),
@@ -79,6 +77,11 @@ def run_hw_episode(
         metadata["eps_y_prior"],
         policy,
     )
+    # No camera frames on the cell: each one costs the ZED driver a capture (and the emulator a render) in the
+    # servo loop's thread, which stalls the 8 ms stream; the perceive and re-scan frames are in the log.
+    recorder = None
+    if record_to is not None:
+        recorder = EpisodeRecorder(robot, RecorderConfig(camera_hz=0.0), goal_of(controller.log))
     try:
         log = controller.run(episode.cultivar, episode.hydration)
     finally:
@@ -87,8 +90,14 @@ def run_hw_episode(
                 device.disconnect()
             except Exception as exc:  # a dead device cannot be closed cleanly; nothing else to do
                 controller.log.events.append(f"disconnect: {exc}")
+    # The cell has no twin to judge it: a placed fruit must also be seen where it was placed.
+    seen = seen_on_place_stand(log, episode.controller.place_offset_m) if log.outcome == "placed" else None
     checks = EpisodeChecks(
-        log.outcome, log.reason, **grip_checks(log, episode.envelope), success=log.outcome == "placed"
+        log.outcome,
+        log.reason if seen is not False else "the re-scan did not find the fruit on the place stand",
+        **grip_checks(log, episode.envelope),
+        seen_on_place_stand=seen,
+        success=bool(seen),
     )
     if recorder is not None:
         recorder.save(record_to, recording_meta("hw", episode, log, checks))

@@ -14,12 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
-from v2f.control.recorder import ACTION_NAMES, IMAGE_SIZE, STATE_NAMES, Recording, load_recording
+from v2f.control.recorder import ACTION_NAMES, GOAL_NAMES, IMAGE_SIZE, STATE_NAMES, Recording, load_recording
 from v2f.errors import InputError
 from v2f.io import atomic_write_json, staged_dir
 
 CODEBASE_VERSION = "v3.0"
 VIDEO_KEY = "observation.images.left"
+GOAL_KEY = "observation.environment_state"  # lerobot's name for what is observed of the task: the perceived fruit
 TASK = "pick the date from the pick stand and place it on the place stand without bruising it"
 CHUNKS_SIZE, DATA_FILE_MB, VIDEO_FILE_MB = 1000, 100, 200  # lerobot's defaults
 FILE = "chunk-000/file-000"
@@ -48,6 +49,7 @@ def _features(height: int, width: int, fps: int, video: bool) -> dict:
     }
     return {
         "observation.state": vector(STATE_NAMES),
+        GOAL_KEY: vector(GOAL_NAMES),
         "action": vector(ACTION_NAMES),
         **({VIDEO_KEY: camera} if video else {}),
         "timestamp": {"dtype": "float32", **scalar},
@@ -118,7 +120,7 @@ def _episode_row(episode: int, start: int, r: Recording, frames: np.ndarray | No
         "dataset_from_index": start,
         "dataset_to_index": start + n,
     }
-    features = [("observation.state", r.state), ("action", r.action)]
+    features = [("observation.state", r.state), (GOAL_KEY, r.goal), ("action", r.action)]
     if frames is not None:
         row |= {
             f"videos/{VIDEO_KEY}/chunk_index": 0,
@@ -131,13 +133,34 @@ def _episode_row(episode: int, start: int, r: Recording, frames: np.ndarray | No
     return row | {f"stats/{key}/{stat}": value for key, values in features for stat, value in _stats(values).items()}
 
 
-def export_lerobot(run_dirs: list[Path], out: Path) -> dict:
-    """Write the recordings of `run_dirs` (in order: episode i is run_dirs[i]) as one dataset in `out`; returns
-    its info.json."""
+def recorded_nothing(run_dir: Path) -> bool:
+    """A run directory without a recording of its own: a refused fruit (nothing moved) or a run with --no-record."""
+    return (run_dir / "run.json").is_file() and not any(
+        (run_dir / name).exists() for name in ("recording.json", "recording.npz")
+    )
+
+
+def run_directories(paths: list[Path]) -> list[Path]:
+    """`paths` with each campaign directory (campaign.json and rollouts/, recorded with `recordings = true`) in
+    place of its rollouts' run directories, in their order."""
+    expanded = []
+    for path in paths:
+        campaign = (path / "campaign.json").is_file() and (path / "rollouts").is_dir()
+        expanded += sorted(p for p in (path / "rollouts").iterdir() if p.is_dir()) if campaign else [path]
+    return expanded
+
+
+def export_lerobot(paths: list[Path], out: Path) -> dict:
+    """Write the recordings of the run (or campaign) directories `paths` (in order; run directories that recorded
+    nothing are left out) as one dataset in `out`; returns its info.json, with "v2f_left_out": how many were."""
     import pandas as pd
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    every = run_directories(paths)
+    run_dirs = [d for d in every if not recorded_nothing(d)]
+    if not run_dirs:
+        raise InputError("export: none of the run directories holds a recording (refused fruits record nothing)")
     recordings = [load_recording(d) for d in run_dirs]
     fps, video = _check(recordings)
     features = _features(*IMAGE_SIZE, fps, video)
@@ -153,8 +176,10 @@ def export_lerobot(run_dirs: list[Path], out: Path) -> dict:
         columns["task_index"].append(np.zeros(n, np.int64))
         episodes.append(_episode_row(episode, start, r, frames[episode] if video else None, fps))
         start += n
-    state = np.concatenate([r.state for r in recordings])
-    action = np.concatenate([r.action for r in recordings])
+    vectors_of = {
+        key: np.concatenate([getattr(r, field) for r in recordings])
+        for key, field in (("observation.state", "state"), (GOAL_KEY, "goal"), ("action", "action"))
+    }
     info = {
         "codebase_version": CODEBASE_VERSION,
         "robot_type": "ur10e_robotiq_2f85",
@@ -170,6 +195,7 @@ def export_lerobot(run_dirs: list[Path], out: Path) -> dict:
         "video_path": "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4" if video else None,
         "features": features,
         "v2f_sources": [str(d) for d in run_dirs],
+        "v2f_left_out": len(every) - len(run_dirs),
     }
 
     def vectors(values: np.ndarray) -> pa.Array:
@@ -177,21 +203,17 @@ def export_lerobot(run_dirs: list[Path], out: Path) -> dict:
         return pa.FixedSizeListArray.from_arrays(flat, values.shape[1])
 
     table = pa.table(
-        {
-            "observation.state": vectors(state),
-            "action": vectors(action),
-            **{k: np.concatenate(v) for k, v in columns.items()},
-        }
+        {**{k: vectors(v) for k, v in vectors_of.items()}, **{k: np.concatenate(v) for k, v in columns.items()}}
     )
     hf = {k: {"dtype": v["dtype"], "_type": "Value"} for k, v in features.items() if v["dtype"] != "video"}
-    for key in ("observation.state", "action"):
+    for key in vectors_of:
         hf[key] = {
             "feature": {"dtype": "float32", "_type": "Value"},
             "length": features[key]["shape"][0],
             "_type": "List",
         }
     table = table.replace_schema_metadata({"huggingface": json.dumps({"info": {"features": hf}})})
-    stats = {"observation.state": _stats(state), "action": _stats(action)}
+    stats = {key: _stats(values) for key, values in vectors_of.items()}
     stats |= {key: _stats(np.concatenate(values)) for key, values in columns.items()}
     with staged_dir(out) as stage:
         for sub in ("data", "meta/episodes"):

@@ -21,6 +21,13 @@ SETTLE_TIMEOUT_S = 1.0  # without coming SETTLE_PROGRESS_RAD closer
 SETTLE_PROGRESS_RAD = 1e-4
 
 
+def tool_pose(q: np.ndarray) -> np.ndarray:
+    """The TCP between the pads (4x4, workcell frame) at joints `q`: what the planners and IK move."""
+    pose = dh_forward_kinematics(q)
+    pose[:3, 3] += pose[:3, :3] @ np.array(TOOL_OFFSET_M)
+    return pose
+
+
 def _start(robot: Robot) -> np.ndarray:
     """Where a new plan starts: the last target sent, or the arm's position before any."""
     return robot.arm.observe().q if robot.last_target is None else robot.last_target.copy()
@@ -59,8 +66,7 @@ def move_linear(robot: Robot, pose: np.ndarray, speed_m_s: float, accel_m_s2: fl
     """A straight TCP line to `pose` (movel; the orientation on the geodesic); False when a waypoint has no IK or
     the arm does not settle."""
     q0 = _start(robot)
-    start = dh_forward_kinematics(q0)
-    start[:3, 3] += start[:3, :3] @ np.array(TOOL_OFFSET_M)
+    start = tool_pose(q0)
     try:
         targets = linear_trajectory(
             q0,

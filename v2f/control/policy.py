@@ -8,6 +8,8 @@ backend all call `resolve_policy`.
 - `v2f-refine`: `v2f`, then in-hand refinement of F_y from the closing curve (`v2f.control.refine`).
 - `fixed:<N>`: vision-blind, N newtons for every fruit; only the gripper's own force limit stops it.
 - `oracle`: knows the fruit's true bioyield force, mass and pad friction (the twin only): an upper bound.
+- `learned:<DIR>`: `v2f`'s set-point, with the motions of the behaviour-cloning policy in DIR (`v2f train-bc`,
+  `v2f.control.learned`) in place of the scripted ones.
 
 A model policy's name may end in `:p<P>`, e.g. `v2f-least:p20`: it starts from the lower bound at percentile P of the
 predicted yield stress instead of the envelope's `lower_bound_percentile` (5), so one campaign can hold every point
@@ -19,6 +21,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 from v2f.errors import InputError
 from v2f.model.proposed import V2FProposed
@@ -28,7 +31,7 @@ from v2f.robot.gripper_2f85 import FORCE_RANGE_N
 
 MODELS = ("proposed", "paper")  # the trained models a policy can start from
 MODEL_POLICIES = ("v2f", "v2f-paper", "v2f-least", "v2f-refine")
-NAMES = (*(f"{name}[:p<P>]" for name in MODEL_POLICIES), "fixed:<N>", "oracle")
+NAMES = (*(f"{name}[:p<P>]" for name in MODEL_POLICIES), "fixed:<N>", "oracle", "learned:<DIR>")
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,7 @@ class Policy:
     refine: bool = False
     least_force: bool = False  # grip at the envelope's floor, not at its bioyield side
     lower_bound_percentile: float | None = None  # replaces the envelope's when set
+    learned_dir: str | None = None  # a behaviour-cloning policy's directory: it moves the arm and the gripper
 
     @property
     def uses_envelope(self) -> bool:
@@ -142,6 +146,11 @@ def resolve_policy(name: str, source: str = "--policy", also: tuple[str, ...] = 
         return Policy(name, refine=True)
     if name == "oracle":
         return Policy(name, oracle=True)
+    if name.startswith("learned:"):
+        directory = name.removeprefix("learned:")
+        if not (Path(directory) / "metadata.json").is_file():
+            raise InputError(f"{source}: {name!r}: {directory!r} is not a learned policy's directory (v2f train-bc)")
+        return Policy(name, learned_dir=directory)
     if name.startswith("fixed:"):
         try:
             force = float(name.removeprefix("fixed:"))

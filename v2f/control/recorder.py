@@ -5,6 +5,10 @@ TCP, gripper, load cell) through their protocols, beside the command actually se
 image at its own, lower rate (each frame refers to the latest image). Reading the devices changes nothing the
 controller sees: the twin's load cell noise is a function of the sample, not of how often it is read.
 
+Each frame also carries what the controller perceived before it moved (`GOAL_NAMES`: the fruit's centre, yaw and
+width from the camera, and the set-point from the model): the episode's task, without which a policy learned from the
+recordings could not tell one fruit from the next (lerobot's `observation.environment_state`).
+
 `recording.npz` holds the arrays and `recording.json` what they mean: rates, names, the episode's outcome and checks.
 `v2f export lerobot` turns run directories of recordings into a LeRobot dataset (`v2f.control.lerobot_export`).
 """
@@ -13,17 +17,21 @@ from __future__ import annotations
 
 import json
 import zipfile
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from v2f.control.controller import EpisodeLog
 from v2f.errors import InputError
 from v2f.io import atomic_write, atomic_write_json
+from v2f.model.setpoint import SetPoint
 from v2f.robot.command import SentCommand
 from v2f.robot.interfaces import Robot
 from v2f.robot.so3 import so3_log
 from v2f.robot.ur10e import JOINT_NAMES
+from v2f.vision.measure import Measurement
 
 STATE_NAMES: tuple[str, ...] = (
     *(f"{joint}_rad" for joint in JOINT_NAMES),
@@ -34,8 +42,14 @@ STATE_NAMES: tuple[str, ...] = (
     "load_cell_n",
 )
 ACTION_NAMES: tuple[str, ...] = (*(f"{joint}_target_rad" for joint in JOINT_NAMES), "gripper_request_pos")
+GOAL_NAMES: tuple[str, ...] = (
+    *(f"fruit_{axis}_m" for axis in "xyz"),  # the measured centre, workcell frame
+    "fruit_yaw_rad",  # of its length axis
+    "fruit_width_m",  # Y0
+    "f_set_n",  # the set-point the policy grips at
+)
 IMAGE_SIZE = (94, 168)  # (height, width): the ZED's 376x672 left image at a quarter, the learning env's pixels
-RECORDING_VERSION = 1
+RECORDING_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -48,11 +62,30 @@ class RecorderConfig:
             raise InputError("recorder: rates must satisfy 0 <= camera_hz <= rate_hz <= 500 Hz, rate_hz > 0")
 
 
+def fruit_goal(measurement: Measurement | None, setpoint: SetPoint | None) -> np.ndarray:
+    """The `GOAL_NAMES` vector of a perceived fruit and its set-point (NaN before both are known)."""
+    if measurement is None or setpoint is None:
+        return np.full(len(GOAL_NAMES), np.nan)
+    return np.array(
+        [*measurement.centre_m, np.radians(measurement.orientation_deg), measurement.Y0_cm / 100, setpoint.F_set_N]
+    )
+
+
+def goal_of(log: EpisodeLog) -> Callable[[], np.ndarray]:
+    """The goal of a controller's episode as its log knows it, read at each frame."""
+    return lambda: fruit_goal(log.measurement, log.setpoint)
+
+
 class EpisodeRecorder:
-    def __init__(self, robot: Robot, config: RecorderConfig | None = None) -> None:
+    def __init__(
+        self, robot: Robot, config: RecorderConfig | None = None, goal: Callable[[], np.ndarray] | None = None
+    ) -> None:
+        """`goal`: each frame's `GOAL_NAMES` vector (`goal_of` a controller's log); without it, none is known."""
         self.robot, self.config = robot, config or RecorderConfig()
+        self.goal = goal or (lambda: fruit_goal(None, None))
         self.time_s: list[float] = []
         self.state: list[np.ndarray] = []
+        self.goals: list[np.ndarray] = []
         self.action: list[np.ndarray] = []
         self.clamped: list[bool] = []
         self.image_index: list[int] = []
@@ -74,6 +107,7 @@ class EpisodeRecorder:
                 [arm.q, tcp[:3, 3], so3_log(tcp[:3, :3]), [gripper.position, gripper.width_m, force.force_n]]
             )
         )
+        self.goals.append(self.goal())
         request = robot.last_request.position if robot.last_request is not None else gripper.position
         self.action.append(np.append(sent.q_target_rad, request))
         self.clamped.append(bool(sent.clamps))
@@ -87,11 +121,12 @@ class EpisodeRecorder:
 
     def save(self, directory: Path, episode: dict) -> None:
         """Write `recording.npz` and `recording.json` (with `episode`: what the run was and how it ended)."""
-        if not self.time_s:
-            return  # nothing moved: a refused fruit has no actions to learn from
+        if not self.time_s or not np.all(np.isfinite(self.goals)):
+            return  # nothing moved (a refused fruit), or nothing was perceived: no task to learn from
         arrays = {
             "time_s": np.asarray(self.time_s),
             "state": np.asarray(self.state, np.float32),
+            "goal": np.asarray(self.goals, np.float32),
             "action": np.asarray(self.action, np.float32),
             "clamped": np.asarray(self.clamped),
             "image_index": np.asarray(self.image_index, np.int64),
@@ -104,6 +139,7 @@ class EpisodeRecorder:
             "frames": len(self.time_s),
             "images": len(self.images),
             "state_names": list(STATE_NAMES),
+            "goal_names": list(GOAL_NAMES),
             "action_names": list(ACTION_NAMES),
             "image_size": list(IMAGE_SIZE),
             "episode": episode,
@@ -131,6 +167,7 @@ class Recording:
     meta: dict
     time_s: np.ndarray
     state: np.ndarray
+    goal: np.ndarray
     action: np.ndarray
     image_index: np.ndarray
     images: np.ndarray
@@ -148,12 +185,13 @@ def load_recording(directory: Path) -> Recording:
     try:
         meta = json.loads(meta_path.read_text())
         with np.load(data_path, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in ("time_s", "state", "action", "image_index", "images")}
+            arrays = {k: data[k] for k in ("time_s", "state", "goal", "action", "image_index", "images")}
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         raise InputError(f"{directory}: unreadable recording ({exc})") from None
     n = len(arrays["time_s"])
     expected = {
         "state": (n, len(STATE_NAMES)),
+        "goal": (n, len(GOAL_NAMES)),
         "action": (n, len(ACTION_NAMES)),
         "image_index": (n,),
         "images": (len(arrays["images"]), *IMAGE_SIZE, 3),
@@ -165,7 +203,7 @@ def load_recording(directory: Path) -> Recording:
         RecorderConfig(**meta["config"])
     except (TypeError, KeyError, InputError) as exc:
         raise InputError(f"{directory}: recording.json's config is not a recorder's ({exc})") from None
-    finite = all(np.all(np.isfinite(arrays[k])) for k in ("time_s", "state", "action"))
+    finite = all(np.all(np.isfinite(arrays[k])) for k in ("time_s", "state", "goal", "action"))
     index, images = arrays["image_index"], len(arrays["images"])
     # Recorded without a camera, every frame refers to no image (-1).
     indices_ok = np.all((index >= 0) & (index < images)) if images else np.all(index == -1)

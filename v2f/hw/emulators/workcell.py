@@ -122,8 +122,10 @@ class Workcell:
             link.unlink(missing_ok=True)
             link.symlink_to(target)
         config = HardwareConfig(
-            # stale_s: the emulators share this machine's cores with the controller; a real cell keeps 0.1 s.
-            robot=RobotConfig(host=host, rtde_frequency_hz=125.0, stale_s=0.3),
+            # stale_s and the watchdog: the emulators share this machine's cores with the controller, and a stall of
+            # either, plus the twin's catching up after it, outlasts 0.1 s on a busy machine (measured: the
+            # watchdog expired at the lift on 2 cores); a real cell keeps 0.1 s and 10 Hz.
+            robot=RobotConfig(host=host, rtde_frequency_hz=125.0, stale_s=0.3, watchdog_hz=3.0),
             gripper=GripperConfig(url=f"socket://{host}:{gripper_port}"),
             loadcell=LoadCellConfig(url=str((d / "loadcell").resolve()), stale_s=0.3),
             camera=CameraConfig(
@@ -160,6 +162,7 @@ class Workcell:
                     "peak_force_n": self.peak_force_n,
                     "fruit_position_m": fruit.round(4).tolist(),
                     "fruit_on_place_stand": bool(np.linalg.norm(fruit[:2] - place[:2]) < 0.02),
+                    "controller_events": self.ur.controller.state.events[-8:],  # why a program stopped
                 }
             )
 

@@ -3,9 +3,9 @@
 
 It imitates the demonstrations at their keyframes (waypoint-based imitation, as in AWE): each recorded episode is
 cut where its command stream changes what it does (a motion ends, the gripper starts closing or opening), and a
-network learns, from what the devices report at the start of a step and what the camera and the model said about
-the fruit, what the demonstration did next: a joint move or a straight line to a TCP pose (given relative to the
-perceived fruit, so one policy serves every fruit), close, open, or done. The controller's planners and its
+network learns, from where the TCP is at the start of a step (in the frame of the fruit the camera perceived) and
+whether the gripper has been told to close, what the demonstration did next: a joint move or a straight line to a
+TCP pose (in the same frame, so one policy serves every fruit on the stand), close, open, or done. The controller's planners and its
 force-controlled closing execute each step, one `StepCommand` per tick, on whichever backend runs it.
 
 Why keyframes, not one command per frame (measured on a held-out Ajwa, seed 1001, 23 demonstrations): eight
@@ -59,7 +59,7 @@ CLOSED_COUNTS = 5  # the request this far above the open one: the gripper has be
 STILL_RAD = 1e-6  # a joint target that moves less than this between frames: the motion has ended
 PERTURB_POSITION_M = 0.003  # the augmentation: where a step starts varies by the planners' settle tolerance
 MAX_STEPS = 24  # a demonstration takes ten
-INPUT_STD_FLOOR = 0.01  # 1 cm, 10 mN, 0.01 of a flag: finer spreads across the demonstrations are not a scale
+INPUT_STD_FLOOR = 0.01  # 1 cm, or 0.01 of a flag: finer spreads across the demonstrations are not a scale
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ import pytest
 from v2f.cli import main
 from v2f.config import build_config
 from v2f.errors import InputError, Refusal
-from v2f.io import atomic_write_text, check_out, staged_dir
+from v2f.io import atomic_write_json, atomic_write_text, check_out, json_text, staged_dir
 from v2f.lab.dataset import make_dataset
 from v2f.model.eps_prior import with_prior_eps_y
 from v2f.model.setpoint import GraspEnvelopeConfig, compute_setpoint, envelope_problem
@@ -105,6 +105,19 @@ def test_a_staged_directory_arrives_whole_or_not_at_all(tmp_path):
         atomic_write_text(stage / "blocked.txt", "x")
     assert (out / "one.txt").read_text() == "1"
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["a", "blocked.txt", "one.txt", "run", "sub", "two.txt"]
+
+
+def _strict(text: str):
+    """json.loads that refuses NaN and Infinity, as JSON parsers outside Python do."""
+    return json.loads(text, parse_constant=lambda name: pytest.fail(f"non-standard JSON constant {name}"))
+
+
+def test_json_written_is_standard_json_with_null_for_a_value_that_is_not_finite(tmp_path):
+    data = {"margin": float("inf"), "residual": float("nan"), "rows": [(1.5, -float("inf"))], "ok": True}
+    expected = {"margin": None, "residual": None, "rows": [[1.5, None]], "ok": True}
+    assert _strict(json_text(data)) == expected
+    atomic_write_json(tmp_path / "out.json", data)
+    assert _strict((tmp_path / "out.json").read_text()) == expected
 
 
 def test_out_is_checked_before_the_work(tmp_path):

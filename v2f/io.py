@@ -5,6 +5,7 @@ half-written directory."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -38,8 +39,24 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write(path, lambda tmp: tmp.write_text(text))
 
 
+def json_text(data: Any, indent: int | None = None, sort_keys: bool = False) -> str:
+    """JSON that every parser reads: a NaN or an infinity (a check that could not be made, a margin without any
+    contact) is written as null, where Python's json would write the non-standard NaN and Infinity."""
+    return json.dumps(_finite(data), indent=indent, sort_keys=sort_keys, allow_nan=False)
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
+
+
 def atomic_write_json(path: Path, data: Any) -> None:
-    atomic_write_text(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
+    atomic_write_text(path, json_text(data, indent=2) + "\n")
 
 
 def check_out(out: Path, kind: str = "directory") -> None:

@@ -14,7 +14,7 @@ from pathlib import Path
 from v2f.campaign.plan import CampaignConfig, Rollout, plan
 from v2f.campaign.pool import bind_to_parent, sigterm_interrupts, terminate_workers
 from v2f.errors import InputError
-from v2f.io import atomic_write, atomic_write_json
+from v2f.io import atomic_write, atomic_write_json, json_text
 
 RESULTS = "results.jsonl"
 _MODELS: dict[str, tuple] = {}  # per worker process: model directory -> (model, metadata)
@@ -105,7 +105,7 @@ def cut_torn_line(path: Path) -> None:
 
 def append_result(path: Path, row: dict) -> None:
     """One whole line per write (O_APPEND), flushed to disk before the next rollout is counted as done."""
-    data = (json.dumps(row, sort_keys=True) + "\n").encode()
+    data = (json_text(row, sort_keys=True) + "\n").encode()
     fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     try:
         os.write(fd, data)

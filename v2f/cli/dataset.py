@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from v2f.cli.options import add_out, add_quiet, add_seed, add_table_options, table_config
 from v2f.errors import InputError
+from v2f.io import json_text
 
 
 def add_dataset(sub) -> None:
@@ -81,7 +81,7 @@ def cmd_dataset_describe(args: argparse.Namespace) -> int:
     table = describe(load_dataset(args.file))
     if args.json:
         records = table.reset_index().to_dict(orient="records")
-        print(json.dumps(records, indent=2))
+        print(json_text(records, indent=2))
     else:
         import pandas as pd
 
@@ -116,5 +116,5 @@ def cmd_dataset_plot_curve(args: argparse.Namespace) -> int:
         "rupture": None if rupture is None else {"D_mm": rupture.deformation_m * 1e3, "F_N": rupture.force_n},
         "figure": str(args.out),
     }
-    print(json.dumps(summary, indent=2))
+    print(json_text(summary, indent=2))
     return 0

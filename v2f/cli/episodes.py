@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from v2f.cli.hw import run_hw
@@ -17,7 +16,7 @@ from v2f.cli.options import (
     add_seed,
 )
 from v2f.errors import InputError
-from v2f.io import check_out, staged_dir
+from v2f.io import check_out, json_text, staged_dir
 
 
 def add_demo(sub) -> None:
@@ -122,7 +121,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         record = None if args.no_record else RecorderConfig()
         result = run_episode(config, model, metadata, policy=policy, record=record)
         save_run(result, model_dir, stage)
-    print(json.dumps(result.table_row()))
+    print(json_text(result.table_row()))
     recording = "" if args.no_record else ", recording.npz/json"
     print(f"wrote {out}: run.json, result.json, states.npz, episode.rrd{recording}")
     return 0 if result.checks.success else 1

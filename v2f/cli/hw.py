@@ -20,6 +20,7 @@ from v2f.cli.options import (
     out_dir,
 )
 from v2f.errors import InputError
+from v2f.io import json_text
 
 
 def add_hw(sub) -> None:
@@ -114,7 +115,7 @@ def cmd_hw_probe(args: argparse.Namespace) -> int:
     if not (args.robot_host or args.gripper or args.loadcell):
         raise InputError("hw probe: name at least one device (--robot-host, --gripper, --loadcell)")
     report, failures = probe(args.robot_host, args.gripper, args.loadcell)
-    print(json.dumps(report, indent=2))
+    print(json_text(report, indent=2))
     for reason in failures:
         print(f"v2f: error: {reason}", file=sys.stderr)
     return 1 if failures else 0
@@ -181,14 +182,14 @@ def cmd_handoff(args: argparse.Namespace) -> int:
     twin = run_episode(config, model, metadata, policy=policy)
     save_run(twin, model_dir, out / "twin")
     report["twin"] = twin_report(twin)
-    print(f"twin: {json.dumps(report['twin'])}")
+    print(f"twin: {json_text(report['twin'])}")
     ok = twin.checks.success
     if ok and args.run_hw:
         status = run_hw(
             config, out / "hw", args.model, args.config, hw_overrides, args.emulate, args.emulator_host, policy
         )
         report["hw"] = cell_report(json.loads((out / "hw" / "result.json").read_text())["log"], twin)
-        print(f"cell: {json.dumps(report['hw'])}")
+        print(f"cell: {json_text(report['hw'])}")
         ok = status == 0 and report["hw"]["agrees_with_twin"]
     atomic_write_json(out / "handoff.json", report)
     print(f"wrote {out / 'handoff.json'}")

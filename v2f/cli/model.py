@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -17,7 +16,7 @@ from v2f.cli.options import (
     table_config,
 )
 from v2f.errors import InputError
-from v2f.io import check_out, staged_dir
+from v2f.io import check_out, json_text, staged_dir
 
 
 def add_train(sub) -> None:
@@ -193,7 +192,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
     )
     envelope = table_config(GraspEnvelopeConfig, args, "envelope")
     setpoint = compute_setpoint(model, row, envelope, eps_y_from_prior=args.eps_y is None)
-    print(json.dumps(setpoint.to_json(), indent=2))
+    print(json_text(setpoint.to_json(), indent=2))
     if not setpoint.feasible:
         print(f"v2f: refused: {setpoint.reason}", file=sys.stderr)
         return 3

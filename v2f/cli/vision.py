@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from v2f.cli.options import add_config, add_out, add_seed, add_set, table_config
 from v2f.errors import InputError
+from v2f.io import json_text
 
 
 def add_vision(sub) -> None:
@@ -72,7 +72,7 @@ def cmd_vision_measure(args: argparse.Namespace) -> int:
         raise InputError("--right or --depth: one is needed for metric size")
     detections = measure_frame(left, depth, intrinsics, config, make_segmenter(config), source=str(args.left))
     records = [d.measurement.to_json() | {"score": d.score} for d in detections]
-    print(json.dumps(records[0] if config.multiple == "refuse" else records, indent=2))
+    print(json_text(records[0] if config.multiple == "refuse" else records, indent=2))
     return 0
 
 
@@ -87,7 +87,7 @@ def cmd_vision_eval(args: argparse.Namespace) -> int:
     if args.out:
         atomic_write_text(args.out, frame.to_csv(index=False))
     if args.json:
-        print(json.dumps({"n": args.n, "seed": args.seed, "summary": table.to_dict(orient="records")}, indent=2))
+        print(json_text({"n": args.n, "seed": args.seed, "summary": table.to_dict(orient="records")}, indent=2))
     else:
         import pandas as pd
 

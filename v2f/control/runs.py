@@ -18,7 +18,7 @@ from v2f.config import build_sections
 from v2f.control.controller import ControllerConfig
 from v2f.control.episode import EpisodeConfig, EpisodeResult, run_episode
 from v2f.errors import InputError
-from v2f.io import atomic_write, atomic_write_json
+from v2f.io import atomic_write, atomic_write_json, json_text
 from v2f.lab.priors import check_group
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.sim.config import SceneConfig
@@ -133,7 +133,7 @@ def replay(run_dir: Path) -> tuple[bool, str]:
     if not np.array_equal(states, recorded["state"]):
         first = int(np.argmax(np.any(states != recorded["state"], axis=1)))
         return False, f"states differ from t = {recorded['time_s'][first]:.3f} s on"
-    fresh = json.loads(json.dumps(result.to_json()))
+    fresh = json.loads(json_text(result.to_json()))  # as save_run wrote it
     for data in (fresh, result_json):  # wall-clock times are the one thing a replay cannot repeat
         data["log"].pop("wall_times_s", None)
     if fresh != result_json:

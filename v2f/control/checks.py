@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from v2f.control.controller import EpisodeLog
+from v2f.control.controller import EpisodeLog, place_position_m
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.slip import slip_margin
 
@@ -49,8 +49,8 @@ def seen_on_place_stand(log: EpisodeLog, place_offset_m) -> bool:
     dropped on the way is not there, whatever the controller's outcome says)."""
     if log.rescan is None or log.grasp_pose is None:
         return False
-    place = np.asarray(log.grasp_pose)[:2, 3] + np.asarray(place_offset_m)[:2]
-    return bool(np.linalg.norm(np.asarray(log.rescan.centre_m)[:2] - place) < PLACE_TOLERANCE_M)
+    place = place_position_m(log.grasp_pose, place_offset_m)
+    return bool(np.linalg.norm(np.asarray(log.rescan.centre_m)[:2] - place[:2]) < PLACE_TOLERANCE_M)
 
 
 def grip_checks(log: EpisodeLog, envelope: GraspEnvelopeConfig) -> dict:

@@ -129,6 +129,11 @@ def grasp_setpoint(
     return policy.decide(predicted, envelope, truth)
 
 
+def place_position_m(grasp_pose, place_offset_m) -> np.ndarray:
+    """Where the controller puts the fruit down: the grasp's centre moved by the place offset (workcell, m)."""
+    return np.asarray(grasp_pose)[:3, 3] + np.asarray(place_offset_m)
+
+
 def _shifted(pose: np.ndarray, offset: np.ndarray) -> np.ndarray:
     moved = pose.copy()
     moved[:3, 3] = pose[:3, 3] + offset
@@ -189,6 +194,16 @@ class GraspController:
             except Exception as exc:  # any device error: the abort is already recorded
                 self._event(f"safe stop: could not {action}: {exc}")
 
+    def _move_joints_to(self, pose: np.ndarray, what: str) -> None:
+        """A joint move to the IK solution for `pose` nearest the home pose."""
+        c = self.config
+        try:
+            q = solve_ik(pose, np.asarray(c.home_q, float), tool_offset_m=TOOL_OFFSET_M)
+        except ValueError:
+            raise Abort(f"{what}: the joint move's pose is out of reach") from None
+        if not move_joints(self.robot, q, c.joint_speed_rad_s, c.joint_accel_rad_s2):
+            raise Abort(f"{what}: the joint move did not settle")
+
     def _move_linear(self, pose: np.ndarray, accel: float, what: str) -> None:
         if not move_linear(self.robot, pose, self.config.linear_speed_m_s, accel):
             raise Abort(f"{what}: the arm could not follow the line (no IK or not settled)")
@@ -231,13 +246,7 @@ class GraspController:
         c = self.config
         above, pre = approach_poses(target, c.approach_offset_m)
         self._open(self.open_width)
-        home = np.asarray(c.home_q, float)
-        try:
-            q_above = solve_ik(above, home, tool_offset_m=TOOL_OFFSET_M)
-        except ValueError:
-            raise Abort("approach: the pre-grasp pose is out of reach") from None
-        if not move_joints(self.robot, q_above, c.joint_speed_rad_s, c.joint_accel_rad_s2):
-            raise Abort("approach: joint move to the pre-grasp pose failed")
+        self._move_joints_to(above, "approach to the pre-grasp pose")
         self._move_linear(pre, 0.5, "approach")
         self._move_linear(target, 0.5, "approach")
 
@@ -343,7 +352,7 @@ class GraspController:
             self._event(f"re-scan: {exc}")
             return
         # The placed fruit is the detection nearest the place position.
-        place = np.asarray(self.log.grasp_pose)[:3, 3] + np.asarray(self.config.place_offset_m)
+        place = place_position_m(self.log.grasp_pose, self.config.place_offset_m)
         nearest = min(detections, key=lambda d: np.linalg.norm(np.asarray(d.measurement.centre_m) - place))
         self.log.rescan = nearest.measurement
         self.log.rescan_contour = nearest.contour.tolist()

@@ -28,15 +28,13 @@ from pathlib import Path
 import numpy as np
 
 from v2f.control.controller import GraspController
-from v2f.control.motion import move_joints, tool_pose
+from v2f.control.motion import tool_pose
 from v2f.control.recorder import ACTION_NAMES, GOAL_NAMES, STATE_NAMES, fruit_goal
 from v2f.errors import InputError
 from v2f.io import atomic_write, atomic_write_json, staged_dir
 from v2f.model.setpoint import SetPoint
 from v2f.robot.faults import Abort
-from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
 from v2f.robot.so3 import so3_exp, so3_log
-from v2f.robot.ur10e import solve_ik
 
 BC_FORMAT = "v2f-bc/1"
 WEIGHTS = "policy.safetensors"
@@ -416,16 +414,10 @@ class LearnedController(GraspController):
         raise Abort(f"learned policy: not done within {MAX_STEPS} steps")
 
     def _move(self, kind: str, pose: np.ndarray, accel: float) -> None:
-        c = self.config
         if kind == "linear":
             self._move_linear(pose, accel, "learned step")
-            return
-        try:
-            q = solve_ik(pose, np.asarray(c.home_q, float), tool_offset_m=TOOL_OFFSET_M)
-        except ValueError:
-            raise Abort("learned step: its joint move's pose is out of reach") from None
-        if not move_joints(self.robot, q, c.joint_speed_rad_s, c.joint_accel_rad_s2):
-            raise Abort("learned step: the joint move did not settle")
+        else:
+            self._move_joints_to(pose, "learned step")
 
 
 def make_controller(robot, model, segmenter, vision, envelope, config, eps_y_prior, policy=None, truth=None):

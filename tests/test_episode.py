@@ -125,7 +125,7 @@ def test_in_hand_evidence_of_a_stiffer_fruit_releases_it(small_model):
     base = EpisodeConfig(cultivar="Ajwa", seed=3)
     config = replace(
         base,
-        controller=replace(base.controller, pad_stiffness_n_m=450.0),
+        controller=replace(base.controller, pads="450"),
         envelope=replace(base.envelope, slip_margin_required=3.0),
     )
     result = run_episode(config, *small_model, policy=resolve_policy("v2f-refine"), rescan_deformed=False)

@@ -69,16 +69,18 @@ def test_assumption_errors_reach_the_envelope_only():
 
 
 def test_policy_names_resolve_in_one_place():
-    assert resolve_policy("fixed:0.3").fixed_force_n == 0.3 and resolve_policy("v2f-paper").model == "paper"
-    assert resolve_policy("oracle").oracle and resolve_policy("v2f-refine").refine
-    for bad in ("fixed:", "fixed:-1", "fixed:nan", "v3f", "v2f-least:p0", "v2f-least:p60", "v2f:pten", "oracle:p20"):
+    assert resolve_policy("fixed:0.3").force_n == 0.3 and resolve_policy("v2f-paper").model == "paper"
+    assert resolve_policy("oracle").needs_truth and resolve_policy("v2f-refine").refines_in_hand
+    assert not resolve_policy("v2f").fast and resolve_policy("fixed:0.3+fast").fast
+    bad_names = ("fixed:", "fixed:-1", "fixed:nan", "v3f", "v2f-least:p0", "v2f-least:p60", "v2f:pten", "oracle:p20")
+    for bad in (*bad_names, "v2f+slow", "v2f+fast+fast", "v2f:", "oracle:"):
         with pytest.raises(InputError, match=r"policy|fixed|percentile"):
             resolve_policy(bad)
 
 
 def test_a_percentile_suffix_moves_only_the_lower_bound():
     least = resolve_policy("v2f-least:p20")
-    assert least.name == "v2f-least:p20" and least.least_force and least.lower_bound_percentile == 20.0
+    assert least.name == "v2f-least:p20" and type(least).__name__ == "V2FLeast" and least.lower_bound_percentile == 20.0
     envelope = GraspEnvelopeConfig(safety_factor=0.8)
     assert least.envelope_for(envelope) == GraspEnvelopeConfig(safety_factor=0.8, lower_bound_percentile=20.0)
     assert resolve_policy("v2f-least").envelope_for(envelope) is envelope
@@ -134,12 +136,12 @@ def _closing_curve(e_star_pa, width_m, length_m, pad_n_m, counts, noise_n=0.0, s
 
 def test_stiffness_fit_recovers_a_known_modulus():
     pos, force = _closing_curve(8e5, 0.028, 0.035, 500.0, counts=10)
-    fit = fit_stiffness(pos, force, 0.028, 0.035, 500.0)
+    fit = fit_stiffness(pos, force, 0.028, 0.035, 1 / 500.0)
     assert fit.e_star_pa == pytest.approx(8e5, rel=1e-6) and fit.rel_se < 1e-6
     pos, noisy = _closing_curve(8e5, 0.028, 0.035, 500.0, counts=10, noise_n=0.004, seed=3)
-    fit = fit_stiffness(pos, noisy, 0.028, 0.035, 500.0)
+    fit = fit_stiffness(pos, noisy, 0.028, 0.035, 1 / 500.0)
     assert abs(math.log(fit.e_star_pa / 8e5)) < 3 * fit.rel_se + 0.05
-    assert fit_stiffness(pos[:3], noisy[:3], 0.028, 0.035, 500.0) is None  # too few points to trust
+    assert fit_stiffness(pos[:3], noisy[:3], 0.028, 0.035, 1 / 500.0) is None  # too few points to trust
 
 
 Z90 = 1.6448536269514722  # the normal quantile at the lower end of a two-sided 90 % interval (and at the 5th)
@@ -147,7 +149,7 @@ Z90 = 1.6448536269514722  # the normal quantile at the lower end of a two-sided 
 
 def test_refinement_moves_the_bioyield_force_as_the_square_of_the_compliance():
     pos, force = _closing_curve(8e5, 0.028, 0.035, 500.0, counts=10)
-    fit = fit_stiffness(pos, force, 0.028, 0.035, 500.0)
+    fit = fit_stiffness(pos, force, 0.028, 0.035, 1 / 500.0)
     nu = 0.4
     e_hat = 4e5 * (1 - nu**2)  # the model thought E* = 400 kPa: the fruit is twice as stiff, F_y a quarter
     r = refine_bioyield(fit, e_hat, nu, f_y_hat_n=1.0, f_y_interval_low_n=0.5, e_star_log_sd=0.1, f_y_slope=-2.0)
@@ -158,7 +160,7 @@ def test_refinement_moves_the_bioyield_force_as_the_square_of_the_compliance():
     rest_sd = math.sqrt(prior_sd**2 - 4 * 0.1**2)
     assert r.F_y_lower_N == pytest.approx(0.25 * math.exp(-Z90 * rest_sd), rel=1e-3)
     pos, noisy = _closing_curve(8e5, 0.028, 0.035, 500.0, counts=10, noise_n=0.004, seed=3)
-    fit = fit_stiffness(pos, noisy, 0.028, 0.035, 500.0)
+    fit = fit_stiffness(pos, noisy, 0.028, 0.035, 1 / 500.0)
     median = refine_bioyield(fit, e_hat, nu, 1.0, 0.5, 0.1, -2.0, lower_percentile=50.0)
     assert median.F_y_lower_N == pytest.approx(median.F_y_posterior_N)  # the 50th percentile is the median
     bound = refine_bioyield(fit, e_hat, nu, 1.0, 0.5, 0.1, -2.0)
@@ -167,7 +169,7 @@ def test_refinement_moves_the_bioyield_force_as_the_square_of_the_compliance():
 
 def test_an_uninformative_closing_curve_leaves_the_prior_as_it_was():
     pos, force = _closing_curve(8e5, 0.028, 0.035, 500.0, counts=10)
-    exact = fit_stiffness(pos, force, 0.028, 0.035, 500.0)
+    exact = fit_stiffness(pos, force, 0.028, 0.035, 1 / 500.0)
     vague = replace(exact, rel_se=1e3)  # a fit that says nothing about the stiffness
     r = refine_bioyield(vague, 4e5 * (1 - 0.4**2), 0.4, 1.0, 0.5, e_star_log_sd=0.1, f_y_slope=-2.0)
     assert r.F_y_posterior_N == pytest.approx(1.0, rel=1e-4)
@@ -182,7 +184,7 @@ def test_an_uninformative_closing_curve_leaves_the_prior_as_it_was():
 
 def test_the_refinement_follows_the_models_slope_and_never_claims_to_know_f_y():
     pos, force = _closing_curve(8e5, 0.028, 0.035, 500.0, counts=10)
-    exact = fit_stiffness(pos, force, 0.028, 0.035, 500.0)  # twice the stiffness the model predicted
+    exact = fit_stiffness(pos, force, 0.028, 0.035, 1 / 500.0)  # twice the stiffness the model predicted
     e_hat, prior_sd = 4e5 * (1 - 0.4**2), math.log(2.0) / Z90
     flatter = refine_bioyield(exact, e_hat, 0.4, 1.0, 0.5, e_star_log_sd=0.1, f_y_slope=-1.0)
     assert flatter.F_y_posterior_N == pytest.approx(0.5, rel=1e-3)  # (E* / E*_hat)^b with b = -1

@@ -17,6 +17,7 @@ from v2f.control.policy import resolve_policy
 from v2f.errors import InputError
 from v2f.lab.priors import CULTIVARS, HYDRATION_STATES, check_group
 from v2f.model.setpoint import GraspEnvelopeConfig
+from v2f.robot.pads import DEFAULT_PADS, pad_rig
 
 _ASSUMPTION = re.compile(r"^(friction|density)([+-]\d+(?:\.\d+)?)%$")
 
@@ -30,6 +31,7 @@ class CampaignConfig:
     fruits_per_cell: int = 10
     safety_factors: tuple[float, ...] = (0.9,)
     policies: tuple[str, ...] = ("v2f",)  # v2f.control.policy names
+    pads: tuple[str, ...] = (DEFAULT_PADS,)  # the rigs (v2f.robot.pads), each meeting the same fruits
     # The envelope's assumptions against the twin's truth: "none", or "friction-30%", "density+15%", ... (only the
     # policies that use the envelope run under a misstated one)
     assumption_errors: tuple[str, ...] = ("none",)
@@ -56,11 +58,14 @@ class CampaignConfig:
             )
         for c, h in itertools.product(self.cultivars, self.hydrations):
             check_group(c, h, source)
-        if self.fruits_per_cell < 1 or not self.safety_factors or not self.policies or not self.assumption_errors:
+        if self.fruits_per_cell < 1 or not all((self.safety_factors, self.policies, self.assumption_errors, self.pads)):
             raise InputError(
-                f"{source}: fruits_per_cell must be at least 1 and safety_factors, policies, assumption_errors "
-                "not empty"
+                f"{source}: fruits_per_cell must be at least 1 and safety_factors, policies, assumption_errors, "
+                "pads not empty"
             )
+        rigs = [pad_rig(text, f"{source}: pads").name for text in self.pads]
+        if len(set(rigs)) != len(rigs):
+            raise InputError(f"{source}: pads {list(self.pads)} repeat a rig")
         for lo, hi in (self.friction_range, self.mass_scale_range, self.stiffness_scale_range):
             if not 0 < lo <= hi:
                 raise InputError(f"{source}: randomisation ranges must be (low, high) with 0 < low <= high")
@@ -103,6 +108,7 @@ class Rollout:
     friction: float
     mass_scale: float
     stiffness_scale: float
+    pads: str = DEFAULT_PADS
 
     def overrides(self, campaign: CampaignConfig) -> list[str]:
         quantity, error = assumption_error(self.assumption_error)
@@ -114,6 +120,7 @@ class Rollout:
             f"scene.density_scale={self.mass_scale}",
             f"scene.stiffness_scale={self.stiffness_scale}",
             f"scene.camera_jitter_m={campaign.camera_jitter_m}",
+            f"scene.pads={self.pads}",
             # The envelope's assumptions: the twin's truth unless this rollout misstates one.
             f"envelope.friction_coefficient={friction:.6g}",
             f"envelope.density_g_cm3={density:.6g}",
@@ -144,12 +151,12 @@ def plan(campaign: CampaignConfig) -> list[Rollout]:
             friction = round(float(rng.uniform(*campaign.friction_range)), 4)
             mass_scale = round(float(rng.uniform(*campaign.mass_scale_range)), 4)
             stiffness_scale = round(float(rng.uniform(*campaign.stiffness_scale_range)), 4)
-            for policy, safety, error in itertools.product(
-                campaign.policies, campaign.safety_factors, campaign.assumption_errors
+            for pads, policy, safety, error in itertools.product(
+                campaign.pads, campaign.policies, campaign.safety_factors, campaign.assumption_errors
             ):
                 if error != "none" and not resolve_policy(policy).uses_envelope:
                     continue  # a misstated envelope cannot change a vision-blind force or the oracle's
-                suffix = "" if error == "none" else f"-{error}"
+                suffix = ("" if error == "none" else f"-{error}") + ("" if pads == DEFAULT_PADS else f"-pads{pads}")
                 rollouts.append(
                     Rollout(
                         rollout_id=f"{cultivar}-{hydration}-{policy_label(policy)}-sf{safety:g}{suffix}-{k:03d}",
@@ -163,6 +170,7 @@ def plan(campaign: CampaignConfig) -> list[Rollout]:
                         friction=friction,
                         mass_scale=mass_scale,
                         stiffness_scale=stiffness_scale,
+                        pads=pads,
                     )
                 )
     return rollouts

@@ -1,7 +1,8 @@
 """`v2f report RUN_DIR`: a self-contained HTML report and a markdown one from whatever the run directory holds:
 Table I and the fold summary (`v2f cv`), the alpha ablation (`v2f ablate-alpha`), Table III (`v2f demo`), a
-campaign's policies compared (success, damage, slip and refusal with Wilson 95 % intervals, overall and per cell,
-paired against `v2f`; damage against success), the in-hand refinement's error against the twin's truth, success and
+campaign's policies and rigs compared (success, damage, slip and refusal with Wilson 95 % intervals, cycle time and
+fruits per hour, paired against `v2f`; the front of damage against success with every point labelled; success and
+damage per policy and cell as heatmaps), the in-hand refinement's error against the twin's truth, success and
 damage against the safety factor, the envelope (Coulomb minimum against bioyield force per cultivar and hydration),
 and links to the .rrd recordings."""
 
@@ -60,26 +61,38 @@ OUTCOMES = ("success", "damage", "slip", "refused")
 def campaign_rows(records: list[dict]) -> pd.DataFrame:
     """results.jsonl as a frame; rows from before the policy axis are the v2f policy with true assumptions."""
     rows = pd.DataFrame(records)
-    for column, default in (("policy", REFERENCE), ("assumption_error", "none"), ("k", -1)):
+    defaults = (
+        ("policy", REFERENCE),
+        ("assumption_error", "none"),
+        ("k", -1),
+        ("pads", "foam"),
+        ("cycle_time_s", None),
+    )
+    for column, default in defaults:
         if column not in rows:
             rows[column] = default
     refused = rows.outcome.isin(["refused", "released"])  # released: refused in hand, after the closing curve
-    arm = rows.policy + rows.assumption_error.map(lambda e: "" if e == "none" else f" ({e})")
+    arm = (
+        rows.policy
+        + rows.assumption_error.map(lambda e: "" if e == "none" else f" ({e})")
+        + rows.pads.map(lambda p: "" if p == "foam" else f" [{p} pads]")
+    )
     order = sorted(set(arm), key=lambda a: _arm_rank(rows.policy[arm == a].iloc[0], a))
     return rows.assign(
         refused=refused,
         damage=rows.damage.fillna(False).astype(bool),
         slip=rows.slip.fillna(False).astype(bool),
         success=rows.success.astype(bool),
+        cycle_time_s=pd.to_numeric(rows.cycle_time_s, errors="coerce"),
         arm=pd.Categorical(arm, categories=order, ordered=True),
     )
 
 
 def _arm_rank(policy: str, arm: str) -> tuple:
     """v2f first, then the other model policies, the fixed forces by force, the oracle; truth before misstatements."""
-    from v2f.control.policy import MODEL_POLICIES  # here: the report's other paths need no model library
+    from v2f.control.policy import FAST, MODEL_POLICIES  # here: the report's other paths need no model library
 
-    base, _, percentile = policy.partition(":p")
+    base, _, percentile = policy.removesuffix(FAST).partition(":p")
     if base in MODEL_POLICIES:
         return (MODEL_POLICIES.index(base), float(percentile or 0.0), arm != policy, arm)
     if policy.startswith("fixed:"):
@@ -91,14 +104,33 @@ def _arm_keys(rows: pd.DataFrame) -> list[str]:
     return ["arm"] + (["safety_factor"] if rows.safety_factor.nunique() > 1 else [])
 
 
+DAMAGE_CEILING = 0.01  # fruits per hour count only where at most this share is damaged
+
+
+def fruits_per_hour(group: pd.DataFrame) -> float | None:
+    """Fruits placed intact per hour of the cell: 3600 x successes / the sum of every fruit's cycle time (a refused
+    fruit costs its perception and decision); None without cycle times, or where more than DAMAGE_CEILING of the
+    fruits are damaged (speed bought with bruises is not counted)."""
+    cycles = group.cycle_time_s.dropna()
+    if len(cycles) < len(group) or not len(group) or group.damage.mean() > DAMAGE_CEILING or cycles.sum() <= 0:
+        return None
+    return round(3600.0 * float(group.success.sum()) / float(cycles.sum()), 1)
+
+
 def policy_table(rows: pd.DataFrame, by: list[str]) -> pd.DataFrame:
-    """Per group: n, then each outcome's rate with its Wilson 95 % interval."""
+    """Per group: n, each outcome's rate with its Wilson 95 % interval, the median cycle time of the placed fruits,
+    and the fruits per hour at damage <= 1 %."""
     records = []
     for key, group in rows.groupby(by, observed=True):
         key = key if isinstance(key, tuple) else (key,)
+        placed = group.cycle_time_s[group.outcome == "placed"].dropna()
         records.append(
             {**dict(zip(by, key, strict=True)), "n": len(group)}
             | {name: rate_with_interval(group[name]) for name in OUTCOMES}
+            | {
+                "cycle_s": round(float(placed.median()), 2) if len(placed) else None,
+                "fruits_per_hour": fruits_per_hour(group),
+            }
         )
     return pd.DataFrame(records)
 
@@ -137,31 +169,105 @@ def refinement_table(rows: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(records)
 
 
+def front_points(rows: pd.DataFrame) -> list[dict]:
+    """One point per (success, damage) position of the front: the arms that share it, their rates and intervals, and
+    their median cycle times of placed fruits (the marker's size)."""
+    points: dict[tuple[int, int, int], dict] = {}
+    for arm, group in rows.groupby("arm", observed=True):
+        n, s, d = len(group), int(group.success.sum()), int(group.damage.sum())
+        cycle = group.cycle_time_s[group.outcome == "placed"].median()
+        point = points.setdefault((s, d, n), {"arms": [], "n": n, "success": s / n, "damage": d / n, "cycles": []})
+        point["arms"].append(str(arm))
+        point["cycles"].append(float(cycle) if np.isfinite(cycle) else np.nan)
+        point["success_interval"], point["damage_interval"] = wilson_interval(s, n), wilson_interval(d, n)
+    return list(points.values())
+
+
+LABEL_OFFSETS_PT = [(8, 6), (8, -12), (-8, 6), (-8, -12), (8, 18), (-8, 18), (8, -24), (-8, -24)]
+
+
+def place_labels(ax, points: list[dict]) -> list:
+    """A text per point naming its arms, at the first offset (a widening ring) where it overlaps no label placed
+    before it and no marker: the labels name the markers, so no legend covers them."""
+    renderer = ax.figure.canvas.get_renderer()
+    markers = [ax.transData.transform((p["success"], p["damage"])) for p in points]
+    rings = [(dx, dy + 36 * k * (1 if dy > 0 else -1)) for k in range(6) for dx, dy in LABEL_OFFSETS_PT]
+    placed, texts = [], []
+    for point in sorted(points, key=lambda p: (-p["success"], p["damage"])):
+        for dx, dy in rings:
+            text = ax.annotate(
+                ", ".join(point["arms"]),
+                (point["success"], point["damage"]),
+                xytext=(dx, dy),
+                textcoords="offset points",
+                fontsize=6,
+                ha="left" if dx > 0 else "right",
+                arrowprops={"arrowstyle": "-", "lw": 0.4, "color": "0.5"},
+            )
+            box = text.get_window_extent(renderer)
+            if not any(box.overlaps(other) for other in placed) and not any(box.contains(*m) for m in markers):
+                break
+            text.remove()  # the last ring keeps its text, cleared or not
+        else:
+            text = ax.annotate(", ".join(point["arms"]), (point["success"], point["damage"]), fontsize=6)
+            box = text.get_window_extent(renderer)
+        placed.append(box)
+        texts.append(text)
+    return texts
+
+
 def policy_figure(rows: pd.DataFrame, out: Path) -> Path:
-    """Damage against success per policy (and misstated assumption), with Wilson 95 % intervals on both axes."""
+    """The front: damage against success per policy and rig, with Wilson 95 % intervals on both axes, every point
+    labelled with the arms on it, and the marker's area growing with the median cycle time of its placed fruits."""
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(5.5, 4))
-    for arm, group in rows.groupby("arm", observed=True):
-        n = len(group)
-        s, d = int(group.success.sum()), int(group.damage.sum())
-        (s_lo, s_hi), (d_lo, d_hi) = wilson_interval(s, n), wilson_interval(d, n)
-        ax.errorbar(
-            s / n,
-            d / n,
-            xerr=[[s / n - s_lo], [s_hi - s / n]],
-            yerr=[[d / n - d_lo], [d_hi - d / n]],
-            fmt="o",
-            capsize=2,
-            label=arm,
-        )
+    points = front_points(rows)
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    finite = [c for p in points for c in p["cycles"] if np.isfinite(c)]
+    shortest = min(finite, default=1.0)
+    for point in points:
+        s, d = point["success"], point["damage"]
+        (s_lo, s_hi), (d_lo, d_hi) = point["success_interval"], point["damage_interval"]
+        ax.errorbar(s, d, xerr=[[s - s_lo], [s_hi - s]], yerr=[[d - d_lo], [d_hi - d]], fmt="none", lw=0.6, capsize=2)
+        cycles = [c for c in point["cycles"] if np.isfinite(c)]
+        cycle = float(np.median(cycles)) if cycles else shortest
+        ax.scatter([s], [d], s=30 * (cycle / shortest) ** 2, alpha=0.6, edgecolors="k", linewidths=0.5)
     ax.set_xlabel("success rate")
     ax.set_ylabel("damage rate")
-    ax.set_xlim(-0.02, 1.02)
-    ax.set_ylim(-0.02, max(0.2, float(rows.groupby("arm", observed=True).damage.mean().max()) * 1.3))
-    ax.legend(fontsize=6, ncol=2)
-    ax.set_title("Policies: damage against success (95 % Wilson intervals)", fontsize=9)
+    ax.set_xlim(-0.05, 1.3)  # room on the right for the labels of the best points
+    ax.set_ylim(-0.05, max(0.2, max(p["damage_interval"][1] for p in points) * 1.15))
+    ax.axhline(DAMAGE_CEILING, color="0.6", lw=0.6, ls=":")
+    ax.set_title("Front: damage against success (95 % Wilson intervals; marker area ~ cycle time squared)", fontsize=8)
+    fig.tight_layout()
+    fig.canvas.draw()
+    place_labels(ax, points)
     path = out / "policies.png"
+    save_figure(fig, path)
+    return path
+
+
+def cell_heatmap(rows: pd.DataFrame, out: Path) -> Path:
+    """Success and damage per arm (rows) and cell (columns), the rate written in each square."""
+    import matplotlib.pyplot as plt
+
+    rows = rows.assign(cell=rows.cultivar + "\n" + rows.hydration)
+    tables = {
+        name: rows.pivot_table(index="arm", columns="cell", values=name, aggfunc="mean", observed=True)
+        for name in ("success", "damage")
+    }
+    arms, cells = tables["success"].index, tables["success"].columns
+    fig, axes = plt.subplots(1, 2, figsize=(2.5 + 1.1 * len(cells), 1.2 + 0.28 * len(arms)), sharey=True)
+    for ax, (name, table), cmap in zip(axes, tables.items(), ("Greens", "Reds"), strict=True):
+        values = table.to_numpy(float)
+        ax.imshow(values, cmap=cmap, vmin=0.0, vmax=1.0, aspect="auto")
+        for (i, j), v in np.ndenumerate(values):
+            if np.isfinite(v):
+                ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=6, color="k" if v < 0.6 else "w")
+        ax.set_xticks(range(len(cells)), list(cells), fontsize=6)
+        ax.set_yticks(range(len(arms)), [str(a) for a in arms], fontsize=6)
+        ax.set_title(name, fontsize=8)
+    fig.tight_layout()
+    path = out / "policy_cells.png"
     save_figure(fig, path)
     return path
 
@@ -169,7 +275,10 @@ def policy_figure(rows: pd.DataFrame, out: Path) -> Path:
 def campaign_figures(rows: pd.DataFrame, out: Path) -> list[tuple[str, Path]]:
     import matplotlib.pyplot as plt
 
-    figures = [("Damage against success per policy", policy_figure(rows, out))]
+    figures = [
+        ("Front: damage against success per policy and rig", policy_figure(rows, out)),
+        ("Success and damage per policy and cell", cell_heatmap(rows, out)),
+    ]
     by_sf = rows[rows.policy == rows.policy.iloc[0]].groupby("safety_factor")[list(OUTCOMES)].mean()
     fig, ax = plt.subplots(figsize=(5, 3.2))
     for column, style in (("success", "o-"), ("damage", "s--"), ("slip", "^:"), ("refused", "x-.")):
@@ -241,6 +350,14 @@ def campaign_sections(rows: pd.DataFrame, out: Path) -> list[tuple[str, str, lis
         "refused counts a release in hand.\n\n" + markdown_table(policy_table(rows, arms))
     )
     sections = [("Campaign: policies compared", text, figs[:1])]
+    sections.append(
+        (
+            "Policies per cell",
+            f"{len(rows.arm.cat.categories)} arms x {rows.groupby(['cultivar', 'hydration']).ngroups} cells; the "
+            "numbers are in results.jsonl.",
+            figs[1:2],
+        )
+    )
     paired = paired_table(rows)
     if len(paired):
         sections.append(
@@ -252,7 +369,6 @@ def campaign_sections(rows: pd.DataFrame, out: Path) -> list[tuple[str, str, lis
                 [],
             )
         )
-    sections.append(("Policies per cell", markdown_table(policy_table(rows, ["cultivar", "hydration", *arms])), []))
     refinement = refinement_table(rows)
     if len(refinement):
         sections.append(
@@ -264,7 +380,7 @@ def campaign_sections(rows: pd.DataFrame, out: Path) -> list[tuple[str, str, lis
             )
         )
     reference = rows[(rows.policy == rows.policy.iloc[0]) & (rows.assumption_error == "none")]
-    sections.append((f"Campaign cells ({rows.policy.iloc[0]})", markdown_table(_cell_table(reference)), figs[1:]))
+    sections.append((f"Campaign cells ({rows.policy.iloc[0]})", markdown_table(_cell_table(reference)), figs[2:]))
     return sections
 
 

@@ -67,6 +67,8 @@ def run_rollout(rollout: Rollout, campaign: CampaignConfig, model_dirs: dict[str
         "slip_margin": c.slip_margin,
         "bioyield_margin": c.bioyield_margin,
         "simulated_slip_mm": c.simulated_slip_mm,
+        "transport_accel_m_s2": result.log.transport_accel_m_s2,
+        "cycle_time_s": result.log.cycle_time_s,
         "wall_s": time.perf_counter() - start,
     }
 

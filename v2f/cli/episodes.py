@@ -99,7 +99,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if policy.model == "paper" and args.model is None:
         raise InputError("--policy v2f-paper: give --model DIR of a paper-faithful model (v2f train --kind paper)")
     if args.backend == "hw":
-        if policy.oracle:  # before any device or emulator starts
+        if policy.needs_truth:  # before any device or emulator starts
             raise InputError("--policy oracle: needs the twin's truth; the hardware backend has none")
         return run_hw(
             config,

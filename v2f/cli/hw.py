@@ -162,7 +162,7 @@ def cmd_handoff(args: argparse.Namespace) -> int:
     from v2f.io import atomic_write_json
 
     policy = resolve_policy(args.policy)
-    if policy.oracle:
+    if policy.needs_truth:
         raise InputError("--policy oracle: needs the twin's truth; the cell has none to agree with")
     hw_overrides, episode_overrides = split_overrides(args.set)
     hw = load_hw_config(args.config, hw_overrides)

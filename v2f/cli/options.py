@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from v2f.control import DEFAULT_POLICY
+
 DEFAULT_MODEL_HELP = "a trained model directory (default: train one into OUT/model)"
 
 
@@ -90,11 +92,11 @@ def out_dir(path: Path) -> Path:
 
 
 POLICY_HELP = (
-    "v2f (default), v2f-paper (with --model of a paper-faithful model), v2f-least, v2f-refine, fixed:<N>, "
-    "oracle (sim), learned:DIR (v2f train-bc); a v2f policy may end in :p<P>, the percentile of its lower bound "
-    "(e.g. v2f-least:p20)"
+    f"{DEFAULT_POLICY} (default), v2f, v2f-paper (with --model of a paper-faithful model), v2f-least, v2f-refine, "
+    "fixed:<N>, oracle (sim), learned:DIR (v2f train-bc); a v2f policy may end in :p<P>, the percentile of its lower "
+    "bound (e.g. v2f-least:p20); any may end in +fast (the cell's motion limits, transport per fruit)"
 )
 
 
 def add_policy(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--policy", default="v2f", help=POLICY_HELP)
+    p.add_argument("--policy", default=DEFAULT_POLICY, help=POLICY_HELP)

@@ -18,7 +18,7 @@ class EpisodeChecks:
     outcome: str  # the controller's: "placed", "refused", "aborted"
     reason: str
     hold_force_N: float | None = None
-    slip_margin: float | None = None  # Coulomb: hold force over the minimum at a_max
+    slip_margin: float | None = None  # Coulomb: hold force over the minimum at the transport's acceleration
     coulomb_ok: bool | None = None
     simulated_slip_mm: float | None = None  # the twin's fruit against the pads, lift to release
     slip: bool | None = None
@@ -58,9 +58,7 @@ def grip_checks(log: EpisodeLog, envelope: GraspEnvelopeConfig) -> dict:
     without a set-point or when the controller refused)."""
     if log.setpoint is None or log.outcome == "refused":
         return {}
-    margin = float(
-        slip_margin(
-            log.hold_force_n, log.setpoint.mass_g / 1000, envelope.friction_coefficient, envelope.max_acceleration_m_s2
-        )
-    )
+    # At the acceleration the transport used (the policy's), or the envelope's a_max before the closing ended.
+    accel = envelope.max_acceleration_m_s2 if log.transport_accel_m_s2 is None else log.transport_accel_m_s2
+    margin = float(slip_margin(log.hold_force_n, log.setpoint.mass_g / 1000, envelope.friction_coefficient, accel))
     return {"hold_force_N": log.hold_force_n, "slip_margin": margin, "coulomb_ok": margin >= 1.0}

@@ -3,7 +3,8 @@
 perceive (stereo frame -> vision -> features) -> predict (V2F model -> F_set, or refuse) -> approach (IK to a
 pre-grasp pose along the fruit's length, pinch across its width) -> close one POS count at a time until the load cell
 reads F_set (bounded overshoot, timeout, hard force limit) -> lift and transport at a_max -> place, release,
-retreat -> re-scan.
+retreat and home (ready for the next fruit) -> re-scan. The policy sets the force, the closing's limit, the motions'
+speeds and the transport's acceleration (`v2f.control.policy`).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from v2f.control.motion import move_joints, move_linear
-from v2f.control.policy import FruitTruth, Policy, resolve_policy
+from v2f.control.policy import FruitTruth, Policy, Schedule, resolve_policy
 from v2f.control.refine import Refinement, fit_stiffness, refine_bioyield
 from v2f.errors import InputError
 from v2f.model.eps_prior import prior_eps_y
@@ -25,6 +26,7 @@ from v2f.robot.faults import Abort
 from v2f.robot.grasp import APPROACH_OFFSET_M, approach_poses, side_grasp_pose
 from v2f.robot.gripper_2f85 import OBJ_AT_TARGET, POS_CLOSED, TOOL_OFFSET_M, pos_of_width
 from v2f.robot.interfaces import Robot, StereoImage
+from v2f.robot.pads import DEFAULT_PADS, pad_rig
 from v2f.robot.ur10e import HOME_Q, solve_ik
 from v2f.vision.config import VisionConfig
 from v2f.vision.measure import Measurement
@@ -42,6 +44,7 @@ class ControllerConfig:
     joint_speed_rad_s: float = 1.0
     joint_accel_rad_s2: float = 2.0
     linear_speed_m_s: float = 0.08
+    free_accel_m_s2: float = 0.5  # straight lines with the gripper empty (a fruit in hand: the policy's transport)
     close_settle_s: float = 0.08  # wait after each POS count before reading the load cell
     close_timeout_s: float = 20.0
     hard_force_limit_n: float = 0.0  # abort and open above this; 0: the predicted yield force F_y
@@ -49,15 +52,20 @@ class ControllerConfig:
     near_gap_m: float = 0.002  # single counts once the pads are this close to the measured width
     rescan_delay_s: float = 1.0
     force_override_n: float = 0.0  # experiments only: grip at this force, bypassing the envelope (0: off)
-    # The foam layer between each pad and its load cell (the twin's PAD_LAYER_STIFFNESS_N_M; calibrate on the cell):
-    # in-hand refinement subtracts its compression from the closing distance.
-    pad_stiffness_n_m: float = 500.0
+    # The pads (`v2f.robot.pads`): "foam", "acrylic" or a layer stiffness in N/m; empty on the twin: its scene's
+    # (calibrate on the cell). In-hand refinement subtracts the layer's compression from the closing distance.
+    pads: str = ""
 
     def __post_init__(self) -> None:
-        if self.linear_speed_m_s <= 0 or self.joint_speed_rad_s <= 0 or self.close_settle_s <= 0:
-            raise InputError("controller: speeds and the settle time must be positive")
-        if self.pad_stiffness_n_m <= 0:
-            raise InputError("controller: pad_stiffness_n_m must be positive")
+        speeds = (self.linear_speed_m_s, self.joint_speed_rad_s, self.joint_accel_rad_s2, self.free_accel_m_s2)
+        if min(speeds) <= 0 or self.close_settle_s <= 0:
+            raise InputError("controller: speeds, accelerations and the settle time must be positive")
+        if self.pads:
+            pad_rig(self.pads, "controller.pads")
+
+    @property
+    def schedule(self) -> Schedule:
+        return Schedule(self.joint_speed_rad_s, self.joint_accel_rad_s2, self.linear_speed_m_s, self.free_accel_m_s2)
 
 
 @dataclass
@@ -74,6 +82,7 @@ class EpisodeLog:
     refinement: Refinement | None = None  # v2f-refine: the last in-hand update of F_y
     hold_force_n: float = 0.0
     peak_force_n: float = 0.0
+    transport_accel_m_s2: float | None = None  # what the lift, transport and place used (the slip checks read it)
     outcome: str = "not run"  # "placed", "refused", "released" (refused in hand), "aborted"
     reason: str = ""
     grasp_pose: list[list[float]] | None = None
@@ -82,14 +91,27 @@ class EpisodeLog:
     wall_times_s: dict[str, float] = field(default_factory=dict)  # perf_counter at each phase (benchmarks)
     images: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # camera frames, not serialised
 
+    @property
+    def cycle_time_s(self) -> float | None:
+        """Simulated (or cell) seconds from perceive until the arm is home, ready for the next fruit (to the abort's
+        end when it never got there)."""
+        start = self.phase_times_s.get("perceive")
+        ready = self.phase_times_s.get("ready", self.phase_times_s.get("end"))
+        return None if start is None or ready is None else ready - start
+
     def to_json(self) -> dict:
         data = asdict(self)
         del data["images"]
+        data["cycle_time_s"] = self.cycle_time_s
         data["measurement"] = self.measurement.to_json() if self.measurement else None
         data["rescan"] = self.rescan.to_json() if self.rescan else None
         data["setpoint"] = self.setpoint.to_json() if self.setpoint else None
         data["refinement"] = self.refinement.to_json() if self.refinement else None
         return data
+
+
+PAD_PASS_CLEARANCE_M = 0.02  # the pads' half length along the approach (11 mm) and a margin
+FAST_CLOSING_GAP_M = 0.006  # the fast schedule's one request stops at the measured width + this
 
 
 class InHandRefusal(Abort):
@@ -160,6 +182,8 @@ class GraspController:
         self.vision, self.envelope, self.config = vision, self.policy.envelope_for(envelope), config
         self.eps_y_prior = eps_y_prior
         self.truth = truth
+        self.schedule = self.policy.schedule(config.schedule)
+        self.pads = pad_rig(config.pads or DEFAULT_PADS, "controller.pads")
         self.log = EpisodeLog(policy=self.policy.name)
 
     # --- helpers ------------------------------------------------------------------------------------------------
@@ -194,18 +218,22 @@ class GraspController:
             except Exception as exc:  # any device error: the abort is already recorded
                 self._event(f"safe stop: could not {action}: {exc}")
 
-    def _move_joints_to(self, pose: np.ndarray, what: str) -> None:
-        """A joint move to the IK solution for `pose` nearest the home pose."""
+    def _move_joints_to(self, pose: np.ndarray, what: str, stop: bool = True) -> None:
+        """A joint move to the IK solution for `pose` nearest the home pose (`stop`: see `move_joints`)."""
         c = self.config
         try:
             q = solve_ik(pose, np.asarray(c.home_q, float), tool_offset_m=TOOL_OFFSET_M)
         except ValueError:
             raise Abort(f"{what}: the joint move's pose is out of reach") from None
-        if not move_joints(self.robot, q, c.joint_speed_rad_s, c.joint_accel_rad_s2):
+        stop = stop or self.schedule.settle_every_move
+        if not move_joints(self.robot, q, self.schedule.joint_speed_rad_s, self.schedule.joint_accel_rad_s2, stop):
             raise Abort(f"{what}: the joint move did not settle")
 
-    def _move_linear(self, pose: np.ndarray, accel: float, what: str) -> None:
-        if not move_linear(self.robot, pose, self.config.linear_speed_m_s, accel):
+    def _move_linear(
+        self, pose: np.ndarray, accel: float, what: str, stop: bool = True, speed: float | None = None
+    ) -> None:
+        stop = stop or self.schedule.settle_every_move
+        if not move_linear(self.robot, pose, speed or self.schedule.linear_speed_m_s, accel, stop):
             raise Abort(f"{what}: the arm could not follow the line (no IK or not settled)")
 
     # --- phases -------------------------------------------------------------------------------------------------
@@ -246,9 +274,15 @@ class GraspController:
         c = self.config
         above, pre = approach_poses(target, c.approach_offset_m)
         self._open(self.open_width)
-        self._move_joints_to(above, "approach to the pre-grasp pose")
-        self._move_linear(pre, 0.5, "approach")
-        self._move_linear(target, 0.5, "approach")
+        self._move_joints_to(above, "approach to the pre-grasp pose", stop=False)
+        self._move_linear(pre, self.schedule.free_accel_m_s2, "approach", stop=False)
+        if self.schedule.linear_speed_m_s > c.linear_speed_m_s:
+            # Fast to where the pads' leading edges reach the fruit's end; the rest, where the open pads pass the
+            # fruit with a few millimetres to spare, at the configured speed (faster, the arm's tracking error pushed
+            # soft fruits off the stand in the twin).
+            reach = min(self.log.measurement.Z0_cm / 200 + PAD_PASS_CLEARANCE_M, c.approach_offset_m)
+            self._move_linear(_shifted(target, -reach * target[:3, 2]), self.schedule.free_accel_m_s2, "approach")
+        self._move_linear(target, c.free_accel_m_s2, "approach", speed=c.linear_speed_m_s)
 
     def close(self, setpoint: SetPoint) -> None:
         """One count at a time until the load cell reads F_set; stop half an increment early (bounded overshoot) but
@@ -266,6 +300,14 @@ class GraspController:
         pos = int(np.floor(pos_of_width(self.open_width)))
         near = pos_of_width(self.log.measurement.Y0_cm / 100 + c.near_gap_m)  # fine steps from here on
         deadline = clock.now() + c.close_timeout_s
+        early = int(np.floor(pos_of_width(self.log.measurement.Y0_cm / 100 + FAST_CLOSING_GAP_M)))
+        if self.schedule.fast_closing and pos < early:
+            # One request to near the fruit at the closing's own speed (SPE 0): at full speed the pads' momentum
+            # reads as force on the load cells and carries the fingers into a soft fruit.
+            pos = early
+            self._grip(pos, 0, 0.02)
+            while self.robot.gripper.observe().object_status != OBJ_AT_TARGET and clock.now() < deadline:
+                self.robot.wait(0.01)
         last, increment = 0.0, 0.0
         while True:
             touching = last > c.contact_force_n
@@ -273,7 +315,10 @@ class GraspController:
             pos += 1 if fine else 2
             if pos > POS_CLOSED or clock.now() > deadline:
                 raise Abort(f"close: force {last:.3f} N not reached {setpoint.F_set_N:.3f} N at full close or timeout")
-            self._grip(pos, 0, c.close_settle_s if fine else 0.03)
+            # Untouched, a count changes no force to settle: the fast schedule reads the cell at once.
+            loaded = touching if self.schedule.fast_closing else fine
+            settle = c.close_settle_s if loaded else 0.03
+            self._grip(pos, 0, settle)
             force = cell.observe().force_n
             self.log.force_trace.append((clock.now(), pos, force))
             if force > limit:
@@ -281,19 +326,25 @@ class GraspController:
             if touching:
                 increment = max(force - last, 0.0)
             last = force
-            if self.policy.refine and force > c.contact_force_n:
+            if self.policy.refines_in_hand and force > c.contact_force_n:
                 touched.append((pos, force))
                 target = self._refined_target(setpoint, touched, target)
             if force + 0.5 * increment >= target and force >= floor:
                 break
         self.log.hold_force_n = last
-        self._event(f"holding at POS {pos}: {last:.3f} N (target {target:.3f} N, set-point {setpoint.F_set_N:.3f} N)")
+        self.log.transport_accel_m_s2 = self.policy.transport_acceleration_m_s2(
+            last, setpoint, self.envelope, self.truth
+        )
+        self._event(
+            f"holding at POS {pos}: {last:.3f} N (target {target:.3f} N, set-point {setpoint.F_set_N:.3f} N); "
+            f"transport at {self.log.transport_accel_m_s2:.2f} m/s2"
+        )
 
     def _refined_target(self, setpoint: SetPoint, touched: list[tuple[int, float]], target: float) -> float:
         """Lower the target force when the posterior's lower bound says so; release when no safe force is left."""
         m = self.log.measurement
         pos, force = np.array(touched, float).T
-        fit = fit_stiffness(pos, force, m.Y0_cm / 100, m.Z0_cm / 100, self.config.pad_stiffness_n_m)
+        fit = fit_stiffness(pos, force, m.Y0_cm / 100, m.Z0_cm / 100, self.pads.compliance_m_n)
         if fit is None:
             return target
         r = refine_bioyield(
@@ -319,20 +370,25 @@ class GraspController:
 
     def transport_and_place(self, target: np.ndarray) -> None:
         c = self.config
-        a_max = self.envelope.max_acceleration_m_s2
+        a_max = self.log.transport_accel_m_s2
         self._mark("lift")
         lifted = _shifted(target, np.array([0.0, 0.0, c.lift_m]))
-        self._move_linear(lifted, a_max, "lift")
+        self._move_linear(lifted, a_max, "lift", stop=False)
         self._mark("transport")
         place = _shifted(target, np.asarray(c.place_offset_m, float))
-        self._move_linear(_shifted(place, np.array([0.0, 0.0, c.lift_m])), a_max, "transport")
+        self._move_linear(_shifted(place, np.array([0.0, 0.0, c.lift_m])), a_max, "transport", stop=False)
         self._mark("place")
         self._move_linear(_shifted(place, np.array([0.0, 0.0, 0.001])), a_max, "place")
         self._mark("release")
         self._open(self.open_width)
         self._mark("retreat")
-        self._move_linear(_shifted(place, -c.approach_offset_m * place[:3, 2]), 0.5, "retreat")
-        move_joints(self.robot, np.asarray(c.home_q, float), c.joint_speed_rad_s, c.joint_accel_rad_s2)
+        retreat = _shifted(place, -c.approach_offset_m * place[:3, 2])
+        self._move_linear(retreat, self.schedule.free_accel_m_s2, "retreat", stop=False)
+        self._mark("home")
+        move_joints(
+            self.robot, np.asarray(c.home_q, float), self.schedule.joint_speed_rad_s, self.schedule.joint_accel_rad_s2
+        )
+        self._mark("ready")
 
     def rescan(self) -> None:
         self.robot.wait(self.config.rescan_delay_s)
@@ -379,6 +435,7 @@ class GraspController:
             if not setpoint.feasible:
                 self.log.outcome, self.log.reason = "refused", setpoint.reason
                 self._event(f"refused: {setpoint.reason}")
+                self._mark("ready")  # the arm never left home
                 return self.log
             target = grasp_pose(m)
             self.log.grasp_pose = target.tolist()

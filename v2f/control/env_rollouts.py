@@ -19,7 +19,7 @@ import numpy as np
 from v2f.control.checks import EpisodeChecks
 from v2f.control.controller import grasp_setpoint, measure_fruit
 from v2f.control.episode import SLIP_THRESHOLD_M, fruit_truth
-from v2f.control.policy import Policy, resolve_policy
+from v2f.control.policy import FAST, Policy, resolve_policy
 from v2f.control.scripted import ScriptedGrasp
 from v2f.errors import InputError
 from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint
@@ -80,7 +80,12 @@ def check_policy(name: str) -> Policy | None:
     if name in ACTION_POLICIES:
         return None
     policy = resolve_policy(name, also=ACTION_POLICIES)
-    if policy.refine:
+    if policy.fast:
+        raise InputError(
+            f"--policy {name}: {FAST} sets the controller's motions (v2f run); the environment's scripted grasp "
+            "lifts at its own rate"
+        )
+    if policy.refines_in_hand:
         raise InputError(
             f"--policy {name}: the in-hand refinement runs in the controller (v2f run); the environment's scripted "
             "grasp holds one force"
@@ -176,7 +181,7 @@ def run_env_rollouts(
             finally:
                 camera.disconnect()
             if measurement is not None:
-                truth = fruit_truth(task.twin) if policy.oracle else None
+                truth = fruit_truth(task.twin) if policy.needs_truth else None
                 setpoint = grasp_setpoint(
                     policy,
                     model,

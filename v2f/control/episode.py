@@ -189,10 +189,10 @@ def run_episode(
         segmenter,
         config.vision,
         config.envelope,
-        config.controller,
+        config.controller if config.controller.pads else replace(config.controller, pads=config.scene.pads),
         metadata["eps_y_prior"],
         policy,
-        truth if policy is not None and policy.oracle else None,
+        truth if policy is not None and policy.needs_truth else None,
     )
     recorder = EpisodeRecorder(robot, record, goal_of(controller.log)) if record is not None else None
     log = controller.run(config.cultivar, config.hydration)

@@ -61,7 +61,7 @@ def run_hw_episode(
     `record_to`, the episode's recording is written there."""
     from v2f.hw.backend import hw_robot
 
-    if policy is not None and policy.oracle:
+    if policy is not None and policy.needs_truth:
         raise InputError("--policy oracle: needs the twin's truth; the hardware backend has none")
     if policy is not None:
         policy.check_model(model)  # before any device is connected

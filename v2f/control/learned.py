@@ -409,7 +409,7 @@ class LearnedController(GraspController):
                 pose = waypoint_pose(waypoint, goal)
                 if holding and "lift" not in self.log.phase_times_s:
                     self._mark("lift")
-                accel = self.envelope.max_acceleration_m_s2 if holding else 0.5
+                accel = self.log.transport_accel_m_s2 if holding else self.schedule.free_accel_m_s2
                 self._move(kind, pose, accel)
         raise Abort(f"learned policy: not done within {MAX_STEPS} steps")
 

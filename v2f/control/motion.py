@@ -55,16 +55,18 @@ def settle(robot: Robot, goal: np.ndarray) -> bool:
         stalled += hold.dt_s
 
 
-def move_joints(robot: Robot, q: np.ndarray, speed_rad_s: float, accel_rad_s2: float) -> bool:
-    """A joint move (movej): all joints start and stop together on a trapezoid; False if it does not settle."""
+def move_joints(robot: Robot, q: np.ndarray, speed_rad_s: float, accel_rad_s2: float, stop: bool = True) -> bool:
+    """A joint move (movej): all joints start and stop together on a trapezoid; False if it does not settle.
+    With `stop` False the next move's plan starts from this one's last target at once (it starts at rest, so the arm
+    only lags the plan by its tracking error): for a move that nothing needs the arm at rest after."""
     goal = np.asarray(q, float)
     follow(robot, joint_trajectory(_start(robot), goal, speed_rad_s, accel_rad_s2, robot.arm.period_s))
-    return settle(robot, goal)
+    return settle(robot, goal) if stop else True
 
 
-def move_linear(robot: Robot, pose: np.ndarray, speed_m_s: float, accel_m_s2: float) -> bool:
+def move_linear(robot: Robot, pose: np.ndarray, speed_m_s: float, accel_m_s2: float, stop: bool = True) -> bool:
     """A straight TCP line to `pose` (movel; the orientation on the geodesic); False when a waypoint has no IK or
-    the arm does not settle."""
+    the arm does not settle (`stop` as for `move_joints`)."""
     q0 = _start(robot)
     start = tool_pose(q0)
     try:
@@ -80,4 +82,4 @@ def move_linear(robot: Robot, pose: np.ndarray, speed_m_s: float, accel_m_s2: fl
     except ValueError:
         return False
     follow(robot, targets)
-    return settle(robot, targets[-1])
+    return settle(robot, targets[-1]) if stop else True

@@ -1,5 +1,6 @@
-"""Grasp policies, resolved from their names in one place: the campaign, `v2f run --policy` and the hardware
-backend all call `resolve_policy`.
+"""Grasp policies: one class each, resolved from their names in one place (`resolve_policy`: the campaign,
+`v2f run --policy` and the hardware backend all call it). A policy answers four questions: the set-point, the
+closing's force limit, the closing and motion schedule, and the transport acceleration.
 
 - `v2f`: the proposed model's set-point (safety factor x lower-bound F_y, refused below the Coulomb margin).
 - `v2f-paper`: the same envelope on the paper-faithful model (`V2FModel`), open loop.
@@ -11,9 +12,15 @@ backend all call `resolve_policy`.
 - `learned:<DIR>`: `v2f`'s set-point, with the motions of the behaviour-cloning policy in DIR (`v2f train-bc`,
   `v2f.control.learned`) in place of the scripted ones.
 
-A model policy's name may end in `:p<P>`, e.g. `v2f-least:p20`: it starts from the lower bound at percentile P of the
-predicted yield stress instead of the envelope's `lower_bound_percentile` (5), so one campaign can hold every point
-of the trade-off between refusals and damage.
+Modifiers, in this order:
+- `:p<P>` (model policies), e.g. `v2f-least:p20`: start from the lower bound at percentile P of the predicted yield
+  stress instead of the envelope's `lower_bound_percentile` (5), so one campaign can hold every point of the
+  trade-off between refusals and damage.
+- `+fast` (any policy): move at the cell's motion limits (`CELL_MAX_*` in `v2f.robot.ur10e`) instead of the
+  controller's configured speeds, close in one request until near the fruit, and transport each fruit at the largest
+  acceleration its hold force keeps the required slip margin at (`transport_acceleration_m_s2`).
+
+A new policy is one class here with `@register`, and its test.
 """
 
 from __future__ import annotations
@@ -22,16 +29,21 @@ import math
 import re
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import ClassVar
 
 from v2f.errors import InputError
 from v2f.model.proposed import V2FProposed
 from v2f.model.setpoint import LIMITS, GraspEnvelopeConfig, SetPoint
-from v2f.physics.slip import coulomb_min_grip_force_n
+from v2f.physics.slip import coulomb_min_grip_force_n, max_acceleration_at_margin_m_s2
 from v2f.robot.gripper_2f85 import FORCE_RANGE_N
+from v2f.robot.ur10e import (
+    CELL_MAX_JOINT_ACCEL_RAD_S2,
+    CELL_MAX_JOINT_SPEED_RAD_S,
+    CELL_MAX_TCP_ACCEL_M_S2,
+    CELL_MAX_TCP_SPEED_M_S,
+)
 
-MODELS = ("proposed", "paper")  # the trained models a policy can start from
-MODEL_POLICIES = ("v2f", "v2f-paper", "v2f-least", "v2f-refine")
-NAMES = (*(f"{name}[:p<P>]" for name in MODEL_POLICIES), "fixed:<N>", "oracle", "learned:<DIR>")
+FAST = "+fast"
 
 
 @dataclass(frozen=True)
@@ -44,20 +56,66 @@ class FruitTruth:
 
 
 @dataclass(frozen=True)
+class Schedule:
+    """How fast the controller moves: joint moves, straight lines without a fruit in hand, and the closing."""
+
+    joint_speed_rad_s: float
+    joint_accel_rad_s2: float
+    linear_speed_m_s: float
+    free_accel_m_s2: float  # the straight lines with the gripper empty (approach, retreat)
+    fast_closing: bool = False  # one request to near the fruit, then single counts under force control
+    # Settle after every move, or only where the next step needs the arm at rest: at the grasp (before closing), at
+    # the place (before opening) and at home (before the next fruit's perception).
+    settle_every_move: bool = True
+
+
+FAST_SCHEDULE = Schedule(
+    CELL_MAX_JOINT_SPEED_RAD_S,
+    CELL_MAX_JOINT_ACCEL_RAD_S2,
+    CELL_MAX_TCP_SPEED_M_S,
+    CELL_MAX_TCP_ACCEL_M_S2,
+    fast_closing=True,
+    settle_every_move=False,
+)
+# The transport's stated maximum: the cell's TCP acceleration limit, which its safety layer enforces anyway.
+TRANSPORT_ACCEL_MAX_M_S2 = CELL_MAX_TCP_ACCEL_M_S2
+
+
+def fast_transport_acceleration_m_s2(
+    hold_force_n: float, mass_kg: float, friction_coefficient: float, slip_margin: float, floor_m_s2: float
+) -> float:
+    """The largest transport acceleration at which a two-pad hold still keeps `slip_margin` over the Coulomb minimum
+    (solving hold >= margin m (g + a) / (2 mu) for a); never below `floor_m_s2` (the envelope's a_max, which the
+    set-point already clears) and never above TRANSPORT_ACCEL_MAX_M_S2."""
+    a = float(max_acceleration_at_margin_m_s2(hold_force_n, mass_kg, friction_coefficient, slip_margin))
+    return float(min(max(a, floor_m_s2), max(TRANSPORT_ACCEL_MAX_M_S2, floor_m_s2)))
+
+
+@dataclass(frozen=True)
 class Policy:
+    """The base policy is `v2f`'s behaviour; each policy below overrides what it does differently."""
+
     name: str
-    model: str = "proposed"  # which trained model predicts (every policy records the prediction)
-    fixed_force_n: float = 0.0  # > 0: vision-blind, this force for every fruit
-    oracle: bool = False
-    refine: bool = False
-    least_force: bool = False  # grip at the envelope's floor, not at its bioyield side
-    lower_bound_percentile: float | None = None  # replaces the envelope's when set
-    learned_dir: str | None = None  # a behaviour-cloning policy's directory: it moves the arm and the gripper
+    lower_bound_percentile: float | None = None  # replaces the envelope's when set (`:p<P>`)
+    fast: bool = False  # `+fast`
+
+    usage: ClassVar[str] = ""  # how the name is spelled (help and errors)
+    model: ClassVar[str] = "proposed"  # which trained model predicts (every policy records the prediction)
+    uses_envelope: ClassVar[bool] = True  # whether the envelope's assumptions (density, friction) enter its force
+    needs_truth: ClassVar[bool] = False  # the twin's truth (FruitTruth): the sim backend only
+    refines_in_hand: ClassVar[bool] = False
+    takes_percentile: ClassVar[bool] = True
+    takes_argument: ClassVar[bool] = False  # `fixed:<N>`, `learned:<DIR>`
+
+    @classmethod
+    def parse(cls, argument: str, name: str, source: str) -> Policy:
+        """The policy from the text after its base name (`fixed:` and `learned:` take one)."""
+        return cls(name)
 
     @property
-    def uses_envelope(self) -> bool:
-        """Whether the envelope's assumptions (density, friction) enter this policy's force."""
-        return self.fixed_force_n <= 0 and not self.oracle
+    def learned_dir(self) -> str | None:
+        """A behaviour-cloning policy's directory: it moves the arm and the gripper (None: the scripted motions)."""
+        return None
 
     def envelope_for(self, envelope: GraspEnvelopeConfig) -> GraspEnvelopeConfig:
         """The envelope this policy predicts and refines under."""
@@ -67,37 +125,152 @@ class Policy:
 
     def check_model(self, model: object) -> None:
         """Refuse, before any device moves, a model this policy cannot run on."""
-        if self.refine and not isinstance(model, V2FProposed):
+
+    def decide(self, predicted: SetPoint, envelope: GraspEnvelopeConfig, truth: FruitTruth | None) -> SetPoint:
+        """The set-point this policy grips at, from the model's prediction (and the truth, for the oracle)."""
+        return predicted
+
+    def force_limit_n(self, setpoint: SetPoint, truth: FruitTruth | None) -> float:
+        """Abort and open above this force while closing."""
+        return setpoint.F_y_N
+
+    def schedule(self, configured: Schedule) -> Schedule:
+        """The motions: the controller's configured ones, or the cell's limits with `+fast`."""
+        return FAST_SCHEDULE if self.fast else configured
+
+    def slip_inputs(self, setpoint: SetPoint, envelope: GraspEnvelopeConfig, truth: FruitTruth | None):
+        """(mass kg, friction coefficient) this policy judges slip with: the envelope's, from the camera's volume."""
+        return setpoint.mass_g / 1000, envelope.friction_coefficient
+
+    def transport_acceleration_m_s2(
+        self, hold_force_n: float, setpoint: SetPoint, envelope: GraspEnvelopeConfig, truth: FruitTruth | None
+    ) -> float:
+        """The acceleration of the lift, transport and place: the envelope's a_max, or with `+fast` the largest the
+        smaller of the hold force and F_set keeps the required slip margin at."""
+        if not self.fast:
+            return envelope.max_acceleration_m_s2
+        mass_kg, friction = self.slip_inputs(setpoint, envelope, truth)
+        return fast_transport_acceleration_m_s2(
+            min(hold_force_n, setpoint.F_set_N),
+            mass_kg,
+            friction,
+            envelope.slip_margin_required,
+            envelope.max_acceleration_m_s2,
+        )
+
+
+POLICIES: dict[str, type[Policy]] = {}  # base name -> class, in the order of the module docstring
+
+
+def register(base: str, usage: str | None = None):
+    def add(cls: type[Policy]) -> type[Policy]:
+        cls.usage = usage or base
+        POLICIES[base] = cls
+        return cls
+
+    return add
+
+
+@register("v2f")
+class V2F(Policy):
+    pass
+
+
+@register("v2f-paper")
+class V2FPaper(Policy):
+    model: ClassVar[str] = "paper"
+
+
+@register("v2f-least")
+class V2FLeast(Policy):
+    def decide(self, predicted: SetPoint, envelope: GraspEnvelopeConfig, truth: FruitTruth | None) -> SetPoint:
+        return least_force_setpoint(predicted, envelope, self.name) if predicted.feasible else predicted
+
+
+@register("v2f-refine")
+class V2FRefine(Policy):
+    refines_in_hand: ClassVar[bool] = True
+
+    def check_model(self, model: object) -> None:
+        if not isinstance(model, V2FProposed):
             raise InputError(
                 f"--policy {self.name}: the in-hand refinement needs V2F (proposed), whose stiffness spread it "
                 "updates; this model is the paper-faithful one"
             )
 
+
+@register("fixed", "fixed:<N>")
+@dataclass(frozen=True)
+class Fixed(Policy):
+    force_n: float = 0.0
+    uses_envelope: ClassVar[bool] = False
+    takes_percentile: ClassVar[bool] = False
+    takes_argument: ClassVar[bool] = True
+
+    @classmethod
+    def parse(cls, argument: str, name: str, source: str) -> Policy:
+        try:
+            force = float(argument)
+        except ValueError:
+            force = math.nan
+        if not 0 < force < FORCE_RANGE_N[0]:
+            raise InputError(f"{source}: {name!r}: fixed:<N> needs a force 0 < N < {FORCE_RANGE_N[0]:g} newtons")
+        return cls(name, force_n=force)
+
     def decide(self, predicted: SetPoint, envelope: GraspEnvelopeConfig, truth: FruitTruth | None) -> SetPoint:
-        """The set-point this policy grips at, from the model's prediction (and the truth, for the oracle)."""
-        if self.fixed_force_n > 0:
-            return replace(
-                predicted,
-                F_set_N=self.fixed_force_n,
-                feasible=True,
-                reason=f"{self.name}: {self.fixed_force_n} N for every fruit",
-            )
-        if self.oracle:
-            if truth is None:
-                raise InputError("--policy oracle: needs the twin's truth (the sim backend only)")
-            f_set, reason = oracle_force_n(truth, envelope)
-            return replace(predicted, F_set_N=f_set, feasible=f_set > 0, reason=reason)
-        if self.least_force and predicted.feasible:
-            return least_force_setpoint(predicted, envelope, self.name)
-        return predicted
+        return replace(
+            predicted, F_set_N=self.force_n, feasible=True, reason=f"{self.name}: {self.force_n} N for every fruit"
+        )
 
     def force_limit_n(self, setpoint: SetPoint, truth: FruitTruth | None) -> float:
-        """Abort and open above this force while closing."""
-        if self.fixed_force_n > 0:
-            return FORCE_RANGE_N[0]  # a vision-blind gripper knows no yield force: the 2F-85's lowest FOR limit
-        if self.oracle and truth is not None:
-            return truth.bioyield_force_n
-        return setpoint.F_y_N
+        return FORCE_RANGE_N[0]  # a vision-blind gripper knows no yield force: the 2F-85's lowest FOR limit
+
+
+@register("oracle")
+class Oracle(Policy):
+    uses_envelope: ClassVar[bool] = False
+    needs_truth: ClassVar[bool] = True
+    takes_percentile: ClassVar[bool] = False
+
+    def decide(self, predicted: SetPoint, envelope: GraspEnvelopeConfig, truth: FruitTruth | None) -> SetPoint:
+        if truth is None:
+            raise InputError("--policy oracle: needs the twin's truth (the sim backend only)")
+        f_set, reason = oracle_force_n(truth, envelope)
+        return replace(predicted, F_set_N=f_set, feasible=f_set > 0, reason=reason)
+
+    def force_limit_n(self, setpoint: SetPoint, truth: FruitTruth | None) -> float:
+        return truth.bioyield_force_n if truth is not None else setpoint.F_y_N
+
+    def slip_inputs(self, setpoint: SetPoint, envelope: GraspEnvelopeConfig, truth: FruitTruth | None):
+        return truth.mass_kg, truth.friction_coefficient  # decide() has refused a missing truth
+
+
+@register("learned", "learned:<DIR>")
+@dataclass(frozen=True)
+class Learned(Policy):
+    directory: str = ""
+    takes_percentile: ClassVar[bool] = False
+    takes_argument: ClassVar[bool] = True
+
+    @classmethod
+    def parse(cls, argument: str, name: str, source: str) -> Policy:
+        if not (Path(argument) / "metadata.json").is_file():
+            raise InputError(f"{source}: {name!r}: {argument!r} is not a learned policy's directory (v2f train-bc)")
+        return cls(name, directory=argument)
+
+    @property
+    def learned_dir(self) -> str | None:
+        return self.directory
+
+
+MODEL_POLICIES = tuple(base for base, cls in POLICIES.items() if cls.takes_percentile)
+MODELS = tuple(dict.fromkeys(cls.model for cls in POLICIES.values()))  # the trained models a policy can start from
+
+
+def policy_names() -> str:
+    """Every policy's spelling, for help and errors."""
+    names = (f"{cls.usage}[:p<P>]" if cls.takes_percentile else cls.usage for cls in POLICIES.values())
+    return f"{', '.join(names)} (each may end in {FAST})"
 
 
 def least_force_setpoint(predicted: SetPoint, envelope: GraspEnvelopeConfig, name: str) -> SetPoint:
@@ -127,36 +300,26 @@ def oracle_force_n(truth: FruitTruth, envelope: GraspEnvelopeConfig) -> tuple[fl
     return math.sqrt(low * high), f"oracle: between {low:.3f} N (slip) and {high:.3f} N (bioyield)"
 
 
+def _unknown(name: str, source: str, also: tuple[str, ...]) -> InputError:
+    return InputError(
+        f"{source}: unknown policy {name!r}; expected one of {''.join(f'{a}, ' for a in also)}{policy_names()}"
+    )
+
+
 def resolve_policy(name: str, source: str = "--policy", also: tuple[str, ...] = ()) -> Policy:
     """The policy called `name`; `also` lists names the caller accepts besides these (for the error message)."""
-    base, marker, percentile = name.partition(":p")
-    if marker and base in MODEL_POLICIES:
+    head, fast = (name.removesuffix(FAST), True) if name.endswith(FAST) else (name, False)
+    base, marker, argument = head.partition(":")
+    cls = POLICIES.get(base)
+    if cls is None or ("+" in head and cls is not Learned):
+        raise _unknown(name, source, also)
+    if cls.takes_percentile and marker:
         low, high = LIMITS["lower_bound_percentile"]
-        p = float(percentile) if re.fullmatch(r"\d+(\.\d+)?", percentile) else math.nan  # one spelling per arm
+        percentile = argument.removeprefix("p")
+        p = float(percentile) if argument.startswith("p") and re.fullmatch(r"\d+(\.\d+)?", percentile) else math.nan
         if not low < p <= high:
             raise InputError(f"{source}: {name!r}: :p<P> needs a percentile {low:g} < P <= {high:g}")
-        return replace(resolve_policy(base, source), name=name, lower_bound_percentile=p)
-    if name == "v2f":
-        return Policy(name)
-    if name == "v2f-paper":
-        return Policy(name, model="paper")
-    if name == "v2f-least":
-        return Policy(name, least_force=True)
-    if name == "v2f-refine":
-        return Policy(name, refine=True)
-    if name == "oracle":
-        return Policy(name, oracle=True)
-    if name.startswith("learned:"):
-        directory = name.removeprefix("learned:")
-        if not (Path(directory) / "metadata.json").is_file():
-            raise InputError(f"{source}: {name!r}: {directory!r} is not a learned policy's directory (v2f train-bc)")
-        return Policy(name, learned_dir=directory)
-    if name.startswith("fixed:"):
-        try:
-            force = float(name.removeprefix("fixed:"))
-        except ValueError:
-            force = math.nan
-        if not 0 < force < FORCE_RANGE_N[0]:
-            raise InputError(f"{source}: {name!r}: fixed:<N> needs a force 0 < N < {FORCE_RANGE_N[0]:g} newtons")
-        return Policy(name, fixed_force_n=force)
-    raise InputError(f"{source}: unknown policy {name!r}; expected one of {', '.join((*NAMES, *also))}")
+        return replace(cls(name), lower_bound_percentile=p, fast=fast)
+    if bool(marker) != cls.takes_argument:
+        raise _unknown(name, source, also)
+    return replace(cls.parse(argument, name, source), fast=fast)

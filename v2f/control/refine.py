@@ -58,14 +58,15 @@ class Refinement:
 
 
 def fit_stiffness(
-    pos: np.ndarray, force_n: np.ndarray, width_m: float, length_m: float, pad_stiffness_n_m: float
+    pos: np.ndarray, force_n: np.ndarray, width_m: float, length_m: float, pad_compliance_m_n: float
 ) -> StiffnessFit | None:
-    """E* of the fruit from touching samples (POS counts, forces); None without enough distinct points."""
+    """E* of the fruit from touching samples (POS counts, forces), the pads' layers compressing by
+    `pad_compliance_m_n` x force each (0 for rigid pads); None without enough distinct points."""
     pos, force = np.asarray(pos, float), np.asarray(force_n, float)
     if pos.size < MIN_POINTS or np.ptp(force) <= 0:
         return None
     closing = width_of_pos(pos[0]) - np.array([width_of_pos(p) for p in pos])
-    fruit = closing - 2.0 * force / pad_stiffness_n_m
+    fruit = closing - 2.0 * force * pad_compliance_m_n
     r1, r1p = pinch_radii_m(width_m, length_m)
     unit = two_plate_deformation_m(np.clip(force, 0.0, None), float(r1), float(r1p), 1.0)
     design = np.column_stack([np.ones_like(unit), unit])

@@ -22,7 +22,13 @@ import numpy as np
 from v2f.robot.faults import Abort, DeviceFault
 from v2f.robot.gripper_2f85 import POS_OPEN
 from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
-from v2f.robot.ur10e import dh_forward_kinematics
+from v2f.robot.ur10e import (
+    CELL_MAX_JOINT_ACCEL_RAD_S2,
+    CELL_MAX_JOINT_SPEED_RAD_S,
+    CELL_MAX_TCP_ACCEL_M_S2,
+    CELL_MAX_TCP_SPEED_M_S,
+    dh_forward_kinematics,
+)
 
 OPEN = int(POS_OPEN)  # the POS request that opens fully
 SLACK_RAD = 1e-9  # rounding: a profile planned exactly at a limit is not clamped
@@ -30,10 +36,10 @@ SLACK_RAD = 1e-9  # rounding: a profile planned exactly at a limit is not clampe
 
 @dataclass(frozen=True)
 class SafetyLimits:
-    max_tcp_speed_m_s: float = 0.25
-    max_tcp_accel_m_s2: float = 1.0
-    max_joint_speed_rad_s: float = 1.0
-    max_joint_accel_rad_s2: float = 2.0
+    max_tcp_speed_m_s: float = CELL_MAX_TCP_SPEED_M_S
+    max_tcp_accel_m_s2: float = CELL_MAX_TCP_ACCEL_M_S2
+    max_joint_speed_rad_s: float = CELL_MAX_JOINT_SPEED_RAD_S
+    max_joint_accel_rad_s2: float = CELL_MAX_JOINT_ACCEL_RAD_S2
     max_force_n: float = 5.0  # the load cell's absolute limit, whatever the model predicts
     max_gripper_speed: int = 255  # SPE register ceiling
     max_gripper_force: int = 0  # FOR register ceiling: 0 is the 2F-85's lowest motor current, about 20 N

@@ -28,3 +28,17 @@ def slip_margin(
     """Ratio of the friction capacity n mu_s F_n to the load m (g + a_max); above 1 the grasp holds."""
     minimum = coulomb_min_grip_force_n(mass_kg, friction_coefficient, max_acceleration_m_s2, n_contacts)
     return np.asarray(normal_force_n, float) / minimum
+
+
+def max_acceleration_at_margin_m_s2(
+    normal_force_n: ArrayLike,
+    mass_kg: ArrayLike,
+    friction_coefficient: ArrayLike,
+    margin: ArrayLike,
+    n_contacts: int = 2,
+) -> FloatArray:
+    """The acceleration a at which a grip of `normal_force_n` per pad keeps `margin` over the Coulomb minimum, the
+    inverse of `coulomb_min_grip_force_n`: F_n = margin m (g + a) / (n mu_s), so a = n mu_s F_n / (margin m) - g
+    (below -g: no acceleration at all keeps the margin)."""
+    capacity = n_contacts * np.asarray(friction_coefficient, float) * np.asarray(normal_force_n, float)
+    return capacity / (np.asarray(margin, float) * np.asarray(mass_kg, float)) - STANDARD_GRAVITY_M_S2

@@ -18,6 +18,13 @@ JOINT_LIMIT_RAD = np.array([2 * np.pi, 2 * np.pi, np.pi, 2 * np.pi, 2 * np.pi, 2
 # Joint torque limits (N m), UR's published maxima for the size-4 (base, shoulder), size-3 (elbow) and size-2 wrists.
 JOINT_TORQUE_LIMIT_NM = np.array([330.0, 330.0, 150.0, 56.0, 56.0, 56.0])
 CONTROL_PERIOD_S = 0.002  # the e-Series controller's 500 Hz
+# The cell's motion limits (its safety configuration, `v2f.hw.safety.SafetyLimits`): a collaborative cell's TCP speed
+# (ISO/TS 15066's reduced speed) and joint speeds under half the UR10e's own (120 deg/s base and shoulder, 180 deg/s
+# elbow and wrists). The fastest plan the cell's safety layer passes unslowed.
+CELL_MAX_TCP_SPEED_M_S = 0.25
+CELL_MAX_TCP_ACCEL_M_S2 = 1.0
+CELL_MAX_JOINT_SPEED_RAD_S = 1.0
+CELL_MAX_JOINT_ACCEL_RAD_S2 = 2.0
 # Joint commands are rounded to this step before a backend applies them, so that the last-bit differences of the
 # IK's linear algebra under different BLAS kernels never reach the twin's physics. 2^-20 rad (0.95 urad; exact in
 # binary) is 50 times finer than the UR10e's repeatability of +-0.05 mm at its 1.3 m reach (~4e-5 rad), and a

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from v2f.errors import InputError
+from v2f.robot.pads import pad_rig
 
 
 @dataclass(frozen=True)
@@ -18,6 +19,7 @@ class SceneConfig:
     stand_width_m: float = 0.012  # narrower than any date, so the pads reach below its equator
     stand_length_m: float = 0.05
     pad_friction: float = 0.3  # pad-date Coulomb friction (the paper's mu)
+    pads: str = "foam"  # the rig's pads (`v2f.robot.pads`): foam, acrylic, or a layer stiffness in N/m
     stand_friction: float = 0.6
     impratio: float = 50.0  # stiff friction relative to the soft, calibrated normal direction
     density_scale: float = 1.0  # domain randomisation: the fruit's mass
@@ -46,5 +48,6 @@ class SceneConfig:
             raise InputError(f"{source}: timestep_s must lie in [1e-4, 5e-3] s, got {self.timestep_s}")
         if self.camera_width < 16 or self.camera_height < 16 or self.camera_fx <= 0 or self.camera_fy <= 0:
             raise InputError(f"{source}: camera resolution and focal lengths must be positive")
+        pad_rig(self.pads, f"{source}.pads")
         if self.pad_friction <= 0 or self.stand_friction <= 0:
             raise InputError(f"{source}: friction coefficients must be positive")

@@ -34,21 +34,28 @@ from v2f.robot.gripper_2f85 import (
     force_of_for,
     speed_of_spe,
 )
+from v2f.robot.pads import DEFAULT_PADS, FOAM_STIFFNESS_N_M, PadRig, pad_rig
 from v2f.robot.ur10e import CONTROL_PERIOD_S
 from v2f.sim.ur10e import ROBOT_CONAFFINITY, ROBOT_CONTYPE
 
 PAD_HALF_SIZE_M = (0.011, 0.004, 0.01875)  # 22 mm wide, 8 mm thick, 37.5 mm long (the real pad)
 FINGER_MASS_KG = 0.05
 PAD_MASS_KG = 0.01  # pad with its load cell
-PAD_LAYER_STIFFNESS_N_M = 500.0  # foam between pad and load cell (an assumption of this rig)
 PAD_LAYER_TRAVEL_M = 0.004
+RIGID_TRAVEL_M = 1e-6
 FINGER_STIFFNESS_N_M = 60_000.0  # the worm drive is not back-drivable: a stiff servo
 FINGER_DAMPING_N_S_M = 120.0
 SIDES: tuple[str, ...] = ("left", "right")
 
 
-def add_2f85(spec, parent, prefix: str = "", pad_friction: float = 0.3) -> None:
-    """Add the gripper under MjSpec site/body `parent` frame (z out of the flange, y the pinch axis)."""
+def add_2f85(spec, parent, prefix: str = "", pad_friction: float = 0.3, pads: PadRig | None = None) -> None:
+    """Add the gripper under MjSpec site/body `parent` frame (z out of the flange, y the pinch axis), with `pads`
+    (the foam layer by default)."""
+    pads = pads or pad_rig(DEFAULT_PADS)
+    # Rigid pads keep the layer's joint (one qpos layout for every rig) with no travel: its hard stop holds.
+    stiffness = 0.0 if pads.rigid else pads.layer_stiffness_n_m
+    damping = 2 * np.sqrt((FOAM_STIFFNESS_N_M if pads.rigid else stiffness) * PAD_MASS_KG)  # critical
+    travel = RIGID_TRAVEL_M if pads.rigid else PAD_LAYER_TRAVEL_M
     base = parent.add_body(name=prefix + "gripper_base")
     base.gravcomp = 1.0  # part of the arm's payload, which the controller compensates
     base.explicitinertial = True
@@ -105,15 +112,14 @@ def add_2f85(spec, parent, prefix: str = "", pad_friction: float = 0.3) -> None:
         pad.mass = PAD_MASS_KG
         pad.ipos = [0.0, 0.0, 0.0]
         pad.inertia = [1.5e-6, 1.5e-6, 5e-7]
-        # A soft layer behind the pad: one POS count (0.19 mm per finger) then adds at most ~0.1 N on a fruit,
-        # which the closing loop needs near a 0.3 N set-point. Positive travel compresses it.
+        # The layer behind the pad (`v2f.robot.pads`). Positive travel compresses it.
         pad.add_joint(
             name=prefix + f"{side}_pad_layer",
             type=mujoco.mjtJoint.mjJNT_SLIDE,
             axis=[0, sign, 0],
-            range=[0.0, PAD_LAYER_TRAVEL_M],
-            stiffness=PAD_LAYER_STIFFNESS_N_M,
-            damping=2 * np.sqrt(PAD_LAYER_STIFFNESS_N_M * PAD_MASS_KG),
+            range=[0.0, travel],
+            stiffness=stiffness,
+            damping=damping,
             armature=1e-4,
             solref_limit=[-1e6, -2e3],
         )  # a hard stop: the default limit is soft for a 10 g pad

@@ -15,6 +15,7 @@ import v2f.sim  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from v2f.lab.sampling import FruitSample, material_of
 from v2f.physics.fruit import FruitBody
 from v2f.robot.gripper_2f85 import POS_OPEN
+from v2f.robot.pads import pad_rig
 from v2f.robot.ur10e import HOME_Q, JOINT_NAMES, dh_link_transform
 from v2f.sim import gripper as robotiq
 from v2f.sim import ur10e
@@ -263,7 +264,7 @@ def build_spec(config: SceneConfig, date: DateInstance | None, rng: np.random.Ge
     spec.add_exclude(bodyname1="table", bodyname2="shoulder_link")
     ur10e.add_ur10e_servos(spec)
     flange = wrist.add_body(name="flange", pos=dh_link_transform(5)[0].tolist())
-    robotiq.add_2f85(spec, flange, pad_friction=config.pad_friction)
+    robotiq.add_2f85(spec, flange, pad_friction=config.pad_friction, pads=pad_rig(config.pads))
     if date is not None:
         add_date(spec, assets, date, config)
         for side in robotiq.SIDES:

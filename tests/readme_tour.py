@@ -128,6 +128,10 @@ TOUR: tuple[Step, ...] = (
         "campaign --config experiments/policy_compare.toml --workers 2 --limit 2",
     ),
     Step(
+        "v2f campaign --config experiments/rig_compare.toml --workers 2",
+        "campaign --config experiments/rig_compare.toml --workers 2 --limit 2",
+    ),
+    Step(
         "v2f run --backend sim --policy fixed:0.5 --cultivar Ajwa --out runs/fixed",
         "run --backend sim --policy fixed:0.5 --cultivar Ajwa --model models/v2f --out runs/fixed",
     ),

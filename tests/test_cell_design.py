@@ -50,7 +50,7 @@ def test_fast_moves_at_the_cells_safety_limits():
         limits.max_tcp_speed_m_s,
         limits.max_tcp_accel_m_s2,
     )
-    assert TRANSPORT_ACCEL_MAX_M_S2 <= limits.max_tcp_accel_m_s2
+    assert limits.max_tcp_accel_m_s2 >= TRANSPORT_ACCEL_MAX_M_S2
 
 
 def test_a_modifier_combines_with_every_set_point_policy():
@@ -72,7 +72,8 @@ def test_a_new_policy_is_one_class(small_model):
     try:
         policy = resolve_policy("half-v2f:p20+fast")
         assert isinstance(policy, HalfV2F) and policy.lower_bound_percentile == 20 and policy.fast
-        assert "half-v2f[:p<P>]" in str(pytest.raises(InputError, resolve_policy, "half").value)
+        with pytest.raises(InputError, match=r"half-v2f\[:p<P>\]"):
+            resolve_policy("half")
         config = EpisodeConfig(cultivar="Ajwa", seed=3)
         result = run_episode(config, *small_model, policy=resolve_policy("half-v2f"), rescan_deformed=False)
         reference = run_episode(config, *small_model, policy=resolve_policy("v2f"), rescan_deformed=False)
@@ -112,7 +113,7 @@ def test_pad_rigs_parse_and_refuse():
     for bad in ("rubber", "0", "-5", "nan", "1e9"):
         with pytest.raises(InputError, match="foam, acrylic or a layer stiffness"):
             pad_rig(bad)
-    with pytest.raises(InputError, match="scene.pads"):
+    with pytest.raises(InputError, match=r"scene\.pads"):
         EpisodeConfig(scene=replace(EpisodeConfig().scene, pads="glass"))
 
 

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from v2f.control import DEFAULT_POLICY
 from v2f.control.motion import move_joints, move_linear
 from v2f.control.policy import FruitTruth, Policy, Schedule, resolve_policy
 from v2f.control.refine import Refinement, fit_stiffness, refine_bioyield
@@ -78,7 +79,7 @@ class EpisodeLog:
     measurement: Measurement | None = None
     rescan: Measurement | None = None
     setpoint: SetPoint | None = None
-    policy: str = "v2f"
+    policy: str = DEFAULT_POLICY
     refinement: Refinement | None = None  # v2f-refine: the last in-hand update of F_y
     hold_force_n: float = 0.0
     peak_force_n: float = 0.0
@@ -177,7 +178,7 @@ class GraspController:
     ) -> None:
         """`truth` is the oracle's alone; every other policy sees only the devices."""
         self.robot, self.model, self.segmenter = robot, model, segmenter
-        self.policy = policy or resolve_policy("v2f")
+        self.policy = policy or resolve_policy(DEFAULT_POLICY)
         self.policy.check_model(model)
         self.vision, self.envelope, self.config = vision, self.policy.envelope_for(envelope), config
         self.eps_y_prior = eps_y_prior

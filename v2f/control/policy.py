@@ -267,10 +267,10 @@ MODEL_POLICIES = tuple(base for base, cls in POLICIES.items() if cls.takes_perce
 MODELS = tuple(dict.fromkeys(cls.model for cls in POLICIES.values()))  # the trained models a policy can start from
 
 
-def policy_names() -> str:
-    """Every policy's spelling, for help and errors."""
+def policy_names(also: tuple[str, ...] = ()) -> str:
+    """Every policy's spelling, then `also`, for help and errors."""
     names = (f"{cls.usage}[:p<P>]" if cls.takes_percentile else cls.usage for cls in POLICIES.values())
-    return f"{', '.join(names)} (each may end in {FAST})"
+    return f"{', '.join((*names, *also))} (a policy may end in {FAST})"
 
 
 def least_force_setpoint(predicted: SetPoint, envelope: GraspEnvelopeConfig, name: str) -> SetPoint:
@@ -301,9 +301,7 @@ def oracle_force_n(truth: FruitTruth, envelope: GraspEnvelopeConfig) -> tuple[fl
 
 
 def _unknown(name: str, source: str, also: tuple[str, ...]) -> InputError:
-    return InputError(
-        f"{source}: unknown policy {name!r}; expected one of {''.join(f'{a}, ' for a in also)}{policy_names()}"
-    )
+    return InputError(f"{source}: unknown policy {name!r}; expected one of {policy_names(also)}")
 
 
 def resolve_policy(name: str, source: str = "--policy", also: tuple[str, ...] = ()) -> Policy:

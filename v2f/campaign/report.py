@@ -176,10 +176,20 @@ def front_points(rows: pd.DataFrame) -> list[dict]:
     for arm, group in rows.groupby("arm", observed=True):
         n, s, d = len(group), int(group.success.sum()), int(group.damage.sum())
         cycle = group.cycle_time_s[group.outcome == "placed"].median()
-        point = points.setdefault((s, d, n), {"arms": [], "n": n, "success": s / n, "damage": d / n, "cycles": []})
+        point = points.setdefault(
+            (s, d, n),
+            {
+                "arms": [],
+                "n": n,
+                "success": s / n,
+                "damage": d / n,
+                "cycles": [],
+                "success_interval": wilson_interval(s, n),
+                "damage_interval": wilson_interval(d, n),
+            },
+        )
         point["arms"].append(str(arm))
         point["cycles"].append(float(cycle) if np.isfinite(cycle) else np.nan)
-        point["success_interval"], point["damage_interval"] = wilson_interval(s, n), wilson_interval(d, n)
     return list(points.values())
 
 
@@ -207,8 +217,8 @@ def place_labels(ax, points: list[dict]) -> list:
             box = text.get_window_extent(renderer)
             if not any(box.overlaps(other) for other in placed) and not any(box.contains(*m) for m in markers):
                 break
-            text.remove()  # the last ring keeps its text, cleared or not
-        else:
+            text.remove()
+        else:  # no offset clears: on the point itself
             text = ax.annotate(", ".join(point["arms"]), (point["success"], point["damage"]), fontsize=6)
             box = text.get_window_extent(renderer)
         placed.append(box)

@@ -202,12 +202,15 @@ class GraspController:
         robot.send_action(robot.hold(GripperRequest(position, speed, 0)))
         robot.wait(seconds - robot.arm.period_s)
 
-    def _open(self, width_m: float) -> None:
+    def _grip_until_there(self, position: int, speed: int, deadline_s: float, poll_s: float) -> None:
+        """Request POS `position`, then wait until the gripper reports it reached it (or the deadline passes)."""
         robot = self.robot
-        deadline = robot.clock.now() + 2.0
-        self._grip(int(np.floor(pos_of_width(width_m))), 255, 0.02)
-        while robot.gripper.observe().object_status != OBJ_AT_TARGET and robot.clock.now() < deadline:
-            robot.wait(0.02)
+        self._grip(position, speed, 0.02)
+        while robot.gripper.observe().object_status != OBJ_AT_TARGET and robot.clock.now() < deadline_s:
+            robot.wait(poll_s)
+
+    def _open(self, width_m: float) -> None:
+        self._grip_until_there(int(np.floor(pos_of_width(width_m))), 255, self.robot.clock.now() + 2.0, 0.02)
 
     def _safe_stop(self, reason: str) -> None:
         self.log.outcome, self.log.reason = "aborted", reason
@@ -306,9 +309,7 @@ class GraspController:
             # One request to near the fruit at the closing's own speed (SPE 0): at full speed the pads' momentum
             # reads as force on the load cells and carries the fingers into a soft fruit.
             pos = early
-            self._grip(pos, 0, 0.02)
-            while self.robot.gripper.observe().object_status != OBJ_AT_TARGET and clock.now() < deadline:
-                self.robot.wait(0.01)
+            self._grip_until_there(pos, 0, deadline, 0.01)
         last, increment = 0.0, 0.0
         while True:
             touching = last > c.contact_force_n

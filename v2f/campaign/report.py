@@ -363,8 +363,8 @@ def campaign_sections(rows: pd.DataFrame, out: Path) -> list[tuple[str, str, lis
     sections.append(
         (
             "Policies per cell",
-            f"{len(rows.arm.cat.categories)} arms x {rows.groupby(['cultivar', 'hydration']).ngroups} cells; the "
-            "numbers are in results.jsonl.",
+            f"{len(rows.arm.cat.categories)} arms x {rows.groupby(['cultivar', 'hydration']).ngroups} cells: the "
+            "heatmap, then the numbers.\n\n" + markdown_table(policy_table(rows, ["cultivar", "hydration", *arms])),
             figs[1:2],
         )
     )

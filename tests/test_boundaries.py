@@ -144,10 +144,9 @@ def test_out_is_checked_before_the_work(tmp_path):
 )
 def test_argparse_errors_are_one_line(argv, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    with pytest.raises(SystemExit) as info:
-        main(argv)
+    code = main(argv)
     err = capsys.readouterr().err.strip().splitlines()
-    assert info.value.code == 2 and len(err) == 1 and err[0].startswith("v2f: error: "), err
+    assert code == 2 and len(err) == 1 and err[0].startswith("v2f: error: "), err
     assert list(tmp_path.iterdir()) == []
 
 
@@ -157,7 +156,7 @@ def test_train_members_zero_and_a_file_out_are_refused_before_training(tmp_path,
     assert main(["train", "--data", str(data), "--out", str(tmp_path / "m"), "--members", "0"]) == 2
     assert main(["train", "--data", str(data), "--out", str(data), "--members", "1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert "--members 0" in err[0] and "is a file" in err[1]
+    assert "--members" in err[0] and "'0'" in err[0] and "is a file" in err[1]
 
 
 def test_dataset_make_leaves_no_csv_when_its_metadata_cannot_be_written(tmp_path):
@@ -169,8 +168,8 @@ def test_dataset_make_leaves_no_csv_when_its_metadata_cannot_be_written(tmp_path
 @pytest.mark.parametrize(
     ("files", "says"),
     [
-        ({"run.json": "{not json", "result.json": "{}"}, "run.json: damaged"),
-        ({"run.json": "[1]", "result.json": "{}"}, "run.json: damaged"),
+        ({"run.json": "{not json", "result.json": "{}"}, "run.json: not valid JSON"),
+        ({"run.json": "[1]", "result.json": "{}"}, "run.json: expected a JSON object"),
         ({"run.json": '{"model": "m", "episode": {}}', "result.json": "{}"}, "run.json: not a recorded episode"),
     ],
 )

@@ -59,6 +59,7 @@ def _coerce(value: Any, kind: Any, where: str) -> Any:
             raise InputError(f"{where}: expected a number, got {value!r}") from None
         if not math.isfinite(number):
             raise InputError(f"{where}: expected a finite number, got {value!r}")
+        number += 0.0  # -0 is 0: numpy refuses a scale of -0.0 as negative
         if kind is int:
             if number != int(number):
                 raise InputError(f"{where}: expected a whole number, got {value!r}")
@@ -78,6 +79,16 @@ def _coerce(value: Any, kind: Any, where: str) -> Any:
             raise InputError(f"{where}: expected {len(args)} values, got {len(items)}")
         return tuple(_coerce(v, k, where) for v, k in zip(items, args, strict=True))
     return value
+
+
+def ranged(where: str, value: Any, kind: type, low: float, high: float, low_open: bool = False) -> Any:
+    """`value` as a finite `kind` (int or float) in [low, high] (low excluded when `low_open`); else one
+    InputError naming `where`."""
+    interval = f"{'(' if low_open else '['}{low:g}, {high:g}]"
+    number = _coerce(value, kind, where)
+    if not (low < number if low_open else low <= number) or not number <= high:
+        raise InputError(f"{where}: expected a {'whole ' if kind is int else ''}number in {interval}, got {value!r}")
+    return number
 
 
 def build_config(

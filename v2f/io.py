@@ -55,23 +55,63 @@ def _finite(value: Any) -> Any:
     return value
 
 
+MAX_TEXT_BYTES = 512 * 2**20  # a text input larger than this is not one of ours (the largest, results.jsonl, ~1 MB)
+
+
+def read_text(path: Path, what: str = "text") -> str:
+    """A UTF-8 text file (a leading byte-order mark dropped); InputError naming the file when it is missing,
+    unreadable, too large or not UTF-8."""
+    path = Path(path)
+    try:
+        if path.stat().st_size > MAX_TEXT_BYTES:
+            raise InputError(f"{path}: larger than {MAX_TEXT_BYTES // 2**20} MiB, not a {what} file of v2f's")
+        return path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such {what} file") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a directory, expected a {what} file") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not UTF-8 text (a {what} file is UTF-8)") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+
+
+def read_json(path: Path, what: str = "JSON") -> dict:
+    """A JSON file holding one object; InputError naming the file for anything else."""
+    text = read_text(path, what)
+    try:
+        data = json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as exc:
+        reason = exc.msg if isinstance(exc, json.JSONDecodeError) else "nested too deeply"
+        raise InputError(f"{path}: not valid JSON ({reason})") from None
+    except ValueError:  # Python's 4300-digit limit on integers
+        raise InputError(f"{path}: not valid JSON (a number with too many digits)") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: expected a JSON object, got {type(data).__name__}")
+    return data
+
+
 def atomic_write_json(path: Path, data: Any) -> None:
     atomic_write_text(path, json_text(data, indent=2) + "\n")
 
 
-def check_out(out: Path, kind: str = "directory") -> None:
-    """Refuse an --out that cannot be written, before any work: an existing path of the other kind, or a nearest
-    existing ancestor that is a file or not writable."""
+def check_out(out: Path, kind: str = "directory", option: str = "--out") -> None:
+    """Refuse an output path that cannot be written, before any work: an existing path of the other kind (or not a
+    plain file), or a nearest existing ancestor that is a file or not writable."""
     out = Path(out)
-    if out.exists() and out.is_dir() != (kind == "directory"):
-        raise InputError(f"--out {out}: is {'a file' if out.is_file() else 'a directory'}, expected a {kind}")
+    if out.exists() and (out.is_dir() if kind == "file" else not out.is_dir()):
+        raise InputError(f"{option} {out}: is {'a directory' if out.is_dir() else 'a file'}, expected a {kind}")
+    if kind == "file" and out.exists() and not out.is_file():
+        raise InputError(f"{option} {out}: is not a regular file")
     ancestor = out.parent if kind == "file" or not out.exists() else out
     while not ancestor.exists():
         ancestor = ancestor.parent
     if not ancestor.is_dir():
-        raise InputError(f"--out {out}: {ancestor} is a file, not a directory")
+        raise InputError(f"{option} {out}: {ancestor} is a file, not a directory")
     if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise InputError(f"--out {out}: {ancestor} is not writable")
+        raise InputError(f"{option} {out}: {ancestor} is not writable")
+    if kind == "file" and out.exists() and not os.access(out, os.W_OK):
+        raise InputError(f"{option} {out}: is not writable")
 
 
 @contextmanager

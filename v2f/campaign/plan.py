@@ -22,6 +22,11 @@ from v2f.robot.pads import DEFAULT_PADS, pad_rig
 _ASSUMPTION = re.compile(r"^(friction|density)([+-]\d+(?:\.\d+)?)%$")
 
 
+# The plan is built in memory, one row per rollout, and its results read back whole: a million rollouts (weeks on
+# one machine) is far past any campaign here, and still a bounded size.
+MAX_ROLLOUTS = 1_000_000
+
+
 @dataclass(frozen=True)
 class CampaignConfig:
     name: str = "campaign"
@@ -62,6 +67,19 @@ class CampaignConfig:
             raise InputError(
                 f"{source}: fruits_per_cell must be at least 1 and safety_factors, policies, assumption_errors, "
                 "pads not empty"
+            )
+        size = (
+            self.fruits_per_cell
+            * len(self.cultivars)
+            * len(self.hydrations)
+            * len(self.pads)
+            * len(self.policies)
+            * len(self.safety_factors)
+            * len(self.assumption_errors)
+        )
+        if size > MAX_ROLLOUTS:
+            raise InputError(
+                f"{source}: {size} rollouts is more than a campaign holds ({MAX_ROLLOUTS}); split it into campaigns"
             )
         rigs = [pad_rig(text, f"{source}: pads").name for text in self.pads]
         if len(set(rigs)) != len(rigs):

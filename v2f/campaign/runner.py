@@ -3,9 +3,12 @@ results.jsonl as it finishes; a re-run skips what is there, so a crash or Ctrl-C
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
+import shutil
+import socket
 import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -14,7 +17,7 @@ from pathlib import Path
 from v2f.campaign.plan import CampaignConfig, Rollout, plan
 from v2f.campaign.pool import bind_to_parent, sigterm_interrupts, terminate_workers
 from v2f.errors import InputError
-from v2f.io import atomic_write, atomic_write_json, json_text
+from v2f.io import atomic_write, atomic_write_json, json_text, read_json
 
 RESULTS = "results.jsonl"
 _MODELS: dict[str, tuple] = {}  # per worker process: model directory -> (model, metadata)
@@ -173,22 +176,31 @@ def run_campaign(
     progress: bool = True,
 ) -> list[dict]:
     """Run what is left of the campaign; returns all its rows. `limit` stops after that many new rollouts."""
+
+    if workers < 1:
+        raise InputError(f"--workers: must be at least 1, got {workers}")
+    if limit is not None and limit < 0:
+        raise InputError(f"--limit: must be a number of rollouts >= 0, got {limit}")
+    if ray_address not in (None, "local", "auto"):
+        check_ray_address(ray_address)
+    recorded = out / "campaign.json"
+    config_json = dataclasses.asdict(campaign)
+    if recorded.is_file() and read_json(recorded) != json.loads(json.dumps(config_json)):
+        raise InputError(f"{out}: holds another campaign's results (campaign.json differs); use a new --out")
+    with _removed_unless_started(out) as started:
+        rows = _run(campaign, out, config_json, workers, ray_address, limit, progress, started)
+    return rows
+
+
+def _run(campaign, out, config_json, workers, ray_address, limit, progress, started: list[bool]) -> list[dict]:
     from tqdm import tqdm
 
     from v2f.control.policy import resolve_policy
     from v2f.control.runs import load_or_train, train_default_model
     from v2f.model.v2f_model import V2FModel
 
-    if workers < 1:
-        raise InputError(f"--workers: must be at least 1, got {workers}")
-    if limit is not None and limit < 0:
-        raise InputError(f"--limit: must be a number of rollouts >= 0, got {limit}")
     out.mkdir(parents=True, exist_ok=True)
-    recorded = out / "campaign.json"
-    config_json = dataclasses.asdict(campaign)
-    if recorded.is_file() and json.loads(recorded.read_text()) != json.loads(json.dumps(config_json)):
-        raise InputError(f"{out}: holds another campaign's results (campaign.json differs); use a new --out")
-    atomic_write_json(recorded, config_json)
+    atomic_write_json(out / "campaign.json", config_json)
     _, model_dir = load_or_train(None, out)
     model_dirs = {"proposed": str(model_dir)}
     if any(resolve_policy(name).model == "paper" for name in campaign.policies):
@@ -210,5 +222,37 @@ def run_campaign(
     with sigterm_interrupts():
         for row in tqdm(stream, total=len(todo), desc=campaign.name, disable=not progress):
             append_result(results_path, row)
+            started[0] = True
             rows.append(row)
     return rows
+
+
+@contextlib.contextmanager
+def _removed_unless_started(out: Path) -> Iterator[list[bool]]:
+    """A campaign that fails before its first result leaves `out` as it found it: what it added there (its
+    campaign.json, the model and its dataset) is removed, so that the fixed config can start afresh. The block sets
+    the yielded flag once a result is on disk; from then on everything stays, for the resume."""
+    before = set(out.iterdir()) if out.is_dir() else None
+    started = [False]
+    try:
+        yield started
+    except BaseException:
+        if not started[0]:
+            for path in [out] if before is None else sorted(set(out.iterdir()) - before):
+                if path.is_dir():
+                    shutil.rmtree(path, ignore_errors=True)
+                else:
+                    path.unlink(missing_ok=True)
+        raise
+
+
+def check_ray_address(address: str, timeout_s: float = 5.0) -> None:
+    """A HOST:PORT that takes a TCP connection within `timeout_s`: else one line now, where Ray would retry for
+    minutes."""
+    host, sep, port = address.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise InputError(f"--ray {address}: expected local, auto or HOST:PORT (the cluster's GCS address)")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise InputError(f"--ray {address}: no Ray cluster answers there ({exc.strerror or exc})") from None

@@ -5,26 +5,29 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from v2f.cli.options import add_config, add_out
+from v2f.cli.options import add_config, add_out, declare_output, number
+
+MAX_WORKERS = 256  # processes (or Ray CPUs) a campaign asks for: beyond a big node, a typo
 
 
 def add_campaign(sub) -> None:
     camp = sub.add_parser("campaign", help="a grid of rollouts with domain randomisation; resumable")
     add_config(camp, "TOML with a [campaign] table", required=True)
-    camp.add_argument("--workers", type=int, default=1)
+    camp.add_argument("--workers", type=number(int, 1, MAX_WORKERS), default=1)
     camp.add_argument(
         "--ray",
         metavar="local|auto|ADDRESS",
         help="run on Ray: local starts an instance here, auto joins the running cluster",
     )
     add_out(camp, "run directory (default runs/NAME)", required=False)
-    camp.add_argument("--limit", type=int, help="stop after this many new rollouts (resume later)")
+    camp.add_argument("--limit", type=number(int, 0, 10**9), help="stop after this many new rollouts (resume later)")
     camp.set_defaults(func=cmd_campaign)
 
 
 def add_report(sub) -> None:
     report = sub.add_parser("report", help="HTML and markdown report of a run directory")
     report.add_argument("run_dir", type=Path)
+    declare_output(report, "run_dir", "RUN_DIR", "directory")  # report.html, report.md and figures go in it
     report.set_defaults(func=cmd_report)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from v2f.cli.options import add_out, add_quiet, add_seed, add_table_options, table_config
+from v2f.cli.options import add_out, add_quiet, add_seed, add_table_options, number, table_config
 from v2f.errors import InputError
 from v2f.io import json_text
 
@@ -14,9 +14,9 @@ def add_dataset(sub) -> None:
     dataset = sub.add_parser("dataset", help="generate, check and inspect compression datasets")
     dsub = dataset.add_subparsers(dest="dataset_command", required=True)
     make = dsub.add_parser("make", help="run the virtual compression lab")
-    make.add_argument("--n", type=int, default=500, help="number of samples (default 500)")
+    make.add_argument("--n", type=number(int, 1, 10**7), default=500, help="number of samples (default 500)")
     add_seed(make)
-    add_out(make, "CSV to write (a .meta.json goes beside it)")
+    add_out(make, "CSV to write (a .meta.json goes beside it)", kind="file")
     add_quiet(make, "no progress bar")
     _add_lab_options(make)
     make.set_defaults(func=cmd_dataset_make)
@@ -33,10 +33,12 @@ def add_dataset(sub) -> None:
     plot = dsub.add_parser("plot-curve", help="force-deformation figure with LL, y and R marked")
     source = plot.add_mutually_exclusive_group()
     source.add_argument("--curve", type=Path, help="CSV with time_s, force_N, deformation_mm (a real test)")
-    source.add_argument("--sample", type=int, default=0, help="index of a lab sample to regenerate (default 0)")
+    source.add_argument(
+        "--sample", type=number(int, 0, 10**7), default=0, help="index of a lab sample to regenerate (default 0)"
+    )
     add_seed(plot, "the dataset's seed, with --sample")
-    add_out(plot, "PNG to write")
-    plot.add_argument("--save-csv", type=Path, help="also write the curve as CSV")
+    add_out(plot, "PNG to write", kind="file")
+    add_out(plot, "also write the curve as CSV", required=False, kind="file", option="--save-csv")
     _add_lab_options(plot)
     plot.set_defaults(func=cmd_dataset_plot_curve)
 
@@ -52,11 +54,10 @@ def _lab_config(args: argparse.Namespace):
 
 
 def cmd_dataset_make(args: argparse.Namespace) -> int:
-    from v2f.io import atomic_write_json, atomic_write_text, check_out, staged_dir
+    from v2f.io import atomic_write_json, atomic_write_text, staged_dir
     from v2f.lab.dataset import dataset_metadata, make_dataset, to_csv_text
 
     config = _lab_config(args)
-    check_out(args.out, "file")
     frame = make_dataset(args.n, args.seed, config, progress=not args.quiet)
     metadata = dataset_metadata(args.n, args.seed, config)
     with staged_dir(args.out.parent) as stage:  # the CSV and its .meta.json arrive together or not at all
@@ -91,6 +92,7 @@ def cmd_dataset_describe(args: argparse.Namespace) -> int:
 
 
 def cmd_dataset_plot_curve(args: argparse.Namespace) -> int:
+    from v2f.io import atomic_write
     from v2f.lab.detect import detect_points, read_curve_csv, write_curve_csv
     from v2f.plots import plot_force_deformation
 
@@ -106,9 +108,13 @@ def cmd_dataset_plot_curve(args: argparse.Namespace) -> int:
         curve, fruit = curves[0], fruits[0]
         points = detect_points(curve, source=f"sample {args.sample}")
         title = f"{rows[0]['sample_id']} (seed {args.seed}): {fruit.cultivar}, {fruit.hydration}"
-    plot_force_deformation(curve, points, args.out, title)
-    if args.save_csv is not None:
-        write_curve_csv(curve, args.save_csv)
+    if args.save_csv is None:
+        plot_force_deformation(curve, points, args.out, title)
+    else:  # the figure inside the CSV's write: a CSV that cannot be written leaves no figure either
+        atomic_write(
+            args.save_csv,
+            lambda tmp: (write_curve_csv(curve, tmp), plot_force_deformation(curve, points, args.out, title)),
+        )
     rupture = points.rupture
     summary = {
         "linear_limit": {"D_mm": points.linear_limit.deformation_m * 1e3, "F_N": points.linear_limit.force_n},

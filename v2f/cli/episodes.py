@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from v2f.cli.hw import run_hw
+from v2f.cli.hw import check_cell_config, run_hw
 from v2f.cli.options import (
     add_emulate_options,
     add_episode_options,
@@ -16,7 +16,7 @@ from v2f.cli.options import (
     add_seed,
 )
 from v2f.errors import InputError
-from v2f.io import check_out, json_text, staged_dir
+from v2f.io import json_text, staged_dir
 
 
 def add_demo(sub) -> None:
@@ -62,7 +62,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     out = args.out
     configs = {c: episode_config(c, "Normal", args.seed, args.config, args.set) for c in ("Ajwa", "Barhi", "Sagai")}
-    check_out(out)
     (model, metadata), model_dir = load_or_train(args.model, out)
     results, rows = {}, []
     with staged_dir(out) as stage:
@@ -101,21 +100,26 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.backend == "hw":
         if policy.needs_truth:  # before any device or emulator starts
             raise InputError("--policy oracle: needs the twin's truth; the hardware backend has none")
-        return run_hw(
-            config,
-            args.out,
-            args.model,
-            args.config,
-            hw_overrides,
-            args.emulate,
-            args.emulator_host,
-            policy,
-            not args.no_record,
-        )
+        check_cell_config(args.config, hw_overrides, args.emulate)
+        loaded, model_dir = load_or_train(args.model, args.out)
+        with staged_dir(args.out) as stage:
+            status, _ = run_hw(
+                config,
+                stage,
+                loaded,
+                model_dir,
+                args.config,
+                hw_overrides,
+                args.emulate,
+                args.emulator_host,
+                policy,
+                not args.no_record,
+            )
+        print(f"wrote {args.out / 'result.json'}")
+        return status
     if hw_overrides or args.emulate:
         raise InputError("--backend sim: hardware settings and --emulate belong to --backend hw")
     out = args.out
-    check_out(out)
     (model, metadata), model_dir = load_or_train(args.model, out)
     with staged_dir(out) as stage:
         record = None if args.no_record else RecorderConfig()

@@ -6,7 +6,6 @@ import argparse
 from pathlib import Path
 
 from v2f.cli.options import add_out
-from v2f.io import check_out
 
 
 def add_export(sub) -> None:
@@ -27,7 +26,6 @@ def add_export(sub) -> None:
 def cmd_export_lerobot(args: argparse.Namespace) -> int:
     from v2f.control.lerobot_export import export_lerobot
 
-    check_out(args.out)
     info = export_lerobot(args.run_dirs, args.out)
     left_out = info["v2f_left_out"]
     print(

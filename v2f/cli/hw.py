@@ -17,7 +17,6 @@ from v2f.cli.options import (
     add_policy,
     add_seed,
     add_set,
-    out_dir,
 )
 from v2f.errors import InputError
 from v2f.io import json_text
@@ -32,7 +31,7 @@ def add_hw(sub) -> None:
     hprobe.add_argument("--loadcell", help="the load cell's pyserial URL, e.g. /dev/ttyACM0")
     hprobe.set_defaults(func=cmd_hw_probe)
     hemu = hsub.add_parser("emulate", help="serve every device's protocol on the twin until interrupted")
-    hemu.add_argument("--dir", type=Path, default=Path("runs/emulator"), help="where hw.toml and the links go")
+    add_out(hemu, "where hw.toml and the links go", required=False, default=Path("runs/emulator"), option="--dir")
     hemu.add_argument("--host", default="127.0.0.1", help="address to serve on (any 127.x.y.z works locally)")
     add_fruit(hemu)
     add_seed(hemu)
@@ -54,30 +53,34 @@ def add_handoff(sub) -> None:
     hand.set_defaults(func=cmd_handoff)
 
 
+def check_cell_config(cell_config: Path | None, hw_overrides: list[str], emulate: bool) -> None:
+    """Every device address stated, before a model is trained or a device is reached."""
+    from v2f.hw.config import load_hw_config
+
+    if cell_config is None and not emulate:
+        raise InputError("--backend hw: give the cell's --config (see hw/example.toml), or --emulate for a dry run")
+    if cell_config is not None:
+        load_hw_config(cell_config, hw_overrides)
+
+
 def run_hw(
     episode,
     out: Path,
-    model_dir: Path | None,
+    loaded: tuple,
+    model_dir: Path,
     cell_config: Path | None,
     hw_overrides: list[str],
     emulate: bool,
     emulator_host: str,
     policy=None,
     record: bool = True,
-) -> int:
-    """The episode on the cell (or its emulators); writes OUT/result.json; 0 when the fruit was placed and the
-    re-scan saw it there."""
+) -> tuple[int, dict]:
+    """The episode on the cell (or its emulators) with the `loaded` (model, metadata); writes `out`/result.json
+    (the caller stages `out`); (0 when the fruit was placed and the re-scan saw it there, the result)."""
     from v2f.control.cell import run_cell_episode
-    from v2f.control.runs import load_or_train
-    from v2f.hw.config import load_hw_config
     from v2f.io import atomic_write_json
 
-    if cell_config is None and not emulate:
-        raise InputError("--backend hw: give the cell's --config (see hw/example.toml), or --emulate for a dry run")
-    if cell_config is not None:  # every device address stated, before a model is trained or a device is reached
-        load_hw_config(cell_config, hw_overrides)
-    out = out_dir(out)
-    (model, metadata), model_dir = load_or_train(model_dir, out)
+    model, metadata = loaded
     result = run_cell_episode(
         episode,
         model,
@@ -94,7 +97,7 @@ def run_hw(
     atomic_write_json(out / "result.json", result)
     log = result["log"]
     print(
-        json.dumps(
+        json_text(
             {
                 "backend": "hw",
                 "outcome": log["outcome"],
@@ -105,8 +108,7 @@ def run_hw(
             }
         )
     )
-    print(f"wrote {out / 'result.json'}")
-    return 0 if result["checks"]["success"] else 1
+    return (0 if result["checks"]["success"] else 1), result
 
 
 def cmd_hw_probe(args: argparse.Namespace) -> int:
@@ -159,7 +161,7 @@ def cmd_handoff(args: argparse.Namespace) -> int:
     from v2f.control.policy import resolve_policy
     from v2f.control.runs import episode_config, load_or_train, save_run
     from v2f.hw.config import load_hw_config, split_overrides
-    from v2f.io import atomic_write_json
+    from v2f.io import atomic_write_json, staged_dir
 
     policy = resolve_policy(args.policy)
     if policy.needs_truth:
@@ -167,7 +169,6 @@ def cmd_handoff(args: argparse.Namespace) -> int:
     hw_overrides, episode_overrides = split_overrides(args.set)
     hw = load_hw_config(args.config, hw_overrides)
     config = episode_config(args.cultivar, args.hydration, args.seed, args.config, episode_overrides)
-    out = out_dir(args.out)
     rows = handoff_checks(hw, config)
     for row in rows:
         print(
@@ -175,22 +176,33 @@ def cmd_handoff(args: argparse.Namespace) -> int:
             + (f"  ({row['note']})" if not row["ok"] and row["note"] else "")
         )
     report = {"checks": rows, "twin": None, "hw": None}
-    if not all(r["ok"] for r in rows):
-        atomic_write_json(out / "handoff.json", report)
-        raise InputError(f"--config {args.config}: the twin and the cell disagree; see the FAIL lines above")
-    (model, metadata), model_dir = load_or_train(args.model, out)
-    twin = run_episode(config, model, metadata, policy=policy)
-    save_run(twin, model_dir, out / "twin")
-    report["twin"] = twin_report(twin)
-    print(f"twin: {json_text(report['twin'])}")
-    ok = twin.checks.success
-    if ok and args.run_hw:
-        status = run_hw(
-            config, out / "hw", args.model, args.config, hw_overrides, args.emulate, args.emulator_host, policy
-        )
-        report["hw"] = cell_report(json.loads((out / "hw" / "result.json").read_text())["log"], twin)
-        print(f"cell: {json_text(report['hw'])}")
-        ok = status == 0 and report["hw"]["agrees_with_twin"]
-    atomic_write_json(out / "handoff.json", report)
-    print(f"wrote {out / 'handoff.json'}")
+    if not all(r["ok"] for r in rows):  # a verdict, not a mistake: the report says which checks failed
+        with staged_dir(args.out) as stage:
+            atomic_write_json(stage / "handoff.json", report)
+        print(f"wrote {args.out / 'handoff.json'}: the twin and the cell disagree (the FAIL lines above)")
+        return 1
+    loaded, model_dir = load_or_train(args.model, args.out)
+    with staged_dir(args.out) as stage:
+        twin = run_episode(config, *loaded, policy=policy)
+        save_run(twin, model_dir, stage / "twin")
+        report["twin"] = twin_report(twin)
+        print(f"twin: {json_text(report['twin'])}")
+        ok = twin.checks.success
+        if ok and args.run_hw:
+            status, result = run_hw(
+                config,
+                stage / "hw",
+                loaded,
+                model_dir,
+                args.config,
+                hw_overrides,
+                args.emulate,
+                args.emulator_host,
+                policy,
+            )
+            report["hw"] = cell_report(result["log"], twin)
+            print(f"cell: {json_text(report['hw'])}")
+            ok = status == 0 and report["hw"]["agrees_with_twin"]
+        atomic_write_json(stage / "handoff.json", report)
+    print(f"wrote {args.out / 'handoff.json'}")
     return 0 if ok else 1

@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from v2f.cli.options import add_out, add_quiet, add_seed
-from v2f.io import check_out
+from v2f.cli.options import add_out, add_quiet, add_seed, number
 
 
 def add_train_bc(sub) -> None:
@@ -14,10 +13,12 @@ def add_train_bc(sub) -> None:
         "train-bc", help="a behaviour-cloning policy from exported episodes; run it with --policy learned:DIR"
     )
     bc.add_argument("datasets", type=Path, nargs="+", metavar="DATASET", help="LeRobot datasets of v2f export lerobot")
-    bc.add_argument("--epochs", type=int, default=2000, help="full-batch passes over the keyframes")
-    bc.add_argument("--hidden", type=int, default=128, help="units per hidden layer")
-    bc.add_argument("--layers", type=int, default=2, help="hidden layers")
-    bc.add_argument("--lr", type=float, default=3e-3, help="Adam's learning rate (cosine-annealed)")
+    bc.add_argument("--epochs", type=number(int, 1, 10**6), default=2000, help="full-batch passes over the keyframes")
+    bc.add_argument("--hidden", type=number(int, 1, 4096), default=128, help="units per hidden layer")
+    bc.add_argument("--layers", type=number(int, 1, 16), default=2, help="hidden layers")
+    bc.add_argument(
+        "--lr", type=number(float, 0, 1, low_open=True), default=3e-3, help="Adam's learning rate (cosine-annealed)"
+    )
     add_seed(bc, "the initial weights' and the batches' seed")
     add_out(bc, "policy directory: metadata.json, policy.safetensors")
     add_quiet(bc, "no progress bar")
@@ -30,7 +31,6 @@ def cmd_train_bc(args: argparse.Namespace) -> int:
     from v2f.control.learned import BCConfig, train_bc
 
     config = BCConfig(args.hidden, args.layers, args.epochs, learning_rate=args.lr, seed=args.seed)
-    check_out(args.out)
     with tqdm(total=config.epochs, desc="train-bc", disable=args.quiet) as bar:
         meta = train_bc(args.datasets, args.out, config, progress=bar.update)
     t = meta["training"]

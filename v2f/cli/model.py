@@ -13,16 +13,19 @@ from v2f.cli.options import (
     add_quiet,
     add_seed,
     add_table_options,
+    number,
     table_config,
 )
-from v2f.errors import InputError
-from v2f.io import check_out, json_text, staged_dir
+from v2f.io import json_text, staged_dir
+from v2f.model.ablation_plan import MAX_MEMBERS, MAX_SEEDS
 
 
 def add_train(sub) -> None:
     train = sub.add_parser("train", help="fit the V2F model and save its artifacts")
     _add_fit_options(train, "model directory")
-    train.add_argument("--members", type=int, default=5, help="ensemble size of the paper model's uncertainty")
+    train.add_argument(
+        "--members", type=number(int, 1, MAX_MEMBERS), default=5, help="ensemble size of the paper model's uncertainty"
+    )
     train.add_argument(
         "--kind",
         choices=("proposed", "paper"),
@@ -43,9 +46,9 @@ def add_ablate_alpha(sub) -> None:
     ablate = sub.add_parser("ablate-alpha", help="CV R2 against the physics-loss weight alpha")
     ablate.add_argument("--data", type=Path, required=True)
     ablate.add_argument("--alphas", help="comma-separated (default 0,0.1,...,1)")
-    ablate.add_argument("--seeds", type=int, help="number of seeds (default 3)")
+    ablate.add_argument("--seeds", type=number(int, 1, MAX_SEEDS), help="number of seeds (default 3)")
     add_seed(ablate, "first seed (default 0)", default=None)
-    ablate.add_argument("--members", type=int, help="ensemble members per fit (default 1)")
+    ablate.add_argument("--members", type=number(int, 1, MAX_MEMBERS), help="ensemble members per fit (default 1)")
     add_config(ablate, "TOML with an [ablation] table (experiments/alpha_ablation.toml)")
     add_out(ablate)
     add_quiet(ablate)
@@ -57,10 +60,14 @@ def add_predict(sub) -> None:
     add_model(predict, help=None, required=True)
     predict.add_argument("--cultivar", required=True)
     predict.add_argument("--hydration", required=True)
-    predict.add_argument("--y0", type=float, help="width Y0 (cm)")
-    predict.add_argument("--z0", type=float, help="length Z0 (cm)")
-    predict.add_argument("--a0", type=float, help="projected area A0 (cm^2)")
-    predict.add_argument("--eps-y", type=float, help="strain at bioyield (percent); default: the training prior")
+    predict.add_argument("--y0", type=number(float, 0, 100, low_open=True), help="width Y0 (cm)")
+    predict.add_argument("--z0", type=number(float, 0, 100, low_open=True), help="length Z0 (cm)")
+    predict.add_argument("--a0", type=number(float, 0, 10**4, low_open=True), help="projected area A0 (cm^2)")
+    predict.add_argument(
+        "--eps-y",
+        type=number(float, 0, 100, low_open=True),
+        help="strain at bioyield (percent); default: the training prior",
+    )
     predict.add_argument("--measurement", type=Path, help="JSON from `v2f vision measure` (Y0_cm, Z0_cm, A0_cm2)")
     add_table_options(predict, "envelope", "the grasp envelope")
     predict.set_defaults(func=cmd_predict)
@@ -69,7 +76,7 @@ def add_predict(sub) -> None:
 def _add_fit_options(p: argparse.ArgumentParser, out_help: str) -> None:
     p.add_argument("--data", type=Path, required=True, help="dataset CSV")
     add_out(p, out_help)
-    p.add_argument("--alpha", type=float, default=0.2, help="weight of the physics loss")
+    p.add_argument("--alpha", type=number(float, 0, 1), default=0.2, help="weight of the physics loss")
     add_seed(p)
 
 
@@ -86,9 +93,6 @@ def cmd_train(args: argparse.Namespace) -> int:
     from v2f.model.proposed import V2FProposed
     from v2f.model.v2f_model import V2FModel
 
-    if args.members < 1:
-        raise InputError(f"--members {args.members}: expected at least 1 (Stage 3 is the ensemble)")
-    check_out(args.out)
     frame = load_dataset(args.data)
     check_groups(frame)
     if args.kind == "paper":

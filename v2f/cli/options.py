@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from v2f.control import DEFAULT_POLICY
+from v2f.errors import InputError
 
 DEFAULT_MODEL_HELP = "a trained model directory (default: train one into OUT/model)"
 
@@ -29,21 +30,45 @@ def add_episode_options(p: argparse.ArgumentParser) -> None:
     add_set(p, "override one setting, e.g. envelope.safety_factor=0.8", metavar="SECTION.KEY=VALUE")
 
 
+# Where a command's parser lists the paths it writes, as (dest, option, kind): `v2f` checks each one before the
+# command starts (v2f.cli.main), and tests/test_cli_contract.py finds every command's outputs here.
+OUTPUTS = "outputs_"
+
+
+def declare_output(p: argparse.ArgumentParser, dest: str, option: str, kind: str) -> None:
+    """Record that the command writes the path in `dest` (a "file" or a "directory")."""
+    p.set_defaults(**{OUTPUTS: (*(p.get_default(OUTPUTS) or ()), (dest, option, kind))})
+
+
 def add_out(
-    p: argparse.ArgumentParser, help: str | None = None, required: bool = True, default: Path | None = None
+    p: argparse.ArgumentParser,
+    help: str | None = None,
+    required: bool = True,
+    default: Path | None = None,
+    kind: str = "directory",
+    option: str = "--out",
 ) -> None:
-    p.add_argument("--out", type=Path, required=required, default=default, help=help)
+    action = p.add_argument(option, type=Path, required=required, default=default, help=help)
+    declare_output(p, action.dest, option, kind)
 
 
-def seed(text: str) -> int:
-    """A --seed: a whole number >= 0 (numpy's seed sequences take no negative entropy)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {value}")
-    return value
+def number(kind: type, low: float, high: float, low_open: bool = False):
+    """An argparse type: a finite `kind` in [low, high] (low excluded when `low_open`), else argparse's one-line
+    error. Every numeric option uses one (tests/test_cli_contract.py checks)."""
+    from v2f.config import ranged
+
+    def parse(text: str):
+        try:
+            return ranged("", text, kind, low, high, low_open)
+        except InputError as exc:
+            raise argparse.ArgumentTypeError(str(exc).removeprefix(": ")) from None
+
+    parse.bounds = (kind, low, high, low_open)  # type: ignore[attr-defined]
+    return parse
+
+
+# A --seed: numpy's seed sequences take no negative entropy; 2**53 keeps every seed exact through a float.
+seed = number(int, 0, 2**53)
 
 
 def add_seed(p: argparse.ArgumentParser, help: str | None = None, default: int | None = 0) -> None:

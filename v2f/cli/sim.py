@@ -12,10 +12,11 @@ from v2f.cli.options import (
     add_seed,
     add_set,
     add_table_options,
+    number,
     table_config,
 )
 from v2f.errors import InputError
-from v2f.io import check_out, staged_dir
+from v2f.io import staged_dir
 
 
 def add_sim(sub) -> None:
@@ -35,7 +36,7 @@ def add_sim(sub) -> None:
         "scripted grasp holds the fruit at its force) or random (uniform actions)",
     )
     add_model(rollout, "V2F model directory (default: train one into OUT/model)")
-    rollout.add_argument("--episodes", type=int, default=3)
+    rollout.add_argument("--episodes", type=number(int, 1, 10**5), default=3)
     add_seed(rollout, "draws the fruits, the noise and random actions")
     add_out(rollout, "run directory")
     add_config(rollout, "TOML file with [task], [scene] and [envelope] tables")
@@ -90,7 +91,6 @@ def cmd_sim_rollout(args: argparse.Namespace) -> int:
         raise InputError(f"--policy {args.policy}: give --model DIR of a paper-faithful model (v2f train --kind paper)")
     parts = rollout_sections(args.config, args.set)
     out = args.out
-    check_out(out)
     model = metadata = model_dir = None
     if policy is not None:
         (model, metadata), model_dir = load_or_train(args.model, out)

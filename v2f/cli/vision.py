@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from v2f.cli.options import add_config, add_out, add_seed, add_set, table_config
+from v2f.cli.options import add_config, add_out, add_seed, add_set, number, table_config
 from v2f.errors import InputError
 from v2f.io import json_text
 
@@ -21,22 +21,26 @@ def add_vision(sub) -> None:
     _add_vision_options(measure)
     measure.set_defaults(func=cmd_vision_measure)
     vtrain = vsub.add_parser("train", help="train Mask R-CNN on twin renders and their ground-truth masks")
-    vtrain.add_argument("--n-images", type=int, default=200)
-    vtrain.add_argument("--epochs", type=int, default=100)
+    vtrain.add_argument("--n-images", type=number(int, 2, 10**5), default=200)
+    vtrain.add_argument("--epochs", type=number(int, 1, 10**5), default=100)
     add_out(vtrain, "checkpoint directory")
     vtrain.add_argument("--backbone", default="resnet50", help="resnet50 (the paper's) or resnet18 (lighter)")
-    vtrain.add_argument("--batch-size", type=int, default=2)
-    vtrain.add_argument("--lr", type=float, default=0.001)
-    vtrain.add_argument("--patience", type=int, default=5, help="early stopping: epochs without improvement")
-    vtrain.add_argument("--scale", type=float, default=1.0, help="resize the renders by this factor")
+    vtrain.add_argument("--batch-size", type=number(int, 1, 256), default=2)
+    vtrain.add_argument("--lr", type=number(float, 0, 1, low_open=True), default=0.001)
+    vtrain.add_argument(
+        "--patience", type=number(int, 0, 10**5), default=5, help="early stopping: epochs without improvement"
+    )
+    vtrain.add_argument(
+        "--scale", type=number(float, 0.05, 1, low_open=True), default=1.0, help="resize the renders by this factor"
+    )
     add_seed(vtrain)
     vtrain.add_argument("--init-weights", type=Path, help="a local state dict to start from (e.g. COCO)")
     vtrain.set_defaults(func=cmd_vision_train)
     veval = vsub.add_parser("eval", help="score the segmenters on fresh twin renders against ground truth")
-    veval.add_argument("--n", type=int, default=100, help="number of scenes")
+    veval.add_argument("--n", type=number(int, 1, 10**5), default=100, help="number of scenes")
     add_seed(veval)
     veval.add_argument("--json", action="store_true", help="print the summary as JSON")
-    add_out(veval, "also write the per-scene rows as CSV", required=False)
+    add_out(veval, "also write the per-scene rows as CSV", required=False, kind="file")
     _add_vision_options(veval)
     veval.set_defaults(func=cmd_vision_eval)
 
@@ -97,6 +101,7 @@ def cmd_vision_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_vision_train(args: argparse.Namespace) -> int:
+    from v2f.io import staged_dir
     from v2f.vision.maskrcnn.training import TrainConfig, train
 
     config = TrainConfig(
@@ -110,7 +115,8 @@ def cmd_vision_train(args: argparse.Namespace) -> int:
         seed=args.seed,
         init_weights=str(args.init_weights or ""),
     )
-    history = train(config, args.out)
+    with staged_dir(args.out) as stage:
+        history = train(config, stage)
     best = min(history, key=lambda r: r["val_total"])
     print(
         f"wrote {args.out}: best.pt (epoch {best['epoch']}, validation loss {best['val_total']:.4f}), last.pt, "

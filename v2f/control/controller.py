@@ -113,6 +113,7 @@ class EpisodeLog:
 
 PAD_PASS_CLEARANCE_M = 0.02  # the pads' half length along the approach (11 mm) and a margin
 FAST_CLOSING_GAP_M = 0.006  # the fast schedule's one request stops at the measured width + this
+UNTOUCHED_SETTLE_S = 0.03  # before the pads touch, a count changes no force that must settle
 
 
 class InHandRefusal(Abort):
@@ -319,13 +320,19 @@ class GraspController:
                 raise Abort(f"close: force {last:.3f} N not reached {setpoint.F_set_N:.3f} N at full close or timeout")
             # Untouched, a count changes no force to settle: the fast schedule reads the cell at once.
             loaded = touching if self.schedule.fast_closing else fine
-            settle = c.close_settle_s if loaded else 0.03
+            settle = c.close_settle_s if loaded else UNTOUCHED_SETTLE_S
             self._grip(pos, 0, settle)
             force = cell.observe().force_n
+            if not loaded and force > c.contact_force_n:
+                # The count that touches is read settled, as every loaded count is: read early, the pads' layer
+                # still lags, and the closing would step one count past a small set-point.
+                self.robot.wait(c.close_settle_s - settle)
+                force = cell.observe().force_n
             self.log.force_trace.append((clock.now(), pos, force))
             if force > limit:
                 raise Abort(f"over-force: load cell {force:.3f} N above the limit {limit:.3f} N")
-            if touching:
+            if force > c.contact_force_n:
+                # From the first touch on: the count that touched added at least what it reads.
                 increment = max(force - last, 0.0)
             last = force
             if self.policy.refines_in_hand and force > c.contact_force_n:

@@ -31,7 +31,7 @@ from v2f.control.controller import GraspController
 from v2f.control.motion import tool_pose
 from v2f.control.recorder import ACTION_NAMES, GOAL_NAMES, STATE_NAMES, fruit_goal
 from v2f.errors import InputError
-from v2f.io import atomic_write, atomic_write_json, staged_dir
+from v2f.io import atomic_write, atomic_write_json, read_json, staged_dir
 from v2f.model.setpoint import SetPoint
 from v2f.robot.faults import Abort
 from v2f.robot.so3 import so3_exp, so3_log
@@ -325,11 +325,8 @@ class BCPolicy:
         from v2f.model.artifacts import seal, sha256_file
 
         meta_path = directory / "metadata.json"
-        try:
-            meta = json.loads(meta_path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, ValueError) as exc:
-            raise InputError(f"{meta_path}: not a learned policy's metadata ({type(exc).__name__}: {exc})") from None
-        if not isinstance(meta, dict) or meta.get("format") != BC_FORMAT:
+        meta = read_json(meta_path, "learned policy metadata")
+        if meta.get("format") != BC_FORMAT:
             raise InputError(f"{meta_path}: not a {BC_FORMAT} policy; train one with `v2f train-bc`")
         if seal(meta)["manifest_sha256"] != meta.get("manifest_sha256"):
             raise InputError(f"{meta_path}: manifest mismatch, the metadata was edited after training")

@@ -180,6 +180,12 @@ class V2F(Policy):
 class V2FPaper(Policy):
     model: ClassVar[str] = "paper"
 
+    def check_model(self, model: object) -> None:
+        if isinstance(model, V2FProposed):  # recorded as v2f-paper, it would be the proposed model's result
+            raise InputError(
+                f"--policy {self.name}: needs the paper-faithful model (v2f train --kind paper); this is V2F (proposed)"
+            )
+
 
 @register("v2f-least")
 class V2FLeast(Policy):

@@ -15,7 +15,6 @@ recordings could not tell one fruit from the next (lerobot's `observation.enviro
 
 from __future__ import annotations
 
-import json
 import zipfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -25,7 +24,7 @@ import numpy as np
 
 from v2f.control.controller import EpisodeLog
 from v2f.errors import InputError
-from v2f.io import atomic_write, atomic_write_json
+from v2f.io import atomic_write, atomic_write_json, read_json
 from v2f.model.setpoint import SetPoint
 from v2f.robot.command import SentCommand
 from v2f.robot.interfaces import Robot
@@ -183,7 +182,7 @@ def load_recording(directory: Path) -> Recording:
     if not meta_path.is_file() or not data_path.is_file():
         raise InputError(f"{directory}: no recording (recording.json and recording.npz); run v2f run with recording on")
     try:
-        meta = json.loads(meta_path.read_text())
+        meta = read_json(meta_path, "recording")
         with np.load(data_path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in ("time_s", "state", "goal", "action", "image_index", "images")}
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:

@@ -18,7 +18,7 @@ from v2f.config import build_sections
 from v2f.control.controller import ControllerConfig
 from v2f.control.episode import EpisodeConfig, EpisodeResult, run_episode
 from v2f.errors import InputError
-from v2f.io import atomic_write, atomic_write_json, json_text
+from v2f.io import atomic_write, atomic_write_json, json_text, read_json
 from v2f.lab.priors import check_group
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.sim.config import SceneConfig
@@ -143,15 +143,9 @@ def replay(run_dir: Path) -> tuple[bool, str]:
 
 
 def _read_json(path: Path) -> dict:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path.parent}: not a run directory ({path.name} missing)") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: damaged ({type(exc).__name__})") from None
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: damaged (expected an object)")
-    return data
+    if not path.is_file():
+        raise InputError(f"{path.parent}: not a run directory ({path.name} missing)")
+    return read_json(path, "run")
 
 
 def table3_csv(rows: list[dict]) -> str:

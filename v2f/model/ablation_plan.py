@@ -7,6 +7,8 @@ from pathlib import Path
 
 from v2f.errors import InputError
 
+MAX_SEEDS = 100
+MAX_MEMBERS = 32  # an ensemble's members; beyond this the fits take hours and add nothing to the spread
 DEFAULTS = {"alphas": "0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1", "seeds": 3, "members": 1, "seed": 0}
 
 
@@ -21,7 +23,7 @@ def ablation_plan(
     config: Path | None, alphas: str | None, seeds: int | None, members: int | None, first_seed: int | None
 ) -> AblationPlan:
     """Each setting from its flag (not None), else the config's [ablation] table, else DEFAULTS."""
-    from v2f.config import read_toml_table
+    from v2f.config import ranged, read_toml_table
 
     table = read_toml_table(config, "ablation")
     unknown = set(table) - set(DEFAULTS)
@@ -32,20 +34,12 @@ def ablation_plan(
     for key, flag in flags.items():
         value = table.get(key, DEFAULTS[key]) if flag is None else flag
         chosen[key] = ",".join(map(str, value)) if isinstance(value, list) else value
-    alpha_values = _float_list(str(chosen["alphas"]), "--alphas")
-    if any(not 0.0 <= a <= 1.0 for a in alpha_values):
-        raise InputError(f"--alphas: every alpha must lie in [0, 1], got {chosen['alphas']}")
-    if chosen["seeds"] < 1:
-        raise InputError(f"--seeds: need at least one seed, got {chosen['seeds']}")
-    seed_list = list(range(chosen["seed"], chosen["seed"] + chosen["seeds"]))
-    return AblationPlan(alphas=alpha_values, seeds=seed_list, members=chosen["members"])
-
-
-def _float_list(text: str, option: str) -> list[float]:
-    try:
-        values = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise InputError(f"{option}: expected comma-separated numbers, got {text!r}") from None
-    if not values:
-        raise InputError(f"{option}: empty list")
-    return values
+    text = str(chosen["alphas"])
+    items = text.split(",")
+    if any(not item.strip() for item in items):
+        raise InputError(f"--alphas: expected comma-separated numbers without empty items, got {text!r}")
+    alpha_values = [ranged("--alphas", item.strip(), float, 0.0, 1.0) for item in items]
+    n_seeds = ranged("--seeds", chosen["seeds"], int, 1, MAX_SEEDS)
+    first = ranged("--seed", chosen["seed"], int, 0, 2**63 - 1)
+    members = ranged("--members", chosen["members"], int, 1, MAX_MEMBERS)
+    return AblationPlan(alphas=alpha_values, seeds=list(range(first, first + n_seeds)), members=members)

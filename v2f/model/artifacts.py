@@ -28,7 +28,7 @@ from safetensors import SafetensorError
 
 from v2f import __version__
 from v2f.errors import InputError
-from v2f.io import atomic_write, atomic_write_json
+from v2f.io import atomic_write, atomic_write_json, read_json
 from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
 from v2f.model.artifact_schema import check, schema_of
 from v2f.model.conformal import LogConformal
@@ -196,14 +196,7 @@ def read_metadata(directory: Path) -> dict:
     if not meta_path.is_file():
         raise InputError(f"{directory}: not a model directory (no metadata.json); train one with `v2f train`")
     _inside(directory, meta_path)
-    try:
-        metadata = json.loads(meta_path.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise InputError(f"{meta_path}: corrupt metadata (not UTF-8)") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{meta_path}: corrupt metadata ({exc.msg})") from None
-    if not isinstance(metadata, dict):
-        raise InputError(f"{meta_path}: corrupt metadata (expected an object, got {type(metadata).__name__})")
+    metadata = read_json(meta_path, "model metadata")
     if metadata.get("format") != FORMAT:
         raise InputError(
             f"{meta_path}: unknown model format {metadata.get('format')!r} (expected {FORMAT}); "

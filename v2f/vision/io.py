@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import numbers
 from pathlib import Path
@@ -10,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from v2f.errors import InputError
+from v2f.io import read_json
 from v2f.robot.camera import Intrinsics
 
 
@@ -40,28 +40,8 @@ def read_depth(path: Path) -> np.ndarray:
     return depth.astype(np.float32)
 
 
-def read_json_object(path: Path, what: str) -> dict:
-    """A JSON file holding one object; InputError naming the file for anything else."""
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such {what} file") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not UTF-8 text (a {what} file is JSON)") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-    except (json.JSONDecodeError, RecursionError) as exc:
-        reason = exc.msg if isinstance(exc, json.JSONDecodeError) else "nested too deeply"
-        raise InputError(f"{path}: not valid JSON ({reason})") from None
-    except ValueError:  # Python's 4300-digit limit on integers
-        raise InputError(f"{path}: not valid JSON (a number with too many digits)") from None
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: expected a JSON object")
-    return data
-
-
 def read_intrinsics(path: Path) -> Intrinsics:
-    return Intrinsics.from_json(read_json_object(path, "intrinsics"), str(path))
+    return Intrinsics.from_json(read_json(path, "intrinsics"), str(path))
 
 
 def parse_measurement(data: dict, source: str = "measurement") -> dict[str, float]:
@@ -87,4 +67,4 @@ def parse_measurement(data: dict, source: str = "measurement") -> dict[str, floa
 
 
 def read_measurement(path: Path) -> dict[str, float]:
-    return parse_measurement(read_json_object(path, "measurement"), str(path))
+    return parse_measurement(read_json(path, "measurement"), str(path))

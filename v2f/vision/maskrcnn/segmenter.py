@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from v2f.errors import InputError
+from v2f.io import read_json
 from v2f.vision.config import VisionConfig
 from v2f.vision.maskrcnn.model import build_model, image_tensor
 from v2f.vision.segment import Instance, non_maximum_suppression
@@ -27,8 +27,11 @@ class MaskRCNNSegmenter:
             path = path / "best.pt"
         if not path.is_file() or not path.with_suffix(".json").is_file():
             raise InputError(f"maskrcnn_weights: {path}: no checkpoint (train one with `v2f vision train`)")
-        meta = json.loads(path.with_suffix(".json").read_text())
-        model = build_model(meta["train"]["backbone"], tuple(meta["image_size"]))
+        meta = read_json(path.with_suffix(".json"), "checkpoint metadata")
+        try:
+            model = build_model(meta["train"]["backbone"], tuple(meta["image_size"]))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"maskrcnn_weights: {path}: metadata without a backbone and image size ({exc})") from None
         try:
             model.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
         except (RuntimeError, ValueError) as exc:

@@ -38,6 +38,8 @@ class TrainConfig:
             raise InputError(f"--backbone: expected one of {', '.join(BACKBONES)}, got {self.backbone!r}")
         if self.n_images < 2 or self.epochs < 1 or self.batch_size < 1:
             raise InputError("--n-images must be at least 2, --epochs and --batch-size at least 1")
+        if not 0.0 < self.learning_rate <= 1.0:  # a NaN fails this too
+            raise InputError(f"--lr: must lie in (0, 1], got {self.learning_rate}")
         if not 0.05 < self.image_scale <= 1.0:
             raise InputError(f"--scale: must lie in (0.05, 1], got {self.image_scale}")
         if self.init_weights and not Path(self.init_weights).is_file():

@@ -163,3 +163,35 @@ def test_camera_stream_ends_in_a_fault(garbage, tmp_path):
     with fake_peer(host, (0,), garbage) as (port,):
         camera = ZedCamera(f"http://{host}:{port}/zed.mjpg", tmp_path / "zed.conf", stereo_depth, "VGA", timeout_s=1.0)
         assert "camera" in str(fault_of(camera.connect))
+
+
+def test_an_rtde_constructor_that_waits_on_a_silent_controller_ends_in_a_fault():
+    """A controller that passed the pre-flight and then went silent: ur_rtde's constructor would wait forever,
+    holding the GIL; `within` ends it at its deadline."""
+    pytest.importorskip("rtde_receive")
+    host = fresh_host()
+    with fake_peer(host, (30004,), garbage=False):
+        code = (
+            "import sys, rtde_receive\nfrom v2f.hw.preflight import within\n"
+            "from v2f.robot.faults import DeviceFault\n"
+            "try:\n    within(1.0, 'arm: RTDE', lambda: rtde_receive.RTDEReceiveInterface(sys.argv[1], 125.0))\n"
+            "except DeviceFault as exc:\n    print(exc)\n"
+        )
+        done = subprocess.run([sys.executable, "-c", code, host], capture_output=True, text=True, timeout=HANG_S)
+    assert done.returncode == 0 and done.stdout.strip() == "arm: RTDE: no answer within 1 s", done.stderr
+
+
+@pytest.mark.parametrize(
+    ("argv", "says"),
+    [
+        (["--gripper", "socket://127.0.0.1:notaport"], "port must be a number"),
+        (["--gripper", "socket://127.0.0.1:99999"], "port must be a number"),
+        (["--robot-host", "not_a_host.."], "not an IP address or a host name"),
+    ],
+)
+def test_hw_probe_refuses_a_malformed_address_in_one_line(capsys, argv, says):
+    from v2f.cli import main
+
+    assert main(["hw", "probe", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and says in err, err

@@ -23,16 +23,19 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
     os.close(fd)
-    # mkstemp makes the file private; give it the permissions a plain open() would.
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes the file private; a plain open() would not
     try:
         write(Path(tmp))
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _umask() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -125,6 +128,7 @@ def staged_dir(out: Path) -> Iterator[Path]:
     while not base.exists():
         base = base.parent
     stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=base))
+    os.chmod(stage, 0o777 & ~_umask())  # renamed into place, it must not stay private as mkdtemp makes it
     try:
         yield stage
         _commit(stage, out)

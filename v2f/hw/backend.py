@@ -26,12 +26,17 @@ class WallClock:
 
 def make_gripper(url: str, slave: int = 9):
     """`socket://HOST:PORT` (the URCap socket) or `rtu:///dev/PORT` (Modbus RTU)."""
+    from v2f.hw.preflight import check_host
     from v2f.hw.robotiq_modbus import ModbusGripper
     from v2f.hw.robotiq_socket import SocketGripper
 
     parsed = urlparse(url)
     if parsed.scheme == "socket" and parsed.hostname:
-        return SocketGripper(parsed.hostname, parsed.port or 63352)
+        try:
+            port = parsed.port or 63352
+        except ValueError:  # not a number, or past 65535
+            raise InputError(f"--gripper {url!r}: the port must be a number in 1-65535") from None
+        return SocketGripper(check_host(parsed.hostname, "--gripper"), port)
     if parsed.scheme == "rtu" and parsed.path:
         return ModbusGripper(parsed.path, slave)
     raise InputError(f"--gripper {url!r}: expected socket://HOST:PORT or rtu:///dev/PORT")
@@ -85,11 +90,17 @@ def probe_arm(host: str, frequency_hz: float = 125.0) -> dict:
     """Read-only: the RTDE receive interface and the dashboard; no program is uploaded."""
     import rtde_receive
 
-    from v2f.hw.preflight import rtde_handshake
+    from v2f.hw.preflight import RTDE_CONNECT_TIMEOUT_S, check_host, rtde_handshake, within
 
-    rtde_handshake(host)  # ur_rtde would wait for a silent or foreign host forever
+    rtde_handshake(check_host(host))  # ur_rtde would wait for a silent or foreign host forever
     try:
-        receive = rtde_receive.RTDEReceiveInterface(host, frequency_hz)
+        receive = within(
+            RTDE_CONNECT_TIMEOUT_S,
+            f"arm at {host}: RTDE",
+            lambda: rtde_receive.RTDEReceiveInterface(host, frequency_hz),
+        )
+    except DeviceFault:
+        raise
     except RuntimeError as exc:
         raise DeviceFault(f"arm at {host}: cannot connect to RTDE ({exc})") from None
     try:

@@ -9,11 +9,20 @@ welcome line), so that only a controller known to answer is given to ur_rtde.
 
 from __future__ import annotations
 
+import ipaddress
+import re
+import signal
 import socket
 import struct
+import threading
 import time
+from collections.abc import Callable
+from typing import TypeVar
 
+from v2f.errors import InputError
 from v2f.robot.faults import DeviceFault
+
+T = TypeVar("T")
 
 RTDE_PORT, DASHBOARD_PORT = 30004, 29999
 DASHBOARD_WELCOME = "Connected: Universal Robots Dashboard Server"
@@ -116,6 +125,46 @@ def _read_line(conn: socket.socket, deadline: float, limit: int = 256) -> str:
             break
         data += chunk
     return data.split(b"\n", 1)[0].decode(errors="replace").strip()
+
+
+# ur_rtde's constructors connect, then wait for the controller's first data (and RTDEControlInterface for its
+# script to start, ~1-3 s on a real controller) with no time limit of their own.
+RTDE_CONNECT_TIMEOUT_S = 10.0
+HOST_NAME = re.compile(
+    r"(?=.{1,253}$)([A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*"
+)
+
+
+def check_host(host: str, what: str = "--robot-host") -> str:
+    """An IP address or a host name by RFC 1123, else InputError (socket would raise a UnicodeError for `a..b`)."""
+    try:
+        ipaddress.ip_address(host)
+        return host
+    except ValueError:
+        if HOST_NAME.fullmatch(host):
+            return host
+    raise InputError(f"{what} {host!r}: not an IP address or a host name")
+
+
+def within(timeout_s: float, where: str, call: Callable[[], T]) -> T:
+    """`call()`, or DeviceFault when it is still blocked after `timeout_s`. ur_rtde's constructors hold the GIL
+    while they wait, so no thread can time them out: SIGALRM interrupts their blocking read (ur_rtde then raises
+    "Interrupted system call"), every half second from `timeout_s` on. Off the main thread, where Python has no
+    signal handlers, `call()` runs without a limit."""
+    if threading.current_thread() is not threading.main_thread():
+        return call()
+    start = time.monotonic()
+    previous = signal.signal(signal.SIGALRM, lambda *_: None)  # only to interrupt: the deadline decides
+    signal.setitimer(signal.ITIMER_REAL, timeout_s, 0.5)
+    try:
+        return call()
+    except RuntimeError:
+        if time.monotonic() - start >= timeout_s:
+            raise DeviceFault(f"{where}: no answer within {timeout_s:g} s") from None
+        raise
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 def check_controller(host: str, timeout_s: float = 3.0) -> None:

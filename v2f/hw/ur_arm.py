@@ -73,7 +73,7 @@ class URArm:
         import rtde_control
         import rtde_receive
 
-        from v2f.hw.preflight import check_controller
+        from v2f.hw.preflight import RTDE_CONNECT_TIMEOUT_S, check_controller, within
 
         if self.control is not None:
             if self._link_alive():
@@ -82,8 +82,17 @@ class URArm:
         for attempt in range(self.reconnect_attempts + 1):
             try:
                 check_controller(self.host)  # ur_rtde's constructors would block on a silent or foreign host
-                self.receive = rtde_receive.RTDEReceiveInterface(self.host, self.frequency_hz)
-                self.control = rtde_control.RTDEControlInterface(self.host, self.frequency_hz)
+                where = f"arm at {self.host}: RTDE"
+                self.receive = within(
+                    RTDE_CONNECT_TIMEOUT_S,
+                    where,
+                    lambda: rtde_receive.RTDEReceiveInterface(self.host, self.frequency_hz),
+                )
+                self.control = within(
+                    RTDE_CONNECT_TIMEOUT_S,
+                    where,
+                    lambda: rtde_control.RTDEControlInterface(self.host, self.frequency_hz),
+                )
                 break
             except RuntimeError as exc:  # DeviceFault from the pre-flight, or ur_rtde's own
                 self.control = self.receive = None

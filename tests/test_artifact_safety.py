@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import skops.io as sio
+import torch
 
 from v2f.errors import InputError
 from v2f.lab.dataset import make_dataset
@@ -187,11 +189,13 @@ def test_a_listed_file_linked_outside_the_directory_is_refused(paper_dir, tmp_pa
     assert "outside the model directory" in _refused(copy, "stage1_nu.skops")
 
 
-@pytest.mark.parametrize("text", ["[]", "{not json", b"\xff\xfe"])
-def test_a_metadata_json_that_is_not_an_object_is_refused(paper_dir, tmp_path, text):
+@pytest.mark.parametrize(
+    ("text", "says"), [("[]", "expected a JSON object"), ("{not json", "not valid JSON"), (b"\xff\xfe", "not UTF-8")]
+)
+def test_a_metadata_json_that_is_not_an_object_is_refused(paper_dir, tmp_path, text, says):
     copy = _copy(paper_dir, tmp_path)
     (copy / "metadata.json").write_bytes(text.encode() if isinstance(text, str) else text)
-    assert "corrupt metadata" in _refused(copy, "metadata.json")
+    assert says in _refused(copy, "metadata.json")
 
 
 def test_a_truncated_weights_file_is_refused(paper_dir, tmp_path):
@@ -201,3 +205,28 @@ def test_a_truncated_weights_file_is_refused(paper_dir, tmp_path):
     assert "checksum mismatch" in _refused(copy, "stage3_member0.safetensors")
     _rewrite(copy)
     _refused(copy, "stage3_member0.safetensors")
+
+
+def test_resealed_integer_weights_are_refused(paper_dir, tmp_path):
+    import safetensors.torch
+
+    copy = _copy(paper_dir, tmp_path)
+    path = copy / "stage3_member0.safetensors"
+    state = safetensors.torch.load_file(str(path))
+    safetensors.torch.save_file({k: v.round().to(torch.int32) for k, v in state.items()}, str(path))
+    _rewrite(copy)
+    assert "expected float32 weights" in _refused(copy, "stage3_member0.safetensors")
+
+
+@pytest.mark.parametrize("value", [1e300, 0.0, -1.0])
+def test_a_resealed_absurd_log_scale_is_refused(proposed, tmp_path, value):
+    copy = _copy(proposed[1], tmp_path)
+    _rewrite(copy, lambda m: m.update(log_scale=[value] * len(m["log_scale"])))
+    assert "log_scale" in _refused(copy, "metadata.json")
+
+
+def test_a_skops_file_that_unpacks_to_a_dict_is_refused(paper_dir, tmp_path):
+    copy = _copy(paper_dir, tmp_path)
+    sio.dump({"n_estimators": 3}, copy / "stage1_E.skops")
+    _rewrite(copy)
+    assert "holds a dict" in _refused(copy, "stage1_E.skops")

@@ -74,10 +74,11 @@ def test_ablation_plan_defaults_then_table_then_flags(tmp_path):
     assert (plan.alphas, plan.seeds, plan.members) == ([0.25], [4], 2)
 
 
-@pytest.mark.parametrize(("alphas", "seeds", "message"), [("0,2", None, r"--alphas: every alpha must lie in \[0, 1\]"),
-                                                          ("a", None, "--alphas: expected comma-separated numbers"),
-                                                          (",", None, "--alphas: empty list"),
-                                                          (None, 0, "--seeds: need at least one seed")])  # fmt: skip
+@pytest.mark.parametrize(("alphas", "seeds", "message"), [("0,2", None, r"--alphas: expected a number in \[0, 1\]"),
+                                                          ("a", None, "--alphas: expected a number"),
+                                                          (",", None, "--alphas: expected comma-separated numbers"),
+                                                          ("0.1,,0.2", None, "without empty items"),
+                                                          (None, 0, r"--seeds: expected a whole number in \[1, 100\]")])  # fmt: skip
 def test_bad_ablation_flags(alphas, seeds, message):
     with pytest.raises(InputError, match=message):
         ablation_plan(None, alphas, seeds, None, None)

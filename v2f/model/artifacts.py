@@ -25,6 +25,7 @@ import sklearn
 import skops.io as sio
 import torch
 from safetensors import SafetensorError
+from sklearn.ensemble import GradientBoostingRegressor
 
 from v2f import __version__
 from v2f.errors import InputError
@@ -238,11 +239,29 @@ def _probe(model: V2FModel | V2FProposed) -> None:
             raise ValueError("a probe prediction is not finite")
 
 
+# A value a trained model of ours holds stays far inside these: weights within 1e4, standardised log features with
+# scales in (1e-6, 1e3]. A resealed manifest proves the files match each other, not that their numbers are sane.
+MAX_WEIGHT = 1e4
+
+
+def _values(name: str, values, low: float, high: float) -> np.ndarray:
+    """`values` as a float array, every entry finite and in [low, high]; else ValueError naming it."""
+    array = np.asarray(values, dtype=float)
+    if not (np.isfinite(array).all() and (array >= low).all() and (array <= high).all()):
+        raise ValueError(f"{name}: values outside [{low:g}, {high:g}] or not finite")
+    return array
+
+
 def _load_net(net: torch.nn.Module, path: Path) -> torch.nn.Module:
     try:
         state = safetensors.torch.load_file(str(path))
     except (SafetensorError, OSError) as exc:
         raise InputError(f"{path}: not a safetensors file ({exc})") from None
+    for key, tensor in state.items():
+        if tensor.dtype != torch.float32:
+            raise InputError(f"{path}: {key} holds {tensor.dtype}, expected float32 weights")
+        if not (torch.isfinite(tensor).all() and tensor.abs().max() <= MAX_WEIGHT):
+            raise InputError(f"{path}: {key} holds weights that are not finite or beyond {MAX_WEIGHT:g}")
     try:
         net.load_state_dict(state)
     except RuntimeError:
@@ -252,7 +271,9 @@ def _load_net(net: torch.nn.Module, path: Path) -> torch.nn.Module:
 
 
 def _stage(data: dict) -> LinearStage:
-    return LinearStage(float(data["intercept"]), np.array(data["weights"], float))
+    return LinearStage(
+        float(_values("intercept", data["intercept"], -1e6, 1e6)), _values("weights", data["weights"], -1e6, 1e6)
+    )
 
 
 def _load_proposed(directory: Path, metadata: dict) -> V2FProposed:
@@ -261,7 +282,8 @@ def _load_proposed(directory: Path, metadata: dict) -> V2FProposed:
     params["stage2_penalties"] = tuple(params["stage2_penalties"])
     params["interaction_penalties"] = tuple(params["interaction_penalties"])
     model = V2FProposed(**params)
-    model.log_mean_, model.log_scale_ = np.array(metadata["log_mean"]), np.array(metadata["log_scale"])
+    model.log_mean_ = _values("log_mean", metadata["log_mean"], -1e3, 1e3)
+    model.log_scale_ = _values("log_scale", metadata["log_scale"], 1e-6, 1e3)
     model.modulus_, model.poisson_ = _stage(metadata["modulus"]), _stage(metadata["poisson"])
     model.hertz_ = _stage(metadata["hertz"])
     model.penalties_, model.alpha_ = tuple(metadata["penalties"]), float(metadata["alpha"])
@@ -273,8 +295,8 @@ def _load_proposed(directory: Path, metadata: dict) -> V2FProposed:
         raise ValueError("conformal_prior_eps_residuals: expected one per conformal group")
     model.conformal_ = LogConformal.fit(np.array(metadata["conformal_residuals"]), groups)
     model.conformal_prior_eps_ = LogConformal.fit(prior_residuals, groups)
-    model.stiffness_log_sd_ = float(metadata["stiffness_log_sd"])
-    model.stiffness_slope_ = float(metadata["stiffness_slope"])
+    model.stiffness_log_sd_ = float(_values("stiffness_log_sd", metadata["stiffness_log_sd"], 0.0, 10.0))
+    model.stiffness_slope_ = float(_values("stiffness_slope", metadata["stiffness_slope"], -1e3, 1e3))
     model.residual_net_ = None
     if model.alpha_ < 1.0:
         net = ResidualNet(len(model.log_mean_), model.hidden_)
@@ -291,9 +313,12 @@ def _load_skops(path: Path):
     if foreign:
         raise InputError(f"{path}: refuses to load untrusted type(s) {', '.join(foreign)}")
     try:
-        return sio.load(path, trusted=list(untrusted))
+        booster = sio.load(path, trusted=list(untrusted))
     except Exception as exc:  # a schema that names only allowed types can still be malformed
         raise InputError(f"{path}: not a valid Stage-1 model ({type(exc).__name__})") from None
+    if not isinstance(booster, GradientBoostingRegressor):  # allowed types can build a dict as well
+        raise InputError(f"{path}: holds a {type(booster).__name__}, not a Stage-1 gradient-boosting model")
+    return booster
 
 
 def _load_paper(directory: Path, metadata: dict) -> V2FModel:
@@ -302,10 +327,10 @@ def _load_paper(directory: Path, metadata: dict) -> V2FModel:
     model = V2FModel(**params)
     for attribute, name in _STAGE1.items():
         setattr(model, attribute, _load_skops(directory / name))
-    model.x_mean_ = np.array(metadata["scaler"]["mean"])
-    model.x_scale_ = np.array(metadata["scaler"]["scale"])
-    model.residual_scale_ = float(metadata["residual_scale_kPa"])
-    model.hertz_scale_ = float(metadata["hertz_scale"])
+    model.x_mean_ = _values("scaler mean", metadata["scaler"]["mean"], -1e6, 1e6)
+    model.x_scale_ = _values("scaler scale", metadata["scaler"]["scale"], 1e-9, 1e6)
+    model.residual_scale_ = float(_values("residual_scale_kPa", metadata["residual_scale_kPa"], 1e-9, 1e6))
+    model.hertz_scale_ = float(_values("hertz_scale", metadata["hertz_scale"], 1e-9, 1e6))
     model.aleatoric_relative_ = float(metadata["aleatoric_relative"])
     model.logs_ = [TrainingLog(**log) for log in metadata["training"]]
     model.members_ = [

@@ -10,6 +10,9 @@ import numpy as np
 from v2f.errors import InputError
 
 MAX_IMAGE_SIDE_PX = 100_000
+# A focal length in pixels over the image side: 0.05 is a ~170 degree fisheye, 50 a ~1 degree telescope.
+FOCAL_PER_SIDE = (0.05, 50.0)
+MAX_BASELINE_M = 2.0  # a stereo rig on a bench, not a survey
 
 
 @dataclass(frozen=True)
@@ -35,10 +38,20 @@ class Intrinsics:
 
         values = {k: number(k) for k in ("fx", "fy", "cx", "cy")}
         size = {k: number(k) for k in ("width", "height")}
-        if values["fx"] <= 0 or values["fy"] <= 0:
-            raise InputError(f"{source}: focal lengths must be positive")
         if any(v != int(v) or not 0 < v <= MAX_IMAGE_SIDE_PX for v in size.values()):
             raise InputError(f"{source}: width and height must be whole numbers of pixels in (0, {MAX_IMAGE_SIDE_PX}]")
+        side = max(size.values())
+        low, high = FOCAL_PER_SIDE
+        for key in ("fx", "fy"):
+            if not low * side <= values[key] <= high * side:
+                raise InputError(
+                    f"{source}: {key} {values[key]:g} px is not a camera's focal length for a {side:g} px image "
+                    f"(expected {low:g} to {high:g} x the image side)"
+                )
+        if not (0 <= values["cx"] <= size["width"] and 0 <= values["cy"] <= size["height"]):
+            raise InputError(
+                f"{source}: the principal point ({values['cx']:g}, {values['cy']:g}) lies outside the image"
+            )
         pose = None
         camera = data.get("depth_camera")
         extrinsics = data.get("extrinsics", {})
@@ -52,9 +65,16 @@ class Intrinsics:
                 raise InputError(f"{source}: extrinsics of {camera} need a camera_to_world 4x4 matrix") from None
             if pose.shape != (4, 4) or not np.isfinite(pose).all():
                 raise InputError(f"{source}: extrinsics of {camera} must be a finite 4x4 matrix")
+            rotation = pose[:3, :3]
+            if not (
+                np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-3)
+                and np.linalg.det(rotation) > 0
+                and np.allclose(pose[3], [0, 0, 0, 1])
+            ):
+                raise InputError(f"{source}: extrinsics of {camera} are not a rigid transform (rotation and offset)")
         baseline = number("baseline_m") if data.get("baseline_m") is not None else None
-        if baseline is not None and baseline <= 0:
-            raise InputError(f"{source}: baseline_m must be positive, got {baseline}")
+        if baseline is not None and not 0 < baseline <= MAX_BASELINE_M:
+            raise InputError(f"{source}: baseline_m must lie in (0, {MAX_BASELINE_M:g}] m, got {baseline}")
         return cls(**values, **{k: int(v) for k, v in size.items()}, baseline_m=baseline, camera_to_world=pose)
 
     def rays(self, points_xy: np.ndarray) -> np.ndarray:

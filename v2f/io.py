@@ -4,10 +4,13 @@ half-written directory."""
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
 import os
 import shutil
+import sys
 import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -58,6 +61,25 @@ def _finite(value: Any) -> Any:
     return value
 
 
+@contextmanager
+def quiet_stderr() -> Iterator[None]:
+    """File descriptor 2 on /dev/null within the block while the CLI runs quietly (V2F_QUIET): C libraries such as
+    libpng print their warnings there directly, past Python's own warning filters."""
+    if not os.environ.get("V2F_QUIET"):
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
 MAX_TEXT_BYTES = 512 * 2**20  # a text input larger than this is not one of ours (the largest, results.jsonl, ~1 MB)
 
 
@@ -77,6 +99,16 @@ def read_text(path: Path, what: str = "text") -> str:
         raise InputError(f"{path}: not UTF-8 text (a {what} file is UTF-8)") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+
+
+def read_csv_rows(path: Path, what: str = "CSV") -> list[list[str]]:
+    """The rows of a UTF-8 CSV file (a spreadsheet's byte-order mark dropped); InputError naming the file for what
+    read_text refuses and for what the csv module cannot parse (a cell past its 131072-character limit, a NUL)."""
+    text = read_text(path, what)
+    try:
+        return list(csv.reader(io.StringIO(text)))
+    except csv.Error as exc:
+        raise InputError(f"{path}: not a readable CSV ({exc})") from None
 
 
 def read_json(path: Path, what: str = "JSON") -> dict:

@@ -92,8 +92,29 @@ def read_results(path: Path) -> list[dict]:
             raise InputError(f"{path}: line {number} is not JSON; the results file is damaged") from None
         if not isinstance(row, dict) or not isinstance(row.get("rollout_id"), str):
             raise InputError(f"{path}: line {number} is not a rollout's row; the results file is damaged")
+        wrong = next((k for k, v in row.items() if not _of_its_kind(k, v)), None)
+        if wrong is not None:
+            raise InputError(f"{path}: line {number}: {wrong} = {row[wrong]!r} is not a {_kind(wrong)}")
         rows.append(row)
     return rows
+
+
+FLAG_COLUMNS = {"success", "damage", "slip", "drop"}
+TEXT_COLUMNS = {"rollout_id", "cultivar", "hydration", "outcome", "policy", "pads", "assumption_error", "reason"}
+
+
+def _kind(column: str) -> str:
+    return "true/false" if column in FLAG_COLUMNS else "text" if column in TEXT_COLUMNS else "number or null"
+
+
+def _of_its_kind(column: str, value) -> bool:
+    """A result row's value has its column's type: flags are booleans, names are text, the rest numbers (a NaN
+    is written as null)."""
+    if column in FLAG_COLUMNS:
+        return isinstance(value, bool)
+    if column in TEXT_COLUMNS:
+        return isinstance(value, str)
+    return value is None or (isinstance(value, int | float) and not isinstance(value, bool))
 
 
 def _whole_lines(text: str) -> str:

@@ -7,9 +7,12 @@ written (a full device, a read-only file system) is one line, not a traceback.""
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import sys
+import warnings
+from collections.abc import Iterator
 
 from v2f.campaign.pool import Terminated, sigterm_interrupts
 from v2f.cli.options import OUTPUTS
@@ -30,13 +33,31 @@ def check_outputs(args) -> None:
             check_out(value, kind, option)
 
 
+@contextlib.contextmanager
+def library_warnings(verbose: bool) -> Iterator[None]:
+    """Without --verbose, the libraries' warnings stay off stderr, so that a mistake prints exactly one line:
+    Python warnings (numpy's overflow and divide by zero on absurd inputs) are ignored, OpenCV logs errors only,
+    and V2F_QUIET tells the readers to silence libpng (v2f.io.quiet_stderr)."""
+    if verbose:
+        yield
+        return
+    os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")  # read when cv2 is first imported, after this
+    os.environ["V2F_QUIET"] = "1"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            yield
+        finally:
+            del os.environ["V2F_QUIET"]
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # --help (0), or argparse's one-line error (2): a status, in-process as well
         return int(exc.code or 0)
     try:
-        with sigterm_interrupts():
+        with sigterm_interrupts(), library_warnings(args.verbose):
             check_outputs(args)
             status = args.func(args)
             sys.stdout.flush()  # a full stdout fails here, inside the contract, not at the interpreter's exit

@@ -36,6 +36,9 @@ class Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="v2f", description="V2F: vision-to-force grasping of date fruits")
+    parser.add_argument(
+        "--verbose", action="store_true", help="also show the libraries' warnings (numpy, OpenCV, libpng)"
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     for add in COMMANDS:
         add(sub)

@@ -5,7 +5,6 @@ Units at this boundary are the paper's (cm, cm^2, cm^3, kPa, percent); everythin
 
 from __future__ import annotations
 
-import csv
 import io
 from dataclasses import asdict
 from pathlib import Path
@@ -15,6 +14,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from v2f.errors import InputError
+from v2f.io import read_csv_rows
 from v2f.lab.compression import CompressionTestConfig, Curve, run_compression_tests
 from v2f.lab.detect import CurvePoints, detect_points
 from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
@@ -154,13 +154,7 @@ def load_dataset(path: Path) -> pd.DataFrame:
     Raises InputError naming the file, the line and the column of the first problem found.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")  # a spreadsheet's byte-order mark is not part of the header
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not UTF-8 text (save the CSV as UTF-8)") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-    rows = list(csv.reader(io.StringIO(text)))
+    rows = read_csv_rows(path, "dataset CSV")
     if not rows or not any(cell.strip() for cell in rows[0]):
         raise InputError(f"{path}: empty file (expected a header with {', '.join(SCHEMA)})")
     header = [h.strip() for h in rows[0]]

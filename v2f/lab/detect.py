@@ -8,7 +8,6 @@ the steepest and largest drop after bioyield.
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,6 +15,7 @@ import numpy as np
 from scipy.signal import find_peaks, savgol_filter
 
 from v2f.errors import InputError
+from v2f.io import read_csv_rows
 from v2f.lab.compression import Curve
 
 _MIN_SAMPLES = 25
@@ -100,11 +100,7 @@ CURVE_COLUMNS = ("time_s", "force_N", "deformation_mm")
 
 def read_curve_csv(path: Path) -> Curve:
     """Read a real or exported curve: CSV with columns time_s, force_N, deformation_mm."""
-    try:
-        with open(path, newline="") as f:
-            rows = list(csv.reader(f))
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+    rows = read_csv_rows(path, "curve CSV")
     if not rows:
         raise InputError(f"{path}: empty file")
     header = [h.strip() for h in rows[0]]

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from v2f.errors import InputError
-from v2f.io import read_json
+from v2f.io import quiet_stderr, read_json
 from v2f.robot.camera import Intrinsics
 
 
@@ -18,7 +18,8 @@ def read_rgb(path: Path) -> np.ndarray:
 
     if not Path(path).is_file():
         raise InputError(f"{path}: no such image")
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    with quiet_stderr():  # libpng's own warnings; a file it cannot read gets our one line below
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if image is None:
         raise InputError(f"{path}: not a readable image")
     if image.ndim != 3 or image.shape[2] not in (3, 4):

@@ -95,7 +95,7 @@ def test_empty_and_missing_files(tmp_path, capsys):
         "sample_id,date_type,hydration_state,Y0_cm,Z0_cm,A0_cm2,V0_cm3,eps_y,E_kPa,nu,stress_y_kPa\n"
     )
     assert "no data rows" in run_error(capsys, ["dataset", "describe", str(header_only)])
-    assert "cannot read" in run_error(capsys, ["dataset", "validate", str(tmp_path / "nope.csv")])
+    assert "no such dataset CSV file" in run_error(capsys, ["dataset", "validate", str(tmp_path / "nope.csv")])
 
 
 def test_curve_without_bioyield(tmp_path, capsys):

@@ -61,8 +61,14 @@ def learned(small_model, small_model_dir, tmp_path_factory):
     root = tmp_path_factory.mktemp("bc")
     runs = []
     for seed in DEMO_SEEDS:
+        # v2f, as experiments/bc_demos.toml records it (a campaign's policies default to v2f)
         result = run_episode(
-            EpisodeConfig("Ajwa", "Normal", seed), model, metadata, rescan_deformed=False, record=RecorderConfig()
+            EpisodeConfig("Ajwa", "Normal", seed),
+            model,
+            metadata,
+            rescan_deformed=False,
+            policy=resolve_policy("v2f"),
+            record=RecorderConfig(),
         )
         assert result.log.outcome == "placed"
         runs.append(root / f"run-{seed}")

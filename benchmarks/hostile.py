@@ -40,6 +40,7 @@ class Case:
     out: Path | None = None  # must not exist (or must be unchanged) after a failure
     check: Callable[[], str | None] | None = None  # extra check after the run: a problem, or None
     timeout_s: float | None = None
+    stdout_to: str | None = None  # a path for stdout (a full device), else captured
 
 
 @dataclass
@@ -67,10 +68,12 @@ def run_case(case: Case, timeout_s: float) -> Outcome:
     before = snapshot(case.out)
     start = time.monotonic()
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    sink = open(case.stdout_to, "w") if case.stdout_to else None  # noqa: SIM115 (closed below)
     try:
         proc = subprocess.run(
             case.argv,
-            capture_output=True,
+            stdout=sink or subprocess.PIPE,
+            stderr=subprocess.PIPE,
             text=True,
             errors="replace",
             env=env,
@@ -80,6 +83,9 @@ def run_case(case: Case, timeout_s: float) -> Outcome:
         rc, stderr = proc.returncode, proc.stderr
     except subprocess.TimeoutExpired as exc:
         rc, stderr = None, (exc.stderr or b"").decode(errors="replace") if isinstance(exc.stderr, bytes) else ""
+    finally:
+        if sink is not None:
+            sink.close()
     outcome = Outcome(case, rc, stderr, time.monotonic() - start)
     p = outcome.problems
     if rc is None:
@@ -526,6 +532,153 @@ def cases(tmp: Path, fx: dict[str, Path]) -> list[Case]:
     torn = write(torn_dir / "results.jsonl", _result_line() + '{"torn')
     c.append(Case("report: leaves results.jsonl as it is", cli("report", torn_dir), expect="ok", check=unchanged(torn)))
     c.append(Case("hw probe: refused connection", cli("hw", "probe", "--robot-host", "127.0.0.59")))
+    c += issue25_cases(tmp, fx, out)
+    return c
+
+
+def issue25_cases(tmp: Path, fx: dict[str, Path], out: Path) -> list[Case]:
+    """Issue #25's second pass: output paths, partial outputs, odd inputs, unchecked settings, intrinsics, resealed
+    models, bounds, library noise."""
+    data, model = fx["data"], fx["model"]
+    c: list[Case] = []
+    afile = write(tmp / "i25_file", "x")
+    adir = tmp / "i25_dir"
+    adir.mkdir()
+    # 1. output paths: below a file, the other kind, a full device
+    for name, argv in (
+        ("dataset plot-curve --out", ["dataset", "plot-curve", "--out"]),
+        ("dataset plot-curve --save-csv", ["dataset", "plot-curve", "--out", tmp / "i25.png", "--save-csv"]),
+        ("vision eval --out", ["vision", "eval", "--n", 1, "--out"]),
+        ("vision train --out", ["vision", "train", "--n-images", 2, "--epochs", 1, "--out"]),
+        ("campaign --out", ["campaign", "--config", tmp / "one.toml", "--out"]),
+        ("handoff --out", ["handoff", "--config", ROOT / "hw" / "example.toml", "--out"]),
+        ("run --backend hw --out", ["run", "--backend", "hw", "--emulate", "--out"]),
+        ("export lerobot --out", ["export", "lerobot", tmp, "--out"]),
+    ):
+        c.append(Case(f"#25 {name} below a file", cli(*argv, afile / "x"), out=afile))
+        other = (
+            adir
+            if name in ("dataset plot-curve --out", "dataset plot-curve --save-csv", "vision eval --out")
+            else afile
+        )
+        c.append(Case(f"#25 {name} the other kind", cli(*argv, other), out=other))
+    c.append(Case("#25 report on a run directory below a file", cli("report", afile / "run")))
+    full = Case("#25 dataset describe --json > /dev/full", cli("dataset", "describe", data, "--json"))
+    full.stdout_to = "/dev/full"
+    c.append(full)
+    # 2. partial output after a failure
+    for name, body in (
+        ("a negative seed", '[campaign]\nname = "neg"\nseed = -1\n'),
+        ("fruits_per_cell = 1e9", '[campaign]\nname = "huge"\nfruits_per_cell = 1000000000\n'),
+    ):
+        c.append(
+            Case(
+                f"#25 campaign {name}",
+                cli("campaign", "--config", write(tmp / "i25.toml", body), "--out", out),
+                out=out,
+            )
+        )
+    one = write(tmp / "i25_one.toml", '[campaign]\nname = "one"\ncultivars = ["Ajwa"]\nhydrations = ["Normal"]\n')
+    for address in ("bogus", "127.0.0.1:1"):
+        c.append(
+            Case(
+                f"#25 campaign --ray {address}",
+                cli("campaign", "--config", one, "--ray", address, "--out", out),
+                out=out,
+                timeout_s=60,
+            )
+        )
+    c.append(Case("#25 run --backend hw without a config", cli("run", "--backend", "hw", "--out", out), out=out))
+    # 3. odd inputs
+    big = write(tmp / "i25_big.csv", "time_s,force_N,deformation_mm\n" + "1" * 140_000 + ",1,2\n")
+    c.append(
+        Case(
+            "#25 plot-curve: a cell over 131072 characters",
+            cli("dataset", "plot-curve", "--curve", big, "--out", tmp / "big.png"),
+        )
+    )
+    c.append(
+        Case(
+            "#25 plot-curve: a non-UTF-8 curve",
+            cli("dataset", "plot-curve", "--curve", tmp / "latin1.bin", "--out", tmp / "l1.png"),
+        )
+    )
+    digits = write(tmp / "i25_digits.json", '{"Y0_cm": ' + "9" * 5000 + ', "Z0_cm": 3.5, "A0_cm2": 7.0}')
+    c.append(
+        Case(
+            "#25 predict --measurement: 5000 digits",
+            cli("predict", "--model", model, "--cultivar", "Ajwa", "--hydration", "Normal", "--measurement", digits),
+        )
+    )
+    rows = tmp / "i25_rows"
+    write(rows / "results.jsonl", _result_line().replace('"success": true', '"success": "yes"'))
+    c.append(Case("#25 report: a row holding a string", cli("report", rows)))
+    for argv in (
+        ["--gripper", "socket://127.0.0.1:notaport"],
+        ["--gripper", "socket://127.0.0.1:99999"],
+        ["--robot-host", "not_a_host.."],
+    ):
+        c.append(Case(f"#25 hw probe {' '.join(argv)}", cli("hw", "probe", *argv)))
+    # 4. settings
+    for name, argv in (
+        ("train --alpha nan", ["train", "--data", data, "--alpha", "nan", "--out", out]),
+        ("vision train --lr nan", ["vision", "train", "--lr", "nan", "--out", out]),
+        ("vision train --lr -1", ["vision", "train", "--lr", "-1", "--out", out]),
+        ("ablate-alpha --alphas 0.1,,0.2", ["ablate-alpha", "--data", data, "--alphas", "0.1,,0.2", "--out", out]),
+        ("ablate-alpha --members 0", ["ablate-alpha", "--data", data, "--members", "0", "--out", out]),
+        ("campaign --workers 10000", ["campaign", "--config", one, "--workers", "10000", "--out", out]),
+        (
+            "dataset make caliper_noise_mm=-0",
+            ["dataset", "make", "--n", 3, "--set", "caliper_noise_mm=-0", "--out", out / "d.csv", "--quiet"],
+        ),
+        ("vision eval --n 0", ["vision", "eval", "--n", "0"]),
+        ("sim render camera_width=20000", ["sim", "render", "--set", "camera_width=20000", "--out", out]),
+        ("sim render stand_width_m=0", ["sim", "render", "--set", "stand_width_m=0", "--out", out]),
+        ("sim render camera pointed away", ["sim", "render", "--set", "camera_target_m=2,2,1", "--out", out]),
+    ):
+        expect = "ok" if "caliper" in name else "error"
+        c.append(Case(f"#25 {name}", cli(*argv), out=None if expect == "ok" else out, expect=expect))
+    # 5. intrinsics
+    img = tmp / "img.png"
+    for name, k in (
+        ("fx 1e-6", {"fx": 1e-6}),
+        ("fx 1e9", {"fx": 1e9}),
+        ("principal point outside", {"cx": 5000}),
+    ):
+        kfile = write(
+            tmp / f"i25_k{len(c)}.json",
+            json.dumps({"fx": 500, "fy": 500, "cx": 320, "cy": 240, "width": 640, "height": 480} | k),
+        )
+        c.append(
+            Case(
+                f"#25 vision measure --intrinsics {name}",
+                cli("vision", "measure", "--left", img, "--depth", tmp / "none.npy", "--intrinsics", kfile),
+            )
+        )
+    # 6. a resealed absurd model
+    scale = tampered_model(
+        model, tmp / "i25_scale", lambda m: m.update(reseal({**m, "log_scale": [1e300] * len(m["log_scale"])}))
+    )
+    c.append(
+        Case(
+            "#25 predict: a resealed log_scale of 1e300",
+            cli(
+                "predict",
+                "--model",
+                scale,
+                "--cultivar",
+                "Ajwa",
+                "--hydration",
+                "Normal",
+                "--y0",
+                2.5,
+                "--z0",
+                3.5,
+                "--a0",
+                7.0,
+            ),
+        )
+    )
     return c
 
 

@@ -122,7 +122,7 @@ def test_out_of_domain_fruit_is_refused(trained):
 
 def test_predict_cli_refuses_out_of_domain_with_exit_3(trained, capsys):
     _, _, directory = trained
-    argv = ["predict", "--model", str(directory), "--cultivar", "Ajwa", "--hydration", "Normal", "--y0", "1e6",
+    argv = ["predict", "--model", str(directory), "--cultivar", "Ajwa", "--hydration", "Normal", "--y0", "9",
             "--z0", "3.5", "--a0", "7.5"]  # fmt: skip
     assert main(argv) == 3
     captured = capsys.readouterr()

@@ -164,6 +164,8 @@ def test_the_report_reads_in_a_real_browser(uninterrupted, tmp_path):
     assert errors == []
     assert len(images) == source.count("<img") >= 2
     assert all(complete and width > 0 for complete, width, _ in images), images
+    alts = {alt for _, _, alt in images}
+    assert {"Front: damage against success per policy and rig", "Success and damage per policy and cell"} <= alts
     assert len(tables) == source.count("<table") >= 2 and all(rows >= 2 for rows in tables), tables
     assert overflow <= 0, "the page scrolls sideways on a 1366 px screen"
     assert (tmp_path / "report.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

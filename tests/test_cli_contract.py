@@ -227,3 +227,39 @@ def test_numeric_options_take_a_value_in_range_or_refuse_it_in_one_line(capsys, 
     code = main(argv)
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and action.option_strings[0] in err, (text, err)
+
+
+def input_paths(parser: argparse.ArgumentParser) -> list[str]:
+    """The dests of a command's path arguments that it reads (every Path that is not a declared output)."""
+    outputs = {dest for dest, _, _ in declared(parser)}
+    return [a.dest for a in parser._actions if a.type is Path and a.dest not in outputs]
+
+
+INPUT_CASES = [(command, dest) for command, p in sorted(COMMANDS.items()) for dest in input_paths(p)]
+
+
+def test_every_command_that_reads_a_file_is_listed():
+    assert len(INPUT_CASES) >= 30, INPUT_CASES
+
+
+@pytest.mark.parametrize(("command", "dest"), INPUT_CASES)
+@pytest.mark.parametrize("kind", ["a directory", "not UTF-8", "unreadable"])
+def test_an_input_that_cannot_be_read_is_one_line(tmp_path, capsys, command, dest, kind):
+    """Every path a command reads goes through a reader that names the file: a directory where a file belongs, a
+    file of binary junk, or one its user may not read give one line and exit 2, never a traceback."""
+    junk = tmp_path / "junk"
+    if kind == "a directory":
+        junk.mkdir()
+        (junk / "metadata.json").write_bytes(b"\xff\xfe\x00junk")  # a model or run directory that is junk too
+    else:
+        junk.write_bytes(b"\xff\xfe\x00\x9cjunk\n" * 64)
+    parser = COMMANDS[command]
+    outputs = {d: str(tmp_path / "out" / d) for d, _, _ in declared(parser)}
+    argv = argv_for(command, parser, tmp_path / "missing", **outputs, **{dest: str(junk)})
+    if kind == "unreadable":
+        junk.chmod(0o000)
+        code, err = main_as_a_user(argv)
+    else:
+        code, err = run(argv, capsys)
+    assert code == 2 and err.count("\n") == 1 and err.startswith("v2f: error: ") and "Traceback" not in err, err
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("*"))

@@ -64,32 +64,25 @@ def check_cell_config(cell_config: Path | None, hw_overrides: list[str], emulate
 
 
 def run_hw(
-    episode,
-    out: Path,
-    loaded: tuple,
-    model_dir: Path,
-    cell_config: Path | None,
-    hw_overrides: list[str],
-    emulate: bool,
-    emulator_host: str,
-    policy=None,
-    record: bool = True,
+    args: argparse.Namespace, episode, out: Path, loaded: tuple, model_dir: Path, hw_overrides: list[str], policy
 ) -> tuple[int, dict]:
-    """The episode on the cell (or its emulators) with the `loaded` (model, metadata); writes `out`/result.json
-    (the caller stages `out`); (0 when the fruit was placed and the re-scan saw it there, the result)."""
+    """The episode on the cell of `--config` (or on emulators with `--emulate`) with the `loaded` (model, metadata);
+    writes `out`/result.json (the caller stages `out`); (0 when the fruit was placed and the re-scan saw it there,
+    the result)."""
     from v2f.control.cell import run_cell_episode
     from v2f.io import atomic_write_json
 
     model, metadata = loaded
+    record = not getattr(args, "no_record", False)
     result = run_cell_episode(
         episode,
         model,
         metadata,
-        cell_config,
+        args.config,
         hw_overrides,
-        emulate,
+        args.emulate,
         out / "emulator",
-        emulator_host,
+        args.emulator_host,
         policy,
         out if record else None,
     )
@@ -189,17 +182,7 @@ def cmd_handoff(args: argparse.Namespace) -> int:
         print(f"twin: {json_text(report['twin'])}")
         ok = twin.checks.success
         if ok and args.run_hw:
-            status, result = run_hw(
-                config,
-                stage / "hw",
-                loaded,
-                model_dir,
-                args.config,
-                hw_overrides,
-                args.emulate,
-                args.emulator_host,
-                policy,
-            )
+            status, result = run_hw(args, config, stage / "hw", loaded, model_dir, hw_overrides, policy)
             report["hw"] = cell_report(result["log"], twin)
             print(f"cell: {json_text(report['hw'])}")
             ok = status == 0 and report["hw"]["agrees_with_twin"]

@@ -28,11 +28,12 @@ def add_train_bc(sub) -> None:
 def cmd_train_bc(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from v2f.control.learned import BCConfig, train_bc
+    from v2f.control.learned import BCConfig, read_demonstrations, train_bc
 
     config = BCConfig(args.hidden, args.layers, args.epochs, learning_rate=args.lr, seed=args.seed)
+    demos = read_demonstrations(args.datasets)  # before the progress bar: a bad dataset is one line
     with tqdm(total=config.epochs, desc="train-bc", disable=args.quiet) as bar:
-        meta = train_bc(args.datasets, args.out, config, progress=bar.update)
+        meta = train_bc(demos, args.out, config, progress=bar.update)
     t = meta["training"]
     print(
         f"wrote {args.out}: {t['episodes']} episodes, {t['steps']} keyframes; on them {t['kinds_right']:.1%} of "

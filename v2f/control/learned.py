@@ -167,6 +167,7 @@ class Demonstrations:
     waypoint: np.ndarray  # (m, 6): position minus fruit, rotation vector (zeros where there is none)
     kind: np.ndarray  # (m,) index into STEP_KINDS
     episodes: int
+    roots: tuple[str, ...] = ()  # the datasets they came from
 
     def pairs(self, rng: np.random.Generator | None, position_sd_m: float) -> tuple[np.ndarray, np.ndarray]:
         """(inputs, waypoints) with each step's start moved by a random offset (none without `rng`): the next
@@ -210,7 +211,13 @@ def read_demonstrations(roots: list[Path]) -> Demonstrations:
                 episodes += 1
     joined = {k: np.asarray(v, float) for k, v in parts.items()}
     return Demonstrations(
-        joined["tcp"], joined["flags"], joined["goal"], joined["waypoint"], joined["kind"].astype(int), episodes
+        joined["tcp"],
+        joined["flags"],
+        joined["goal"],
+        joined["waypoint"],
+        joined["kind"].astype(int),
+        episodes,
+        tuple(map(str, roots)),
     )
 
 
@@ -247,14 +254,13 @@ def _scale(values: np.ndarray, floor: float) -> tuple[np.ndarray, np.ndarray]:
     return values.mean(axis=0), np.maximum(values.std(axis=0), floor)
 
 
-def train_bc(roots: list[Path], out: Path, config: BCConfig, progress=None) -> dict:
-    """Fit the policy to the demonstrations in `roots` and write it to `out`; returns its metadata."""
+def train_bc(demos: Demonstrations, out: Path, config: BCConfig, progress=None) -> dict:
+    """Fit the policy to the demonstrations (`read_demonstrations`) and write it to `out`; returns its metadata."""
     import safetensors.torch
     import torch
 
     from v2f.model.artifacts import seal, sha256_file
 
-    demos = read_demonstrations(roots)
     torch.manual_seed(config.seed)
     generator = np.random.default_rng(config.seed)
     inputs, waypoints = demos.pairs(None, 0.0)
@@ -302,7 +308,7 @@ def train_bc(roots: list[Path], out: Path, config: BCConfig, progress=None) -> d
             "final_loss": losses[-1],
             "kinds_right": kinds_right,  # on the demonstrations' own steps
             "worst_waypoint_error_m": float(waypoint_error),
-            "datasets": list(map(str, roots)),
+            "datasets": list(demos.roots),
         },
     }
     with staged_dir(out) as stage:

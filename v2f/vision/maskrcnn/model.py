@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from v2f.errors import InputError
@@ -38,3 +40,20 @@ def image_tensor(rgb: np.ndarray):
     import torch
 
     return torch.from_numpy(rgb).permute(2, 0, 1).float() / 255.0
+
+
+def read_state_dict(path: Path, what: str) -> dict:
+    """A torch state dict of tensors only (`weights_only`: no code runs), or InputError naming the file."""
+    import pickle
+
+    import torch
+
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError, OSError) as exc:
+        raise InputError(
+            f"{what}: {path}: not a torch checkpoint of tensors ({str(exc).splitlines()[0][:80]})"
+        ) from None
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise InputError(f"{what}: {path}: not a state dict (names to tensors)")
+    return state

@@ -9,7 +9,7 @@ import numpy as np
 from v2f.errors import InputError
 from v2f.io import read_json
 from v2f.vision.config import VisionConfig
-from v2f.vision.maskrcnn.model import build_model, image_tensor
+from v2f.vision.maskrcnn.model import build_model, image_tensor, read_state_dict
 from v2f.vision.segment import Instance, non_maximum_suppression
 
 
@@ -20,7 +20,6 @@ class MaskRCNNSegmenter:
 
     @classmethod
     def from_checkpoint(cls, config: VisionConfig) -> MaskRCNNSegmenter:
-        import torch
 
         path = Path(config.maskrcnn_weights)
         if path.is_dir():
@@ -32,8 +31,9 @@ class MaskRCNNSegmenter:
             model = build_model(meta["train"]["backbone"], tuple(meta["image_size"]))
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"maskrcnn_weights: {path}: metadata without a backbone and image size ({exc})") from None
+        state = read_state_dict(path, "maskrcnn_weights")
         try:
-            model.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
+            model.load_state_dict(state)
         except (RuntimeError, ValueError) as exc:
             raise InputError(f"maskrcnn_weights: {path}: not a compatible checkpoint ({exc})") from None
         return cls(model, config)

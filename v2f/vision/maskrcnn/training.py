@@ -10,7 +10,7 @@ import numpy as np
 
 from v2f.errors import InputError
 from v2f.io import atomic_write, atomic_write_json, atomic_write_text
-from v2f.vision.maskrcnn.model import BACKBONES, build_model, image_tensor, require_torchvision
+from v2f.vision.maskrcnn.model import BACKBONES, build_model, image_tensor, read_state_dict, require_torchvision
 from v2f.vision.synthetic import render_training_set
 
 GRADIENT_CLIP = 10.0
@@ -92,6 +92,7 @@ def train(config: TrainConfig, out: Path, progress: bool = True) -> list[dict]:
     import torch
 
     require_torchvision()  # a clear error before the renders when it is missing
+    initial = read_state_dict(Path(config.init_weights), "--init-weights") if config.init_weights else None
     torch.manual_seed(config.seed)
     images, masks = render_training_set(config.n_images, config.seed, config.image_scale, progress)
     rng = np.random.default_rng(config.seed)
@@ -99,10 +100,9 @@ def train(config: TrainConfig, out: Path, progress: bool = True) -> list[dict]:
     n_val = max(1, round(config.validation_fraction * len(images)))
     val, train_idx = order[:n_val], order[n_val:]
     model = build_model(config.backbone, images[0].shape[:2])
-    if config.init_weights:
-        state = torch.load(config.init_weights, map_location="cpu", weights_only=True)
+    if initial is not None:
         own = model.state_dict()
-        fitting = {k: v for k, v in state.items() if k in own and own[k].shape == v.shape}
+        fitting = {k: v for k, v in initial.items() if k in own and own[k].shape == v.shape}
         model.load_state_dict(fitting, strict=False)
     params = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.SGD(

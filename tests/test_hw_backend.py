@@ -103,10 +103,12 @@ def test_handoff_checks_the_example_cell_runs_the_twin_then_the_emulated_cell(sm
 
 def test_handoff_names_what_disagrees_and_bad_hw_options_fail_cleanly(tmp_path, capsys):
     disagreeing = ["--set", "robot.tcp_offset_m=0,0,0.2", "--set", "scene.camera_fx=400"]
-    assert main([*HANDOFF, "--out", str(tmp_path / "h"), *disagreeing]) == 2
+    assert main([*HANDOFF, "--out", str(tmp_path / "h"), *disagreeing]) == 1  # a verdict, with its report
     captured = capsys.readouterr()
     assert "FAIL  TCP offset (m)" in captured.out and "FAIL  camera intrinsics" in captured.out
-    assert "v2f: error: --config hw/example.toml: the twin and the cell disagree" in captured.err
+    assert "the twin and the cell disagree" in captured.out
+    report = json.loads((tmp_path / "h" / "handoff.json").read_text())
+    assert report["twin"] is None and not all(row["ok"] for row in report["checks"])
     assert main(["run", "--backend", "hw", "--out", str(tmp_path / "r")]) == 2
     assert "--backend hw: give the cell's --config" in capsys.readouterr().err
     assert main(["hw", "probe"]) == 2

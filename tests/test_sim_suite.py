@@ -15,6 +15,7 @@ from tests.sim_fixtures import pad_contact
 from v2f.cli import main
 from v2f.control.env_rollouts import run_env_rollouts
 from v2f.control.episode import EpisodeConfig, run_episode
+from v2f.control.policy import resolve_policy
 from v2f.control.scripted import ScriptedGrasp
 from v2f.errors import InputError
 from v2f.lab.sampling import draw_fruit, material_of, sample_rng
@@ -201,7 +202,7 @@ def test_rollout_command_refuses_a_learned_policy_the_scripted_grasp_would_repla
         (["--policy", "learned:."], "not a learned policy's directory"),
         (["--policy", "random", "--set", "task.cultivars=Medjool"], "cultivars"),
         (["--policy", "random", "--set", "task.bogus=1"], "expected KEY=VALUE"),
-        (["--policy", "random", "--episodes", "0"], "at least 1"),
+        (["--policy", "random", "--episodes", "0"], "expected a whole number in [1, 100000]"),
     ],
 )
 def test_rollout_command_rejects_bad_input_leaving_nothing(tmp_path, capsys, extra, message):
@@ -219,7 +220,13 @@ def test_the_v2f_policy_sets_the_same_force_as_v2f_run_from_the_same_camera_fram
     envelope = GraspEnvelopeConfig(friction_coefficient=0.5)
     (held,) = run_env_rollouts(env, "v2f", 1, 0, model=model, metadata=metadata, envelope=envelope)
     # The controller on the sim backend, on the same fruit: the same measurement, hence the same F_set.
-    run = run_episode(EpisodeConfig("Ajwa", "Normal", held.fruit.fruit_seed), model, metadata, rescan_deformed=False)
+    run = run_episode(
+        EpisodeConfig("Ajwa", "Normal", held.fruit.fruit_seed),
+        model,
+        metadata,
+        rescan_deformed=False,
+        policy=resolve_policy("v2f"),
+    )
     assert held.measurement.to_json() == run.log.measurement.to_json()
     assert held.setpoint.feasible and held.hold_force_n == run.log.setpoint.F_set_N
     assert held.end == "time limit" and held.height_m[-1] > 0.035

@@ -58,6 +58,16 @@ def fake_peer(host: str, ports: tuple[int, ...], garbage: bool):
             conn.close()
 
 
+def faults_in_a_child(imports: str, calls: str, host: str) -> subprocess.CompletedProcess:
+    """Run each of `calls` (a tuple expression over `host`) in a child process, printing the DeviceFault each ends in.
+    ur_rtde holds the GIL while it waits, so a hang would freeze this process: the child's timeout catches it."""
+    code = (
+        f"import sys\n{imports}from v2f.robot.faults import DeviceFault\nhost = sys.argv[1]\n"
+        f"for call in {calls}:\n    try:\n        call()\n    except DeviceFault as exc:\n        print(exc)\n"
+    )
+    return subprocess.run([sys.executable, "-c", code, host], capture_output=True, text=True, timeout=HANG_S)
+
+
 def fault_of(call) -> DeviceFault:
     """The DeviceFault that `call` raises; fails the test when it returns, raises anything else, or hangs."""
     outcome: list[BaseException | None] = []
@@ -103,14 +113,11 @@ def test_ur_arm_and_arm_probe_end_in_a_fault(garbage):
     pytest.importorskip("rtde_receive")
     host = fresh_host()
     with fake_peer(host, (30004, 29999, 30001, 30002, 30003), garbage):
-        # ur_rtde holds the GIL while it waits, so a hang would freeze this process: run it in a child.
-        code = (
-            "import sys\nfrom v2f.hw.backend import probe_arm\nfrom v2f.hw.ur_arm import URArm\n"
-            "from v2f.robot.faults import DeviceFault\n"
-            "for call in (lambda: probe_arm(sys.argv[1]), lambda: URArm(sys.argv[1], reconnect_attempts=0).connect()):\n"
-            "    try:\n        call()\n    except DeviceFault as exc:\n        print(exc)\n"
+        done = faults_in_a_child(
+            "from v2f.hw.backend import probe_arm\nfrom v2f.hw.ur_arm import URArm\n",
+            "(lambda: probe_arm(host), lambda: URArm(host, reconnect_attempts=0).connect())",
+            host,
         )
-        done = subprocess.run([sys.executable, "-c", code, host], capture_output=True, text=True, timeout=HANG_S)
     lines = done.stdout.splitlines()
     assert done.returncode == 0 and len(lines) == 2, done.stderr
     assert all(line.startswith(f"arm at {host}:30004: ") for line in lines), lines
@@ -171,13 +178,11 @@ def test_an_rtde_constructor_that_waits_on_a_silent_controller_ends_in_a_fault()
     pytest.importorskip("rtde_receive")
     host = fresh_host()
     with fake_peer(host, (30004,), garbage=False):
-        code = (
-            "import sys, rtde_receive\nfrom v2f.hw.preflight import within\n"
-            "from v2f.robot.faults import DeviceFault\n"
-            "try:\n    within(1.0, 'arm: RTDE', lambda: rtde_receive.RTDEReceiveInterface(sys.argv[1], 125.0))\n"
-            "except DeviceFault as exc:\n    print(exc)\n"
+        done = faults_in_a_child(
+            "import rtde_receive\nfrom v2f.hw.preflight import within\n",
+            "(lambda: within(1.0, 'arm: RTDE', lambda: rtde_receive.RTDEReceiveInterface(host, 125.0)),)",
+            host,
         )
-        done = subprocess.run([sys.executable, "-c", code, host], capture_output=True, text=True, timeout=HANG_S)
     assert done.returncode == 0 and done.stdout.strip() == "arm: RTDE: no answer within 1 s", done.stderr
 
 

@@ -81,6 +81,9 @@ def _coerce(value: Any, kind: Any, where: str) -> Any:
     return value
 
 
+MAX_SEED = 2**53  # every seed stays exact through a float (TOML, --set and JSON numbers may be floats)
+
+
 def ranged(where: str, value: Any, kind: type, low: float, high: float, low_open: bool = False) -> Any:
     """`value` as a finite `kind` (int or float) in [low, high] (low excluded when `low_open`); else one
     InputError naming `where`."""

@@ -208,12 +208,11 @@ def run_campaign(
     config_json = dataclasses.asdict(campaign)
     if recorded.is_file() and read_json(recorded) != json.loads(json.dumps(config_json)):
         raise InputError(f"{out}: holds another campaign's results (campaign.json differs); use a new --out")
-    with _removed_unless_started(out) as started:
-        rows = _run(campaign, out, config_json, workers, ray_address, limit, progress, started)
-    return rows
+    with _removed_unless_started(out):
+        return _run(campaign, out, config_json, workers, ray_address, limit, progress)
 
 
-def _run(campaign, out, config_json, workers, ray_address, limit, progress, started: list[bool]) -> list[dict]:
+def _run(campaign, out, config_json, workers, ray_address, limit, progress) -> list[dict]:
     from tqdm import tqdm
 
     from v2f.control.policy import resolve_policy
@@ -243,22 +242,20 @@ def _run(campaign, out, config_json, workers, ray_address, limit, progress, star
     with sigterm_interrupts():
         for row in tqdm(stream, total=len(todo), desc=campaign.name, disable=not progress):
             append_result(results_path, row)
-            started[0] = True
             rows.append(row)
     return rows
 
 
 @contextlib.contextmanager
-def _removed_unless_started(out: Path) -> Iterator[list[bool]]:
+def _removed_unless_started(out: Path) -> Iterator[None]:
     """A campaign that fails before its first result leaves `out` as it found it: what it added there (its
-    campaign.json, the model and its dataset) is removed, so that the fixed config can start afresh. The block sets
-    the yielded flag once a result is on disk; from then on everything stays, for the resume."""
+    campaign.json, the model and its dataset) is removed, so that the fixed config can start afresh. Once a result
+    is on disk (results.jsonl exists), everything stays, for the resume."""
     before = set(out.iterdir()) if out.is_dir() else None
-    started = [False]
     try:
-        yield started
+        yield
     except BaseException:
-        if not started[0]:
+        if not (out / RESULTS).is_file():
             for path in [out] if before is None else sorted(set(out.iterdir()) - before):
                 if path.is_dir():
                     shutil.rmtree(path, ignore_errors=True)

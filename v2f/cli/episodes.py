@@ -103,7 +103,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         check_cell_config(args.config, hw_overrides, args.emulate)
         loaded, model_dir = load_or_train(args.model, args.out)
         with staged_dir(args.out) as stage:
-            status, _ = run_hw(args, config, stage, loaded, model_dir, hw_overrides, policy)
+            status, _ = run_hw(args, config, stage, loaded, model_dir, hw_overrides, policy, not args.no_record)
         print(f"wrote {args.out / 'result.json'}")
         return status
     if hw_overrides or args.emulate:

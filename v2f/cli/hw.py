@@ -64,7 +64,14 @@ def check_cell_config(cell_config: Path | None, hw_overrides: list[str], emulate
 
 
 def run_hw(
-    args: argparse.Namespace, episode, out: Path, loaded: tuple, model_dir: Path, hw_overrides: list[str], policy
+    args: argparse.Namespace,
+    episode,
+    out: Path,
+    loaded: tuple,
+    model_dir: Path,
+    hw_overrides: list[str],
+    policy,
+    record: bool = True,
 ) -> tuple[int, dict]:
     """The episode on the cell of `--config` (or on emulators with `--emulate`) with the `loaded` (model, metadata);
     writes `out`/result.json (the caller stages `out`); (0 when the fruit was placed and the re-scan saw it there,
@@ -73,7 +80,6 @@ def run_hw(
     from v2f.io import atomic_write_json
 
     model, metadata = loaded
-    record = not getattr(args, "no_record", False)
     result = run_cell_episode(
         episode,
         model,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from v2f.config import MAX_SEED
 from v2f.control import DEFAULT_POLICY
 from v2f.errors import InputError
 
@@ -67,8 +68,8 @@ def number(kind: type, low: float, high: float, low_open: bool = False):
     return parse
 
 
-# A --seed: numpy's seed sequences take no negative entropy; 2**53 keeps every seed exact through a float.
-seed = number(int, 0, 2**53)
+# A --seed: numpy's seed sequences take no negative entropy.
+seed = number(int, 0, MAX_SEED)
 
 
 def add_seed(p: argparse.ArgumentParser, help: str | None = None, default: int | None = 0) -> None:

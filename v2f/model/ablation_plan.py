@@ -23,7 +23,7 @@ def ablation_plan(
     config: Path | None, alphas: str | None, seeds: int | None, members: int | None, first_seed: int | None
 ) -> AblationPlan:
     """Each setting from its flag (not None), else the config's [ablation] table, else DEFAULTS."""
-    from v2f.config import ranged, read_toml_table
+    from v2f.config import MAX_SEED, ranged, read_toml_table
 
     table = read_toml_table(config, "ablation")
     unknown = set(table) - set(DEFAULTS)
@@ -40,6 +40,6 @@ def ablation_plan(
         raise InputError(f"--alphas: expected comma-separated numbers without empty items, got {text!r}")
     alpha_values = [ranged("--alphas", item.strip(), float, 0.0, 1.0) for item in items]
     n_seeds = ranged("--seeds", chosen["seeds"], int, 1, MAX_SEEDS)
-    first = ranged("--seed", chosen["seed"], int, 0, 2**63 - 1)
+    first = ranged("--seed", chosen["seed"], int, 0, MAX_SEED)
     members = ranged("--members", chosen["members"], int, 1, MAX_MEMBERS)
     return AblationPlan(alphas=alpha_values, seeds=list(range(first, first + n_seeds)), members=members)

@@ -63,11 +63,35 @@ def test_probe_reports_each_device_and_names_a_missing_one(emulated, capsys):
     assert "v2f: error: load cell /dev/v2f-no-such-port: cannot open" in captured.err
 
 
-def test_a_dry_run_against_the_emulators_places_the_date(small_model_dir, tmp_path, capsys):
+# `v2f` in a fresh interpreter, as a user runs it, noting every module loaded while the arm's program runs: a
+# loading library holds the interpreter, and past the RTDE watchdog's 100 ms the controller stops the program.
+LOADED_WHILE_CONNECTED = """
+import importlib.abc, json, sys
+from v2f.hw.ur_arm import URArm
+loaded, connected = [], []
+class Note(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if connected:
+            loaded.append(name)
+sys.meta_path.insert(0, Note())
+connect, disconnect = URArm.connect, URArm.disconnect
+URArm.connect = lambda arm: (connect(arm), connected.append(True))
+URArm.disconnect = lambda arm: (connected.clear(), disconnect(arm))
+from v2f.cli import main
+status = main(sys.argv[1:])
+print(json.dumps(loaded))
+sys.exit(status)
+"""
+
+
+def test_a_dry_run_against_the_emulators_places_the_date(small_model_dir, tmp_path):
     # A Dried Sagai: most Normal ones are refused from a camera's sizes alone (tests/test_episode.py).
     out = tmp_path / "dry"
     files = ["--out", str(out), "--model", str(small_model_dir)]
-    assert main([*DRY_RUN, fresh_host(), "--cultivar", "Sagai", "--hydration", "Dried", *files]) == 0
+    command = [*DRY_RUN, fresh_host(), "--cultivar", "Sagai", "--hydration", "Dried", *files]
+    run = subprocess.run([sys.executable, "-c", LOADED_WHILE_CONNECTED, *command], capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert json.loads(run.stdout.splitlines()[-1]) == []
     result = json.loads((out / "result.json").read_text())
     log = result["log"]
     assert log["outcome"] == "placed" and result["safety"] == []

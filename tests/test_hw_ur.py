@@ -4,6 +4,7 @@ URArm driver on top of it. Independent truth: the DH forward kinematics and the 
 from __future__ import annotations
 
 import json
+import sys
 import time
 
 import numpy as np
@@ -124,6 +125,35 @@ def test_urarm_reports_its_tcp_in_the_controllers_kinematics():
             time.sleep(0.3)  # the keepalive kicks the watchdog while nothing streams; the next stream still runs
             assert move_joints(robot, state.q, 1.0, 2.0)
             assert np.allclose(arm.observe().q, state.q, atol=1e-3)
+        finally:
+            arm.disconnect()
+
+
+def hold_the_interpreter(seconds: float) -> None:
+    """Keep every other Python thread waiting, as a library loading its native code does."""
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(2 * seconds)
+    try:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            pass
+    finally:
+        sys.setswitchinterval(interval)
+
+
+def test_a_stall_past_the_watchdog_stops_the_program_and_the_arm_says_why():
+    with ur_emulator() as (_, host):
+        arm = URArm(host, frequency_hz=125.0, watchdog_hz=10.0)
+        arm.connect()
+        try:
+            time.sleep(0.3)  # idle, kicked by the keepalive
+            assert arm.control.isProgramRunning()
+            hold_the_interpreter(0.4)
+            assert wait_until(lambda: not arm.control.isProgramRunning())
+            q = arm.observe().q
+            with pytest.raises(ArmFault, match=r"RTDE watchdog went (\d+) ms without a kick, past its 100 ms") as fault:
+                arm.servo(q, 0.008)
+            assert int(fault.value.args[0].split("went ")[1].split(" ms")[0]) >= 400
         finally:
             arm.disconnect()
 

@@ -15,6 +15,8 @@ import threading
 import time
 from dataclasses import dataclass
 
+import serial
+
 from v2f.robot.faults import DeviceFault
 from v2f.robot.interfaces import ForceReading
 
@@ -86,8 +88,6 @@ class SerialLoadCell:
         self._thread: threading.Thread | None = None
 
     def connect(self) -> None:
-        import serial
-
         if self.port is not None:
             return
         try:

@@ -62,6 +62,8 @@ class URArm:
         self._moving = False  # inside a servo call: the keepalive does not kick then
         self._servoing = False  # a servo stream was started since the last stop
         self._last_servo_s = -np.inf  # when the last servo target was sent (monotonic)
+        self._last_kick_s = 0.0  # when the watchdog was last kicked, by a kick or a servo target (monotonic)
+        self._longest_quiet_s = 0.0  # the longest time between two kicks since connect()
         self._keepalive: threading.Thread | None = None
         self._closing = threading.Event()
         self._dead = False  # a call hung on the link: nothing more is sent until a new connect()
@@ -103,6 +105,7 @@ class URArm:
         self._dead, self._hung = False, []
         self._check(self.control.setTcp([*self.tcp_offset_m, 0.0, 0.0, 0.0]), "setTcp")
         self._check(self.control.setWatchdog(self.watchdog_hz), "setWatchdog")
+        self._last_kick_s, self._longest_quiet_s = time.monotonic(), 0.0
         self._stamp = (float(self.receive.getTimestamp()), time.monotonic())
         self._closing.clear()
         self._keepalive = threading.Thread(target=self._feed_watchdog, daemon=True)
@@ -121,6 +124,7 @@ class URArm:
                 if not self._moving and time.monotonic() - self._last_servo_s > 0.5 / self.watchdog_hz:
                     self.control.kickWatchdog()
                     self._kicked = True
+                    self._note_kick()
 
     def disconnect(self) -> None:
         self._closing.set()
@@ -149,6 +153,11 @@ class URArm:
     def _abandon(self) -> None:
         _ABANDONED.extend(i for i in (self.control, self.receive) if i is not None)
         self.control = self.receive = None
+
+    def _note_kick(self) -> None:
+        now = time.monotonic()
+        self._longest_quiet_s = max(self._longest_quiet_s, now - self._last_kick_s)
+        self._last_kick_s = now
 
     def _link_alive(self, control=None, receive=None) -> bool:
         control, receive = control or self.control, receive or self.receive
@@ -185,7 +194,14 @@ class URArm:
         if r.isProtectiveStopped():
             return "protective stop"
         if self.control is None or not self.control.isProgramRunning():
-            return "control program not running"
+            limit_s = 1.0 / self.watchdog_hz
+            quiet_s = max(self._longest_quiet_s, time.monotonic() - self._last_kick_s)  # the last gap may run on
+            if quiet_s > limit_s:  # this process stalled: the controller's watchdog stopped the program
+                return (
+                    f"the control program is not running: the RTDE watchdog went {quiet_s * 1e3:.0f} ms without a "
+                    f"kick, past its {limit_s * 1e3:.0f} ms"
+                )
+            return "the control program is not running"
         return "the controller refused the command"
 
     def _ensure_connected(self) -> None:
@@ -199,7 +215,7 @@ class URArm:
         if not (self.control.isConnected() and self.receive.isConnected()):
             raise ArmFault(f"arm at {self.host}: connection lost")
         if not self.control.isProgramRunning():
-            raise ArmFault(f"arm at {self.host}: the control program is not running ({self._diagnosis()})")
+            raise ArmFault(f"arm at {self.host}: {self._diagnosis()}")
 
     # --- state -------------------------------------------------------------------------------------------------
 
@@ -254,6 +270,7 @@ class URArm:
                 if not self.control.servoJ(q, 0.0, 0.0, cadence, SERVO_LOOKAHEAD_S, SERVO_GAIN):
                     raise ArmFault(f"arm: servoJ refused ({self._diagnosis()})")
                 self._servoing, self._last_servo_s = True, start
+                self._note_kick()
                 if self.observe().protective_stop:  # raises on stale data and e-stop
                     raise ArmFault("arm: protective stop")
                 if self.monitor is not None:

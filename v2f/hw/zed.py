@@ -15,6 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from v2f.errors import InputError
@@ -46,8 +47,6 @@ class StereoCalibration:
     @classmethod
     def from_zed_conf(cls, path: str | Path, resolution: str = "HD") -> StereoCalibration:
         """Read a ZED factory calibration file for one resolution (2K, FHD, HD, VGA)."""
-        import cv2
-
         if resolution not in RESOLUTIONS:
             raise InputError(f"camera resolution: {resolution!r} is not one of {', '.join(RESOLUTIONS)}")
         parser = configparser.ConfigParser()
@@ -140,8 +139,6 @@ class ZedCamera:
         if self.source == "zed-sdk":
             self._connect_sdk()
             return
-        import cv2
-
         self.calibration = StereoCalibration.from_zed_conf(self.calibration_file, self.resolution)
         width, height = self.calibration.size
         size = (width, height)
@@ -186,8 +183,6 @@ class ZedCamera:
             self.capture.set(cv2.CAP_PROP_BUFFERSIZE, 1)
 
     def _open(self) -> None:
-        import cv2
-
         if self.per_frame:
             milliseconds = int(self.timeout_s * 1000)
             self.capture = cv2.VideoCapture(
@@ -239,8 +234,6 @@ class ZedCamera:
     def observe(self, left_only: bool = False) -> StereoImage:
         if self.sdk is not None:
             return self._observe_sdk(left_only)
-        import cv2
-
         if self.capture is None:
             raise CameraFault(f"camera {self.source!r}: not connected")
         if self.per_frame:

@@ -105,7 +105,9 @@ class Robot:
     stopped: bool = field(default=False, repr=False)
 
     def connect(self) -> None:
-        for device in (self.arm, self.gripper, self.load_cell, self.camera):
+        # The arm comes last: once its program runs, a PC that stalls (a camera SDK opening, a library loading)
+        # for longer than the RTDE watchdog's period stops it.
+        for device in (self.gripper, self.load_cell, self.camera, self.arm):
             device.connect()
         self.gripper.activate()
         self.last_target, self.last_request, self.stopped = None, None, False

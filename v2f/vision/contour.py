@@ -8,7 +8,9 @@ with the previous frame's contour (temporal consistency).
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
+from matplotlib.path import Path
 from scipy.ndimage import gaussian_filter1d, map_coordinates
 
 from v2f.vision.config import VisionConfig
@@ -20,8 +22,6 @@ def mask_contour(mask: np.ndarray, n_points: int, upsample: int = 4) -> np.ndarr
     The boundary is the 0.5 level of the bilinearly interpolated mask (traced on an `upsample`-times finer grid),
     which runs midway between inside and outside pixel centres whatever the edge's direction.
     """
-    import cv2
-
     region = mask.astype(np.uint8)
     count, labels, stats, _ = cv2.connectedComponentsWithStats(region, connectivity=8)
     if count < 2:
@@ -62,8 +62,6 @@ def polygon_area(points: np.ndarray) -> float:
 
 
 def equalised_gray(rgb: np.ndarray, clip: float) -> np.ndarray:
-    import cv2
-
     gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
     clahe = cv2.createCLAHE(clipLimit=clip, tileGridSize=(8, 8))
     return cv2.GaussianBlur(clahe.apply(gray), (0, 0), 0.8).astype(np.float32)
@@ -127,8 +125,6 @@ def fourier_smooth(contour: np.ndarray, harmonics: int) -> np.ndarray:
 
 def contour_mask(contour: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Pixels whose centres lie inside the contour."""
-    from matplotlib.path import Path
-
     mask = np.zeros(shape, bool)
     x0, y0 = np.maximum(np.floor(contour.min(axis=0)).astype(int), 0)
     x1, y1 = np.minimum(np.ceil(contour.max(axis=0)).astype(int) + 1, [shape[1], shape[0]])

@@ -6,6 +6,7 @@ import math
 import numbers
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from v2f.errors import InputError
@@ -14,8 +15,6 @@ from v2f.robot.camera import Intrinsics
 
 
 def read_rgb(path: Path) -> np.ndarray:
-    import cv2
-
     if not Path(path).is_file():
         raise InputError(f"{path}: no such image")
     with quiet_stderr():  # libpng's own warnings; a file it cannot read gets our one line below

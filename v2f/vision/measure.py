@@ -12,7 +12,9 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import cv2
 import numpy as np
+from scipy.optimize import minimize_scalar
 
 from v2f.errors import InputError
 from v2f.physics.geometry import paper_volume
@@ -72,8 +74,6 @@ def _narrowest_axis(
 ) -> np.ndarray:
     """The length axis: near the silhouette's principal direction (biased by perspective off the optical axis), the
     direction across which the fruit is narrowest (the minimum-width caliper of a convex outline)."""
-    from scipy.optimize import minimize_scalar
-
     guess = first_guess / np.linalg.norm(first_guess)
     across = np.cross(up, guess)
 
@@ -156,8 +156,6 @@ def stereo_depth(
     within 1.5 mm on all three cultivars. Both images are padded on the left by the disparity range, so SGBM's
     unmatched band lies in the padding and the whole frame gets depth.
     """
-    import cv2
-
     if intrinsics.baseline_m is None:
         raise InputError("intrinsics: baseline_m is needed for stereo depth")
     pad = max_disparity

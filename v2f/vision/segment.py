@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
+import cv2
 import numpy as np
 
 from v2f.vision.config import VisionConfig
@@ -48,8 +49,6 @@ class ClassicalSegmenter:
         self.config = config
 
     def segment(self, rgb: np.ndarray) -> list[Instance]:
-        import cv2
-
         c = self.config
         hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV).astype(np.float32) / 255.0
         saturation, value = hsv[:, :, 1], hsv[:, :, 2]
@@ -77,8 +76,6 @@ class ClassicalSegmenter:
 
 def _fill_holes(mask: np.ndarray) -> np.ndarray:
     """The mask with its interior holes (specular highlights on a glossy skin) filled."""
-    import cv2
-
     contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     filled = np.zeros(mask.shape, np.uint8)
     cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)

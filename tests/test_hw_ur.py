@@ -3,6 +3,7 @@ URArm driver on top of it. Independent truth: the DH forward kinematics and the 
 
 from __future__ import annotations
 
+import gc
 import json
 import sys
 import time
@@ -156,6 +157,29 @@ def test_a_stall_past_the_watchdog_stops_the_program_and_the_arm_says_why():
             assert int(fault.value.args[0].split("went ")[1].split(" ms")[0]) >= 400
         finally:
             arm.disconnect()
+
+
+def test_a_long_sessions_heap_does_not_stall_the_watchdog():
+    heap = [[] for _ in range(4_000_000)]  # what a long session holds, in objects the collector traverses
+    start = time.perf_counter()
+    gc.collect()
+    if time.perf_counter() - start < 0.15:
+        pytest.skip("this machine collects 4 M objects faster than the 100 ms watchdog")
+    with ur_emulator() as (_, host):
+        arm = URArm(host, frequency_hz=125.0, watchdog_hz=10.0)
+        arm.connect()
+        try:
+            for _ in range(3):
+                start = time.perf_counter()
+                gc.collect()
+                assert time.perf_counter() - start < 0.05  # the heap from before connect() is not traversed
+                time.sleep(0.15)
+            assert arm.control.isProgramRunning()
+        finally:
+            arm.disconnect()
+    start = time.perf_counter()
+    gc.collect()
+    assert time.perf_counter() - start > 0.1 and len(heap)  # traversed again once disconnected
 
 
 def test_urarm_detects_stale_data_and_a_dead_controller():

@@ -15,6 +15,7 @@ the next non-realtime command waits for "ready" until the watchdog stops the pro
 from __future__ import annotations
 
 import contextlib
+import gc
 import threading
 import time
 from collections.abc import Callable
@@ -68,6 +69,7 @@ class URArm:
         self._closing = threading.Event()
         self._dead = False  # a call hung on the link: nothing more is sent until a new connect()
         self._hung: list[threading.Thread] = []  # workers whose ur_rtde call outlived its timeout
+        self._heap_frozen = False
 
     # --- connection --------------------------------------------------------------------------------------------
 
@@ -103,6 +105,13 @@ class URArm:
                     raise ArmFault(reason) from None
                 time.sleep(0.5)
         self._dead, self._hung = False, []
+        # The watchdog's kicks come from a thread, and a full collection of a long session's heap holds the
+        # interpreter past the watchdog's period (0.4 s at 0.6 M objects in a test session, measured): the heap
+        # that exists now is left out of every collection until disconnect().
+        if not self._heap_frozen:
+            gc.collect()
+            gc.freeze()
+            self._heap_frozen = True
         self._check(self.control.setTcp([*self.tcp_offset_m, 0.0, 0.0, 0.0]), "setTcp")
         self._check(self.control.setWatchdog(self.watchdog_hz), "setWatchdog")
         self._last_kick_s, self._longest_quiet_s = time.monotonic(), 0.0
@@ -131,6 +140,9 @@ class URArm:
         keepalive, self._keepalive = self._keepalive, None
         if keepalive is not None:
             keepalive.join(timeout=2)
+        if self._heap_frozen:
+            gc.unfreeze()
+            self._heap_frozen = False
         if not self._lock.acquire(timeout=2):
             self._abandon()  # a move or a kick is stuck inside ur_rtde
             return

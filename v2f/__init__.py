@@ -2,7 +2,7 @@
 
 Layers, bottom to top; a module imports only from its own layer or a lower one (function-local imports included):
 
-- L0 `v2f.errors`, `v2f.io`, `v2f.config`
+- L0 `v2f.errors`, `v2f.io`, `v2f.config`, `v2f.exact` (arithmetic with the same bits on every CPU)
 - L1 `v2f.physics` (numpy and scipy); `v2f.robot`, the pure robot model (numpy, the standard library and L0 only: no mujoco, cv2 or
   torch): UR10e kinematics, 2F-85 register maths, rotations, the move planner, the camera's intrinsics, the device
   errors and protocols

@@ -4,9 +4,8 @@ the JSON, so old result files and new ones read alike."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
-
-import numpy as np
 
 from v2f.control.controller import EpisodeLog, place_position_m
 from v2f.model.setpoint import GraspEnvelopeConfig
@@ -50,7 +49,7 @@ def seen_on_place_stand(log: EpisodeLog, place_offset_m) -> bool:
     if log.rescan is None or log.grasp_pose is None:
         return False
     place = place_position_m(log.grasp_pose, place_offset_m)
-    return bool(np.linalg.norm(np.asarray(log.rescan.centre_m)[:2] - place[:2]) < PLACE_TOLERANCE_M)
+    return math.dist(log.rescan.centre_m[:2], place[:2]) < PLACE_TOLERANCE_M
 
 
 def grip_checks(log: EpisodeLog, envelope: GraspEnvelopeConfig) -> dict:

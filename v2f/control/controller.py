@@ -9,6 +9,7 @@ speeds and the transport's acceleration (`v2f.control.policy`).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass, field, replace
 
@@ -84,7 +85,8 @@ class EpisodeLog:
     hold_force_n: float = 0.0
     peak_force_n: float = 0.0
     transport_accel_m_s2: float | None = None  # what the lift, transport and place used (the slip checks read it)
-    outcome: str = "not run"  # "placed", "refused", "released" (refused in hand), "aborted"
+    # "placed", "refused", "released" (refused in hand), "aborted", "lost" (released, then not found by the re-scan)
+    outcome: str = "not run"
     reason: str = ""
     grasp_pose: list[list[float]] | None = None
     contour: list[list[float]] | None = None
@@ -123,8 +125,8 @@ class InHandRefusal(Abort):
 def grasp_pose(measurement: Measurement) -> np.ndarray:
     """TCP pose at the fruit's centre: approach along its length axis (pointing away from the base), pads across
     its width, in the workcell frame."""
-    yaw = np.radians(measurement.orientation_deg)
-    return side_grasp_pose(np.asarray(measurement.centre_m, float), np.array([np.cos(yaw), np.sin(yaw), 0.0]))
+    yaw = math.radians(measurement.orientation_deg)
+    return side_grasp_pose(np.asarray(measurement.centre_m, float), np.array([math.cos(yaw), math.sin(yaw), 0.0]))
 
 
 def measure_fruit(frame: StereoImage, vision: VisionConfig, segmenter: Segmenter) -> Detection:
@@ -413,12 +415,13 @@ class GraspController:
                 self.segmenter,
                 source="re-scan",
             )
-        except InputError as exc:
-            self._event(f"re-scan: {exc}")
+        except InputError as exc:  # nothing the user gave: the fruit is out of view, off the table or fallen
+            self.log.outcome, self.log.reason = "lost", f"the re-scan found no fruit ({exc})"
+            self._event(f"re-scan: {exc}: the fruit is lost")
             return
         # The placed fruit is the detection nearest the place position.
         place = place_position_m(self.log.grasp_pose, self.config.place_offset_m)
-        nearest = min(detections, key=lambda d: np.linalg.norm(np.asarray(d.measurement.centre_m) - place))
+        nearest = min(detections, key=lambda d: math.dist(d.measurement.centre_m, place))
         self.log.rescan = nearest.measurement
         self.log.rescan_contour = nearest.contour.tolist()
 

@@ -126,7 +126,12 @@ def env_checks(episode: EnvEpisode, envelope: GraspEnvelopeConfig) -> EpisodeChe
     slip = float(np.abs(relative[lifted] - relative[lifted[0]]).max()) if lifted.size else 0.0
     peak = max(episode.deformation_fraction, default=0.0)
     damage, drop = peak >= 1.0, episode.end == "fallen"
-    outcome = "placed" if episode.end == "time limit" and lifted.size and episode.height_m[-1] > 0.005 else "aborted"
+    if episode.end == "fallen":
+        outcome = "lost"
+    elif episode.end == "time limit" and lifted.size and episode.height_m[-1] > 0.005:
+        outcome = "placed"
+    else:
+        outcome = "aborted"
     return EpisodeChecks(
         outcome,
         episode.end,

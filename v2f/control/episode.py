@@ -8,6 +8,7 @@ by the recorded penetration history, and the re-scan of the deformed mesh.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
@@ -18,9 +19,11 @@ from v2f.control.controller import ControllerConfig, EpisodeLog
 from v2f.control.learned import make_controller
 from v2f.control.policy import FruitTruth, Policy
 from v2f.control.recorder import EpisodeRecorder, RecorderConfig, goal_of
+from v2f.errors import InputError
 from v2f.lab.sampling import material_of
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.fruit import FruitBody
+from v2f.robot.so3 import matvec3
 from v2f.sim.backend import SimWorld, sim_robot
 from v2f.sim.config import SceneConfig
 from v2f.sim.contact import LAB_RATE_M_S
@@ -108,10 +111,10 @@ def simulated_slip_m(log: EpisodeLog, world: SimWorld) -> tuple[float, float]:
         return 0.0, 0.0
 
     def relative(sample) -> np.ndarray:
-        return sample.tcp_pose[:3, :3].T @ (sample.fruit_pose[:3] - sample.tcp_pose[:3, 3])
+        return matvec3(sample.tcp_pose[:3, :3].T, sample.fruit_pose[:3] - sample.tcp_pose[:3, 3])
 
     start = relative(window[0])
-    offsets = [float(np.linalg.norm(relative(s) - start)) for s in window]
+    offsets = [math.dist(relative(s), start) for s in window]
     return max(offsets), offsets[-1]
 
 
@@ -134,8 +137,9 @@ def residual_deformation_m(world: SimWorld, fruit: FruitBody, release_s: float, 
 
 def rescan_residual_mm(
     world: SimWorld, date: DateInstance, set_per_side_m: float, vision: VisionConfig, segmenter
-) -> float:
-    """L0 - L_after across the pinch axis: the intact and the flattened mesh rendered at the fruit's final pose."""
+) -> float | None:
+    """L0 - L_after across the pinch axis: the intact and the flattened mesh rendered at the fruit's final pose;
+    None when the camera does not see the fruit there (the episode's outcome, not an input error)."""
     import mujoco
 
     from v2f.robot.camera import Intrinsics
@@ -151,9 +155,14 @@ def rescan_residual_mm(
         with StereoRenderer(twin) as renderer:
             rgb, depth = renderer.rgb(), renderer.depth()
         vision_all = replace(vision, multiple="measure")
-        detections = measure_frame(rgb, depth, Intrinsics.from_json(camera_intrinsics(twin)), vision_all, segmenter)
+        try:
+            detections = measure_frame(
+                rgb, depth, Intrinsics.from_json(camera_intrinsics(twin)), vision_all, segmenter, source="re-scan"
+            )
+        except InputError:
+            return None
         place = twin.data.xpos[twin.ids.date_body]
-        nearest = min(detections, key=lambda d: np.linalg.norm(np.asarray(d.measurement.centre_m)[:2] - place[:2]))
+        nearest = min(detections, key=lambda d: math.dist(d.measurement.centre_m[:2], place[:2]))
         widths.append(nearest.measurement.Y0_cm * 10)
     return widths[0] - widths[1]
 
@@ -229,6 +238,10 @@ def judge(
         checks["residual_mm"] = residual * 1e3
         checks["residual_over_bioyield_deformation"] = residual / float(fruit.bioyield_deformation_m[0])
         if rescan_deformed and log.outcome == "placed":
-            checks["rescan_residual_mm"] = rescan_residual_mm(world, twin.date, residual / 2, config.vision, segmenter)
+            rescanned = rescan_residual_mm(world, twin.date, residual / 2, config.vision, segmenter)
+            if rescanned is None:
+                log.outcome, log.reason = "lost", "the judge's re-scan found no fruit where the fruit lies"
+            else:
+                checks["rescan_residual_mm"] = rescanned
     success = bool(log.outcome == "placed" and not checks["slip"] and not checks["drop"] and not checks["damage"])
     return EpisodeChecks(log.outcome, log.reason, **checks, success=success)

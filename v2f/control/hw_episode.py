@@ -92,9 +92,11 @@ def run_hw_episode(
                 controller.log.events.append(f"disconnect: {exc}")
     # The cell has no twin to judge it: a placed fruit must also be seen where it was placed.
     seen = seen_on_place_stand(log, episode.controller.place_offset_m) if log.outcome == "placed" else None
+    if seen is False:
+        log.outcome, log.reason = "lost", "the re-scan did not find the fruit on the place stand"
     checks = EpisodeChecks(
         log.outcome,
-        log.reason if seen is not False else "the re-scan did not find the fruit on the place stand",
+        log.reason,
         **grip_checks(log, episode.envelope),
         seen_on_place_stand=seen,
         success=bool(seen),

@@ -22,11 +22,13 @@ force limit (over F_y the closing aborts and opens), the joint limits of `limit_
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from v2f import exact
 from v2f.control.controller import GraspController
 from v2f.control.motion import tool_pose
 from v2f.control.recorder import ACTION_NAMES, GOAL_NAMES, STATE_NAMES, fruit_goal
@@ -34,7 +36,7 @@ from v2f.errors import InputError
 from v2f.io import atomic_write, atomic_write_json, read_json, staged_dir
 from v2f.model.setpoint import SetPoint
 from v2f.robot.faults import Abort
-from v2f.robot.so3 import so3_exp, so3_log
+from v2f.robot.so3 import matvec3, rotation_product, so3_exp, so3_log
 
 BC_FORMAT = "v2f-bc/1"
 WEIGHTS = "policy.safetensors"
@@ -81,9 +83,10 @@ class BCConfig:
 
 def fruit_frame(goal: np.ndarray) -> np.ndarray:
     """The perceived fruit's frame (4x4, workcell): at its centre, x along its length axis (its measured yaw)."""
-    yaw = goal[GOAL_NAMES.index("fruit_yaw_rad")]
+    yaw = float(goal[GOAL_NAMES.index("fruit_yaw_rad")])
+    c, s = math.cos(yaw), math.sin(yaw)
     frame = np.eye(4)
-    frame[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]]
+    frame[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
     frame[:3, 3] = goal[:3]
     return frame
 
@@ -106,9 +109,10 @@ def waypoint_in_fruit(pose: np.ndarray, goal: np.ndarray) -> np.ndarray:
 
 def waypoint_pose(waypoint: np.ndarray, goal: np.ndarray) -> np.ndarray:
     """`waypoint_in_fruit`'s inverse."""
-    relative = np.eye(4)
-    relative[:3, :3], relative[:3, 3] = so3_exp(waypoint[3:]), waypoint[:3]
-    return fruit_frame(goal) @ relative
+    frame, pose = fruit_frame(goal), np.eye(4)
+    pose[:3, :3] = rotation_product(frame[:3, :3], so3_exp(waypoint[3:]))  # no BLAS: the same bits on every CPU
+    pose[:3, 3] = matvec3(frame[:3, :3], waypoint[:3]) + frame[:3, 3]
+    return pose
 
 
 @dataclass(frozen=True)
@@ -363,15 +367,12 @@ class BCPolicy:
             raise InputError(f"{weights}: weights do not fit the network in metadata.json ({exc})") from None
         if not all(torch.isfinite(p).all() and p.dtype == torch.float64 for p in state.values()):
             raise InputError(f"{weights}: weights are not finite float64 numbers")
-        self.net, self.norm, self.meta = net.eval(), norm, meta
+        self.layers, self.norm, self.meta = exact.torch_layers(net), norm, meta
 
     def act(self, step_features: np.ndarray) -> tuple[str, np.ndarray]:
         """(the step's kind, its waypoint minus the fruit's centre and rotation vector) for `FEATURE_NAMES`."""
-        import torch
-
         x = (np.asarray(step_features, float).ravel() - self.norm["input_mean"]) / self.norm["input_std"]
-        with torch.no_grad():
-            y = self.net(torch.from_numpy(x[None]))[0].numpy()
+        y = exact.mlp_forward(self.layers, x[None])[0]  # not torch's kernels: the same bits on every CPU
         return STEP_KINDS[int(np.argmax(y[6:]))], y[:6] * self.norm["waypoint_std"] + self.norm["waypoint_mean"]
 
 

@@ -13,7 +13,8 @@ from v2f.robot.command import StepCommand
 from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
 from v2f.robot.interfaces import Robot
 from v2f.robot.planner import joint_trajectory, linear_trajectory
-from v2f.robot.ur10e import dh_forward_kinematics, solve_ik
+from v2f.robot.ur10e import solve_ik
+from v2f.robot.ur10e import tool_pose as tool_pose_at
 
 SETTLE_TOLERANCE_RAD = 2e-3
 SETTLE_SPEED_RAD_S = 0.01
@@ -23,9 +24,7 @@ SETTLE_PROGRESS_RAD = 1e-4
 
 def tool_pose(q: np.ndarray) -> np.ndarray:
     """The TCP between the pads (4x4, workcell frame) at joints `q`: what the planners and IK move."""
-    pose = dh_forward_kinematics(q)
-    pose[:3, 3] += pose[:3, :3] @ np.array(TOOL_OFFSET_M)
-    return pose
+    return tool_pose_at(q, TOOL_OFFSET_M)
 
 
 def _start(robot: Robot) -> np.ndarray:
@@ -77,7 +76,7 @@ def move_linear(robot: Robot, pose: np.ndarray, speed_m_s: float, accel_m_s2: fl
             speed_m_s,
             accel_m_s2,
             robot.arm.period_s,
-            lambda waypoint, seed: solve_ik(waypoint, seed, tool_offset_m=TOOL_OFFSET_M, max_iterations=50),
+            lambda waypoint, seed: solve_ik(waypoint, seed, tool_offset_m=TOOL_OFFSET_M),
         )
     except ValueError:
         return False

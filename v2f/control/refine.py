@@ -20,6 +20,7 @@ The posterior's bound is taken at the envelope's lower_bound_percentile.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -69,16 +70,20 @@ def fit_stiffness(
     fruit = closing - 2.0 * force * pad_compliance_m_n
     r1, r1p = pinch_radii_m(width_m, length_m)
     unit = two_plate_deformation_m(np.clip(force, 0.0, None), float(r1), float(r1p), 1.0)
-    design = np.column_stack([np.ones_like(unit), unit])
-    coef, *_ = np.linalg.lstsq(design, fruit, rcond=None)
-    offset, g = coef
+    # The line fruit = offset + g unit by its normal equations, in correctly rounded sums (no LAPACK: the same bits
+    # on every CPU).
+    n, su, suu = float(pos.size), math.fsum(unit), math.fsum(unit * unit)
+    sf, suf = math.fsum(fruit), math.fsum(unit * fruit)
+    det = n * suu - su * su
+    if not det > 0:
+        return None
+    g, offset = (n * suf - su * sf) / det, (suu * sf - su * suf) / det
     if g <= 0:
         return None
     dof = max(pos.size - 2, 1)
-    sigma2 = float(np.sum((fruit - design @ coef) ** 2)) / dof
-    cov = sigma2 * np.linalg.pinv(design.T @ design)
-    # E* = g^-1.5, so the standard error of log E* is 1.5 se(g) / g.
-    return StiffnessFit(float(g**-1.5), float(1.5 * np.sqrt(cov[1, 1]) / g), float(offset), int(pos.size))
+    sigma2 = math.fsum((fruit - offset - g * unit) ** 2) / dof
+    # E* = g^-1.5, so the standard error of log E* is 1.5 se(g) / g, with var(g) = sigma2 n / det.
+    return StiffnessFit(g**-1.5, 1.5 * math.sqrt(sigma2 * n / det) / g, offset, int(pos.size))
 
 
 def refine_bioyield(
@@ -101,20 +106,20 @@ def refine_bioyield(
     z = -float(stats.norm.ppf(lower_percentile / 100.0))
     e_star_hat = float(effective_modulus_pa(e_hat_pa, nu_hat))
     measured = f_y_hat_n * (fit.e_star_pa / e_star_hat) ** f_y_slope  # F_y if all of its error were the stiffness's
-    prior_var = max(np.log(f_y_hat_n / max(f_y_interval_low_n, 1e-9)) / Z_TWO_SIDED_90, 1e-6) ** 2
+    prior_var = max(math.log(f_y_hat_n / max(f_y_interval_low_n, 1e-9)) / Z_TWO_SIDED_90, 1e-6) ** 2
     stiffness_var = min(e_star_log_sd**2, STIFFNESS_SHARE * prior_var / max(f_y_slope**2, 1e-12))  # of delta
     rest_var = prior_var - f_y_slope**2 * stiffness_var
     measured_var = max(fit.rel_se, 1e-6) ** 2
     gain = stiffness_var / (stiffness_var + measured_var)
-    delta_mean, delta_var = gain * np.log(fit.e_star_pa / e_star_hat), gain * measured_var
-    mean = np.log(f_y_hat_n) + f_y_slope * delta_mean
+    delta_mean, delta_var = gain * math.log(fit.e_star_pa / e_star_hat), gain * measured_var
+    mean = math.log(f_y_hat_n) + f_y_slope * delta_mean
     sd = np.sqrt(f_y_slope**2 * delta_var + rest_var)
     return Refinement(
         e_star_hat_pa=e_star_hat,
         e_star_pa=fit.e_star_pa,
         F_y_prior_N=f_y_hat_n,
         F_y_measured_N=float(measured),
-        F_y_posterior_N=float(np.exp(mean)),
-        F_y_lower_N=float(np.exp(mean - z * sd)),
+        F_y_posterior_N=math.exp(mean),
+        F_y_lower_N=math.exp(mean - z * sd),
         n_points=fit.n_points,
     )

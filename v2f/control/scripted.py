@@ -8,7 +8,7 @@ import numpy as np
 
 from v2f.robot.grasp import approach_poses, side_grasp_pose
 from v2f.robot.gripper_2f85 import POS_OPEN, TOOL_OFFSET_M, pos_of_width
-from v2f.robot.ur10e import dh_forward_kinematics, solve_ik
+from v2f.robot.ur10e import solve_ik, tool_pose
 from v2f.sim.suite import ARM_JOINTS, GraspTaskConfig, gripper_action
 
 
@@ -33,8 +33,8 @@ class ScriptedGrasp:
 
     def _plan(self, obs) -> None:
         q = obs["arm_qpos"]
-        flange = dh_forward_kinematics(q)
-        tcp_rot, tcp_pos = flange[:3, :3], flange[:3, 3] + flange[:3, :3] @ np.asarray(TOOL_OFFSET_M)
+        tcp = tool_pose(q, TOOL_OFFSET_M)
+        tcp_rot, tcp_pos = tcp[:3, :3], tcp[:3, 3]
         centre = tcp_pos + tcp_rot @ obs["tcp_to_date"]
         w, x, y, z = obs["date_quat"]
         length_axis = np.array([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 0.0])  # the body's x axis, level

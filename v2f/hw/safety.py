@@ -27,7 +27,7 @@ from v2f.robot.ur10e import (
     CELL_MAX_JOINT_SPEED_RAD_S,
     CELL_MAX_TCP_ACCEL_M_S2,
     CELL_MAX_TCP_SPEED_M_S,
-    dh_forward_kinematics,
+    tool_pose,
 )
 
 OPEN = int(POS_OPEN)  # the POS request that opens fully
@@ -183,8 +183,7 @@ class SafeArm(_Guarded):
         return self.inner.period_s
 
     def _tool_position(self, q: np.ndarray) -> np.ndarray:
-        flange = dh_forward_kinematics(q)
-        return flange[:3, 3] + flange[:3, :3] @ np.asarray(self.inner.tcp_offset_m)
+        return tool_pose(q, self.inner.tcp_offset_m)[:3, 3]
 
     def servo(self, q_target_rad: np.ndarray, dt_s: float) -> tuple[np.ndarray, tuple[str, ...]]:
         """The target within the joint speed and acceleration and the TCP speed and acceleration limits (each clamp

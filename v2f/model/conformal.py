@@ -25,6 +25,7 @@ import numpy as np
 from crepes import ConformalPredictiveSystem, ConformalRegressor
 from scipy import stats
 
+from v2f import exact
 from v2f.errors import InputError
 
 TWO_SIDED_CONFIDENCE = 0.90
@@ -74,10 +75,10 @@ class LogConformal:
         """Two-sided 90 % bounds (kPa) around exp(log_hat)."""
         regressor = ConformalRegressor().fit(residuals=self._scores())
         bounds = regressor.predict_int(np.asarray(log_hat, float), confidence=TWO_SIDED_CONFIDENCE)
-        return np.exp(bounds[:, 0]), np.exp(bounds[:, 1])
+        return exact.exp(bounds[:, 0]), exact.exp(bounds[:, 1])
 
     def lower_bound(self, log_hat: np.ndarray, percentile: float = LOWER_BOUND_PERCENTILE) -> np.ndarray:
         """One-sided lower bound (kPa) at `percentile` of the predictive distribution (5: the 95 % bound)."""
         system = ConformalPredictiveSystem().fit(residuals=new_group_plus_within(self.residuals, self.groups))
         low = system.predict_percentiles(np.asarray(log_hat, float), lower_percentiles=percentile)
-        return np.exp(np.asarray(low, float).reshape(len(log_hat)))
+        return exact.exp(np.asarray(low, float).reshape(len(log_hat)))

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from v2f import exact
 from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
 from v2f.model.features import feature_matrix
 
@@ -20,7 +21,7 @@ INTERACTIONS = tuple((c, h) for c in CULTIVARS for h in HYDRATION_STATES)
 def log_inputs(frame: pd.DataFrame, source: str = "data") -> np.ndarray:
     """log of Y0 (cm), Z0 (cm), A0 (cm^2), eps_y (percent) per row; bad inputs raise InputError naming the feature."""
     x = feature_matrix(frame, source)
-    return np.log(x[:, [0, 1, 2, 8]])
+    return exact.log(x[:, [0, 1, 2, 8]])
 
 
 def level_codes(frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:

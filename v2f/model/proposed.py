@@ -32,6 +32,7 @@ import torch
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.model_selection import GroupKFold, LeaveOneGroupOut
 
+from v2f import exact
 from v2f.errors import InputError
 from v2f.model.conformal import LOWER_BOUND_PERCENTILE, LogConformal
 from v2f.model.domain import TrainingDomain
@@ -53,7 +54,7 @@ class LinearStage:
     weights: np.ndarray
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        return self.intercept + x @ self.weights
+        return self.intercept + exact.row_dot(x, self.weights)
 
 
 @dataclass
@@ -143,8 +144,8 @@ class V2FProposed(BaseEstimator, RegressorMixin):
 
     @staticmethod
     def _mlp_predict(net: ResidualNet, x: np.ndarray) -> np.ndarray:
-        with torch.no_grad(), single_thread():
-            return net(torch.tensor(x, dtype=torch.float32)).numpy().astype(float)
+        # In float64 with a fixed summation order: torch's kernels differ in the last bits from CPU to CPU.
+        return exact.mlp_forward(exact.torch_layers(net.net), x)[:, 0]
 
     # --- fitting ---------------------------------------------------------------------------------------------------
 
@@ -296,16 +297,16 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         prior when `eps_y_from_prior`, else for a measured one."""
         stage2, log_hat, d = self.predict_log(frame, source)
         conformal = self.conformal_prior_eps_ if eps_y_from_prior else self.conformal_
-        e_kpa, nu = np.exp(self.modulus_(d.stage1)), np.clip(self.poisson_(d.stage1), 0.0, 0.499)
+        e_kpa, nu = exact.exp(self.modulus_(d.stage1)), np.clip(self.poisson_(d.stage1), 0.0, 0.499)
         logs = d.logs * self.log_scale_ + self.log_mean_
-        raw = np.exp(
-            _log_effective_modulus(np.log(e_kpa), nu)
+        raw = exact.exp(
+            _log_effective_modulus(exact.log(e_kpa), nu)
             + 2.0 * logs[:, 0]
             + 1.5 * logs[:, 3]
             - logs[:, 2]
             + LOG_HERTZ_CONSTANT
         )
-        sigma_h, sigma_hat = np.exp(stage2), np.exp(log_hat)
+        sigma_h, sigma_hat = exact.exp(stage2), exact.exp(log_hat)
         lower, upper = conformal.interval(log_hat)
         return pd.DataFrame(
             {
@@ -323,12 +324,12 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         )
 
     def predict(self, frame: pd.DataFrame) -> np.ndarray:
-        return np.exp(self.predict_log(frame)[1])
+        return exact.exp(self.predict_log(frame)[1])
 
 
 def _log_effective_modulus(log_e: np.ndarray, nu: np.ndarray) -> np.ndarray:
     """log E* = log E - log(1 - nu^2), nu clipped to [0, 0.499] as Stage 1 predicts it."""
-    return log_e - np.log1p(-(np.clip(nu, 0.0, 0.499) ** 2))
+    return log_e - exact.log1p(-(np.clip(nu, 0.0, 0.499) ** 2))
 
 
 def _rows(d: Design, index: np.ndarray) -> Design:

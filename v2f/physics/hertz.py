@@ -13,10 +13,14 @@ with K and E the complete elliptic integrals of the first and second kind.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
 from scipy.special import ellipe, ellipk
+
+from v2f import exact
 
 FloatArray = NDArray[np.float64]
 
@@ -39,7 +43,7 @@ def effective_modulus_pa(
 def sphere_plate_force_n(indentation_m: ArrayLike, radius_m: ArrayLike, e_star_pa: ArrayLike) -> FloatArray:
     """Hertz force F = 4/3 E* sqrt(R) delta^(3/2) of a sphere pressed by `indentation_m` into a rigid plate."""
     delta = np.clip(np.asarray(indentation_m, float), 0.0, None)
-    return 4.0 / 3.0 * np.asarray(e_star_pa, float) * np.sqrt(radius_m) * delta**1.5
+    return 4.0 / 3.0 * np.asarray(e_star_pa, float) * np.sqrt(radius_m) * delta * np.sqrt(delta)  # no SIMD pow
 
 
 def sphere_plate_indentation_m(force_n: ArrayLike, radius_m: ArrayLike, e_star_pa: ArrayLike) -> FloatArray:
@@ -104,12 +108,12 @@ def unit_force_contact(radius_x_m: float, radius_y_m: float, e_star_pa: float) -
     e = contact_eccentricity(radius_x_m, radius_y_m)
     if e == 0.0:
         r = radius_x_m
-        a = float(np.cbrt(3.0 * r / (4.0 * e_star_pa)))
+        a = math.cbrt(3.0 * r / (4.0 * e_star_pa))
         return a, a, a * a / r
     m = e * e
     k, ee = ellipk(m), ellipe(m)
     curvature_a = 1.0 / (2.0 * max(radius_x_m, radius_y_m))
-    a = float(np.cbrt(3.0 * (k - ee) / (2.0 * np.pi * e_star_pa * curvature_a * m)))
+    a = math.cbrt(float(3.0 * (k - ee) / (2.0 * np.pi * e_star_pa * curvature_a * m)))
     b = a * np.sqrt(1.0 - m)
     p0 = 3.0 / (2.0 * np.pi * a * b)
     return a, float(b), float(p0 * b * k / e_star_pa)
@@ -121,7 +125,7 @@ def ellipsoid_plate_contact(
     """Semi-axes (a >= b) and indentation delta of an ellipsoidal body on a rigid plate under `force_n`."""
     a1, b1, d1 = unit_force_contact(radius_x_m, radius_y_m, e_star_pa)
     force = np.clip(np.asarray(force_n, float), 0.0, None)
-    scale = np.cbrt(force)
+    scale = exact.cbrt(force)
     return a1 * scale, b1 * scale, d1 * scale**2
 
 
@@ -131,7 +135,8 @@ def ellipsoid_plate_force_n(
     """Force that presses an ellipsoidal body `indentation_m` into a rigid plate (inverse of the contact solution)."""
     _, _, d1 = unit_force_contact(radius_x_m, radius_y_m, e_star_pa)
     delta = np.clip(np.asarray(indentation_m, float), 0.0, None)
-    return (delta / d1) ** 1.5
+    ratio = delta / d1
+    return ratio * np.sqrt(ratio)  # ratio^1.5 without numpy's SIMD pow, whose last bits vary by CPU
 
 
 def ellipsoid_plate_indentation_m(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -9,7 +11,7 @@ def side_grasp_pose(centre_m: np.ndarray, length_axis: np.ndarray) -> np.ndarray
     """TCP pose (4x4) at a fruit's centre for a side grasp: approach along its level length axis, pointing away from
     the robot base (+x), pads across its width."""
     approach = np.array([length_axis[0], length_axis[1], 0.0], float)
-    approach /= np.linalg.norm(approach)
+    approach /= math.hypot(approach[0], approach[1])  # no BLAS dot: the same bits on every CPU
     if approach[0] < 0:
         approach = -approach
     pinch = np.cross([0.0, 0.0, 1.0], approach)

@@ -3,11 +3,12 @@ twin's arm and the UR emulator alike)."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
 
-from v2f.robot.so3 import so3_exp, so3_log
+from v2f.robot.so3 import rotation_product, so3_exp, so3_log
 
 IK_EVERY = 10  # control ticks between IK solutions of a linear move (a 20 ms planning grid at 500 Hz)
 
@@ -53,7 +54,7 @@ def linear_waypoint(start: np.ndarray, goal: np.ndarray, rot_delta: np.ndarray, 
     """4x4 pose `fraction` of the way from `start` to `goal` on a straight line, the orientation on the geodesic
     `rot_delta` (the SO(3) log of goal @ start^T)."""
     waypoint = np.eye(4)
-    waypoint[:3, :3] = so3_exp(fraction * rot_delta) @ start[:3, :3]
+    waypoint[:3, :3] = rotation_product(so3_exp(fraction * rot_delta), start[:3, :3])
     waypoint[:3, 3] = start[:3, 3] + fraction * (goal[:3, 3] - start[:3, 3])
     return waypoint
 
@@ -70,8 +71,8 @@ def linear_trajectory(
     """Joint targets (n, 6) of a linear move (movel) from the TCP pose `start` (at joints `q0`) to `goal`: a straight
     line on a trapezoid, the orientation on the geodesic, IK solved by `ik(tcp_pose, q_seed)` at every knot and the
     joints interpolated between knots. `ik` raises ValueError where a waypoint has no solution."""
-    rot_delta = so3_log(goal[:3, :3] @ start[:3, :3].T)
-    distance = float(np.linalg.norm(goal[:3, 3] - start[:3, 3]))
+    rot_delta = so3_log(rotation_product(goal[:3, :3], start[:3, :3].T))
+    distance = math.hypot(*(float(v) for v in goal[:3, 3] - start[:3, 3]))
     fractions = trapezoid(max(distance, 1e-9), speed_m_s, accel_m_s2, dt_s)
     qs = np.empty((len(fractions), 6))
     q_prev, previous = np.asarray(q0, float), -1

@@ -1,19 +1,23 @@
 """The UR10e's kinematics from UR's published DH parameters, in the controller's joint zeros and directions:
-T = prod_i Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i); forward kinematics, the geometric Jacobian and damped least-squares
-IK. Also the cell's home pose and the controller's period."""
+T = prod_i Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i); forward kinematics and closed-form IK, both in plain Python floats
+and libm, so that they give the same bits under every BLAS kernel and numpy SIMD dispatch. Also the cell's home pose
+and the controller's period."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
-
-from v2f.robot.so3 import so3_log
 
 JOINT_NAMES: tuple[str, ...] = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
 # UR's DH table for the UR10e (m, rad).
 DH_D = np.array([0.1807, 0.0, 0.0, 0.17415, 0.11985, 0.11655])
 DH_A = np.array([0.0, -0.6127, -0.57155, 0.0, 0.0, 0.0])
 DH_ALPHA = np.array([np.pi / 2, 0.0, 0.0, np.pi / 2, -np.pi / 2, 0.0])
+# Their cosines and sines, exact: a quarter turn's cosine is 0, not libm's 6e-17.
+DH_COS_ALPHA = (0.0, 1.0, 1.0, 0.0, 0.0, 1.0)
+DH_SIN_ALPHA = (1.0, 0.0, 0.0, 1.0, -1.0, 0.0)
 JOINT_LIMIT_RAD = np.array([2 * np.pi, 2 * np.pi, np.pi, 2 * np.pi, 2 * np.pi, 2 * np.pi])
 # Joint torque limits (N m), UR's published maxima for the size-4 (base, shoulder), size-3 (elbow) and size-2 wrists.
 JOINT_TORQUE_LIMIT_NM = np.array([330.0, 330.0, 150.0, 56.0, 56.0, 56.0])
@@ -25,14 +29,21 @@ CELL_MAX_TCP_SPEED_M_S = 0.25
 CELL_MAX_TCP_ACCEL_M_S2 = 1.0
 CELL_MAX_JOINT_SPEED_RAD_S = 1.0
 CELL_MAX_JOINT_ACCEL_RAD_S2 = 2.0
-# Joint commands are rounded to this step before a backend applies them, so that the last-bit differences of the
-# IK's linear algebra under different BLAS kernels never reach the twin's physics. 2^-20 rad (0.95 urad; exact in
-# binary) is 50 times finer than the UR10e's repeatability of +-0.05 mm at its 1.3 m reach (~4e-5 rad), and a
-# command lies within 1e-15 rad of a rounding boundary with a chance of ~1e-9.
+# Joint commands are rounded to this step before a backend applies them: 2^-20 rad (0.95 urad; exact in binary), 50
+# times finer than the UR10e's repeatability of +-0.05 mm at its 1.3 m reach (~4e-5 rad). The kinematics are
+# already the same bits on every CPU (docs/twin.md); the grid keeps a command a short binary number.
 JOINT_COMMAND_QUANTUM_RAD = 2.0**-20
-# Home: the TCP at (0.5, -0.05, 0.2) m in the base frame, pointing +x, elbow up (solved with `solve_ik`): out of
-# the camera's view, and on the same IK branch as the grasps at the stands.
+# Home: the TCP at (0.5, -0.05, 0.2) m in the base frame, pointing +x, elbow up: out of the camera's view, and on
+# the same IK branch as the grasps at the stands.
 HOME_Q = np.array([2.0805, -1.9343, 2.7953, -0.861, 0.5097, -1.5708])
+# IK: how far past [-1, 1] a cosine may round before the pose counts as out of reach, the sine of joint 5 below
+# which the wrist is singular, and the residual the solution is checked against (m, and rotation matrix entries).
+IK_DOMAIN_SLACK = 1e-12
+WRIST_SINGULAR_SIN = 1e-9
+IK_CHECK_M = 1e-9
+
+Matrix4 = tuple[tuple[float, float, float, float], ...]
+_IDENTITY: Matrix4 = ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0))
 
 
 def quantize_joint_command(q: ArrayLike) -> np.ndarray:
@@ -40,80 +51,174 @@ def quantize_joint_command(q: ArrayLike) -> np.ndarray:
     return np.round(np.asarray(q, float) / JOINT_COMMAND_QUANTUM_RAD) * JOINT_COMMAND_QUANTUM_RAD
 
 
-def _rot_x(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+def _link(index: int, angle_rad: float) -> Matrix4:
+    """Rz(angle) Tz(d) Tx(a) Rx(alpha) of joint `index`, in closed form."""
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    ca, sa = DH_COS_ALPHA[index], DH_SIN_ALPHA[index]
+    a, d = float(DH_A[index]), float(DH_D[index])
+    return (
+        (c, -s * ca, s * sa, a * c),
+        (s, c * ca, -c * sa, a * s),
+        (0.0, sa, ca, d),
+        (0.0, 0.0, 0.0, 1.0),
+    )
 
 
-def _rot_z(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+def _compose(x: Matrix4, y: Matrix4) -> Matrix4:
+    """x @ y for rigid transforms, in plain floats: the same bits under every BLAS kernel and SIMD dispatch."""
+    rows = []
+    for i in range(3):
+        xi = x[i]
+        rows.append(
+            tuple(xi[0] * y[0][j] + xi[1] * y[1][j] + xi[2] * y[2][j] + (xi[3] if j == 3 else 0.0) for j in range(4))
+        )
+    return (*rows, (0.0, 0.0, 0.0, 1.0))
+
+
+def _invert(x: Matrix4) -> Matrix4:
+    """The inverse of a rigid transform: R^T and -R^T p."""
+    rows = []
+    for i in range(3):
+        column = (x[0][i], x[1][i], x[2][i])
+        rows.append((*column, -(column[0] * x[0][3] + column[1] * x[1][3] + column[2] * x[2][3])))
+    return (*rows, (0.0, 0.0, 0.0, 1.0))
+
+
+def _as_tuple(matrix: ArrayLike) -> Matrix4:
+    m = np.asarray(matrix, float)
+    if m.shape != (4, 4) or not np.all(np.isfinite(m)):
+        raise ValueError(f"a pose must be a finite 4x4 transform, got shape {m.shape}")
+    return tuple(tuple(float(v) for v in row) for row in m)
 
 
 def dh_link_transform(index: int) -> tuple[np.ndarray, np.ndarray]:
     """Fixed part Tz(d) Tx(a) Rx(alpha) of joint `index`: translation and rotation matrix."""
-    return np.array([DH_A[index], 0.0, DH_D[index]]), _rot_x(DH_ALPHA[index])
+    fixed = np.array(_link(index, 0.0))
+    return fixed[:3, 3].copy(), fixed[:3, :3].copy()
 
 
 def dh_frames(q: ArrayLike) -> list[np.ndarray]:
     """The seven 4x4 DH frames in the base frame: frame i carries joint i+1's axis (its z); the last is the flange."""
-    q = np.asarray(q, float)
-    frames = [np.eye(4)]
-    for i in range(6):
-        joint = np.eye(4)
-        joint[:3, :3] = _rot_z(q[i])
-        fixed = np.eye(4)
-        fixed[:3, 3], fixed[:3, :3] = dh_link_transform(i)
-        frames.append(frames[-1] @ joint @ fixed)
-    return frames
+    angles = [float(v) for v in np.asarray(q, float).reshape(6)]
+    frames = [_IDENTITY]
+    for i, angle in enumerate(angles):
+        frames.append(_compose(frames[-1], _link(i, angle)))
+    return [np.array(frame) for frame in frames]
 
 
 def dh_forward_kinematics(q: ArrayLike) -> np.ndarray:
     """4x4 pose of the tool flange in the base frame, from UR's DH parameters (the controller's getActualTCPPose
     with a zero TCP offset)."""
-    return dh_frames(q)[-1]
+    angles = [float(v) for v in np.asarray(q, float).reshape(6)]
+    pose = _link(0, angles[0])
+    for i in range(1, 6):
+        pose = _compose(pose, _link(i, angles[i]))
+    return np.array(pose)
 
 
-def dh_jacobian(q: ArrayLike) -> np.ndarray:
-    """Geometric Jacobian (6x6: linear rows, then angular) of the flange in the base frame."""
-    frames = np.asarray(dh_frames(q))
-    axes, origins = frames[:6, :3, 2], frames[:6, :3, 3]
-    lever = frames[-1, :3, 3] - origins
-    linear = np.stack(
-        [
-            axes[:, 1] * lever[:, 2] - axes[:, 2] * lever[:, 1],
-            axes[:, 2] * lever[:, 0] - axes[:, 0] * lever[:, 2],
-            axes[:, 0] * lever[:, 1] - axes[:, 1] * lever[:, 0],
-        ]
-    )
-    return np.vstack([linear, axes.T])
+def tool_pose(q: ArrayLike, tool_offset_m: ArrayLike) -> np.ndarray:
+    """4x4 pose of the tool frame (the flange moved by `tool_offset_m` along its own axes) at joints `q`: the one
+    definition of the TCP from joints, for the planners, the safety layer, the recorder and the emulator."""
+    pose = dh_forward_kinematics(q)
+    r = pose[:3, :3]
+    ox, oy, oz = (float(v) for v in np.asarray(tool_offset_m, float).reshape(3))
+    pose[:3, 3] = pose[:3, 3] + r[:, 0] * ox + r[:, 1] * oy + r[:, 2] * oz
+    return pose
 
 
-def solve_ik(
-    target: np.ndarray,
-    q_start: ArrayLike,
-    tool_offset_m: ArrayLike = (0.0, 0.0, 0.0),
-    tolerance_m: float = 1e-5,
-    max_iterations: int = 500,
-    damping: float = 1e-3,
-    max_step_rad: float = 0.2,
-) -> np.ndarray:
-    """Joint angles that put the tool frame (flange + `tool_offset_m` along the flange axes) at `target` (4x4,
-    base frame), by damped least squares from `q_start`; raises ValueError when it does not converge."""
-    q = np.asarray(q_start, float).copy()
-    offset = np.asarray(tool_offset_m, float)
-    for _ in range(max_iterations):
-        flange = dh_forward_kinematics(q)
-        tool_pos = flange[:3, 3] + flange[:3, :3] @ offset
-        error = np.concatenate([target[:3, 3] - tool_pos, so3_log(target[:3, :3] @ flange[:3, :3].T)])
-        if np.linalg.norm(error[:3]) < tolerance_m and np.linalg.norm(error[3:]) < 1e-4:
-            return q
-        jac = dh_jacobian(q)
-        # The tool point moves with the flange's angular velocity: v_tool = v_flange + w x (R offset).
-        lever = flange[:3, :3] @ offset
-        jac[:3] -= np.cross(lever, jac[3:].T).T
-        step = jac.T @ np.linalg.solve(jac @ jac.T + damping * np.eye(6), error)
-        # Small steps keep the linearisation honest far from the target.
-        q += step * min(1.0, max_step_rad / max(float(np.abs(step).max()), 1e-12))
-        q = np.clip(q, -JOINT_LIMIT_RAD, JOINT_LIMIT_RAD)
-    raise ValueError("inverse kinematics did not converge: the pose may be out of reach")
+def _wrap(angle: float) -> float:
+    """The angle in [-pi, pi]."""
+    return math.remainder(angle, 2.0 * math.pi)
+
+
+def _nearest_turn(angle: float, seed: float, limit: float) -> float:
+    """`angle` plus the whole turns that bring it nearest `seed` within [-limit, limit]."""
+    best = None
+    for turns in (-2, -1, 0, 1, 2):
+        candidate = angle + turns * 2.0 * math.pi
+        if abs(candidate) <= limit + 1e-12 and (best is None or abs(candidate - seed) < abs(best - seed)):
+            best = candidate
+    return angle if best is None else best
+
+
+def _clamped_acos(value: float, what: str) -> float:
+    if not -1.0 - IK_DOMAIN_SLACK <= value <= 1.0 + IK_DOMAIN_SLACK:
+        raise ValueError(f"inverse kinematics: the pose is out of reach ({what})")
+    return math.acos(min(1.0, max(-1.0, value)))
+
+
+def ik_solutions(flange_target: ArrayLike, wrist_3_seed_rad: float = 0.0) -> list[tuple[float, ...]]:
+    """Every joint solution (up to 8: shoulder left/right x wrist up/down x elbow up/down) that puts the flange at
+    `flange_target` (4x4, base frame), each angle in [-pi, pi]; in closed form on the DH chain (Hawkins' analytic
+    solution for the UR arms). At the wrist singularity (joint 5 at 0 or pi) joints 4 and 6 turn the same axis, and
+    joint 6 takes `wrist_3_seed_rad`. An empty list: out of reach."""
+    t = _as_tuple(flange_target)
+    a2, a3, d4, d6 = (float(v) for v in (DH_A[1], DH_A[2], DH_D[3], DH_D[5]))
+    # The wrist centre (joint 5's origin) lies d6 back along the flange axis; joint 1 must put it at d4 off its plane.
+    wx, wy = t[0][3] - d6 * t[0][2], t[1][3] - d6 * t[1][2]
+    radius = math.hypot(wx, wy)
+    if radius == 0.0:
+        return []
+    try:
+        phi = _clamped_acos(d4 / radius, "the wrist centre inside the shoulder's cylinder")
+    except ValueError:
+        return []
+    psi = math.atan2(wy, wx)
+    solutions = []
+    for q1 in (psi + phi + math.pi / 2, psi - phi + math.pi / 2):
+        c1, s1 = math.cos(q1), math.sin(q1)
+        # Joint 2's axis z1 = (s1, -c1, 0): the flange axis makes the angle q5 with it.
+        c5 = s1 * t[0][2] - c1 * t[1][2]
+        try:
+            q5_abs = _clamped_acos(c5, "the wrist")
+        except ValueError:
+            continue
+        for q5 in (q5_abs, -q5_abs):
+            s5 = math.sin(q5)
+            if abs(s5) < WRIST_SINGULAR_SIN:
+                q6 = wrist_3_seed_rad
+            else:
+                # z1 . x6 = s5 cos q6 and z1 . y6 = -s5 sin q6.
+                zx6, zy6 = s1 * t[0][0] - c1 * t[1][0], s1 * t[0][1] - c1 * t[1][1]
+                q6 = math.atan2(-zy6 / s5, zx6 / s5)
+            # Frames 1 to 4 lie in joint 2's plane: the shoulder, elbow and wrist 1 form a planar 2-link chain.
+            t14 = _compose(_compose(_invert(_link(0, q1)), t), _invert(_compose(_link(4, q5), _link(5, q6))))
+            x, y = t14[0][3], t14[1][3]
+            try:
+                q3_abs = _clamped_acos((x * x + y * y - a2 * a2 - a3 * a3) / (2.0 * a2 * a3), "the elbow")
+            except ValueError:
+                continue
+            q234 = math.atan2(t14[1][0], t14[0][0])
+            for q3 in (q3_abs, -q3_abs):
+                q2 = math.atan2(y, x) - math.atan2(a3 * math.sin(q3), a2 + a3 * math.cos(q3))
+                solutions.append(tuple(_wrap(v) for v in (q1, q2, q3, q234 - q2 - q3, q5, q6)))
+    return solutions
+
+
+def solve_ik(target: ArrayLike, q_seed: ArrayLike, tool_offset_m: ArrayLike = (0.0, 0.0, 0.0)) -> np.ndarray:
+    """Joint angles that put the tool frame (flange + `tool_offset_m` along the flange axes) at `target` (4x4, base
+    frame): of the closed-form solutions, each joint turned by whole turns nearest `q_seed` within its range, the
+    one nearest `q_seed`. Exact to rounding (< 1e-9 m against `dh_forward_kinematics`), and the same bits on every
+    CPU: plain floats and libm, no BLAS. Raises ValueError when the pose is out of reach."""
+    t = np.array(_as_tuple(target))
+    seed = [float(v) for v in np.asarray(q_seed, float).reshape(6)]
+    ox, oy, oz = (float(v) for v in np.asarray(tool_offset_m, float).reshape(3))
+    r = t[:3, :3]
+    flange = t.copy()
+    flange[:3, 3] = t[:3, 3] - (r[:, 0] * ox + r[:, 1] * oy + r[:, 2] * oz)
+    best, best_distance = None, math.inf
+    for solution in ik_solutions(flange, wrist_3_seed_rad=_wrap(seed[5])):
+        q = [_nearest_turn(v, s, float(limit)) for v, s, limit in zip(solution, seed, JOINT_LIMIT_RAD, strict=True)]
+        distance = math.fsum((v - s) ** 2 for v, s in zip(q, seed, strict=True))
+        if distance < best_distance:
+            best, best_distance = q, distance
+    if best is None:
+        raise ValueError("inverse kinematics: the pose is out of reach")
+    reached = tool_pose(best, (ox, oy, oz))
+    if not (
+        np.all(np.isfinite(reached))
+        and np.abs(reached[:3, 3] - t[:3, 3]).max() < IK_CHECK_M
+        and np.abs(reached[:3, :3] - r).max() < IK_CHECK_M
+    ):
+        raise ValueError("inverse kinematics: the pose is out of reach")
+    return np.array(best)

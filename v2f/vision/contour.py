@@ -8,10 +8,12 @@ with the previous frame's contour (temporal consistency).
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 from matplotlib.path import Path
-from scipy.ndimage import gaussian_filter1d, map_coordinates
+from scipy.ndimage import correlate1d, map_coordinates
 
 from v2f.vision.config import VisionConfig
 
@@ -58,7 +60,16 @@ def _normals(points: np.ndarray) -> np.ndarray:
 def polygon_area(points: np.ndarray) -> float:
     """Signed shoelace area (positive when counter-clockwise in x-right, y-up axes)."""
     x, y = points[:, 0], points[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    return 0.5 * math.fsum(x * np.roll(y, -1) - y * np.roll(x, -1))
+
+
+def circular_gaussian_smooth(values: np.ndarray, sigma: float, truncate: float = 4.0) -> np.ndarray:
+    """A Gaussian filter on a closed curve's samples (scipy's gaussian_filter1d, mode "wrap"), its weights from libm
+    and a correctly rounded sum: the same bits under every numpy SIMD dispatch."""
+    radius = int(truncate * sigma + 0.5)
+    weights = [math.exp(-0.5 * (k / sigma) ** 2) for k in range(-radius, radius + 1)]
+    total = math.fsum(weights)
+    return correlate1d(np.asarray(values, float), np.array([w / total for w in weights]), mode="wrap")
 
 
 def equalised_gray(rgb: np.ndarray, clip: float) -> np.ndarray:
@@ -88,7 +99,7 @@ def refine_contour(
     profile = map_coordinates(image, [samples_y, samples_x], order=1, mode="nearest")
     gradient = np.abs(np.gradient(profile, step, axis=1))
     # Prefer edges near the segmenter's boundary: a neighbouring edge (the stand, a shadow) must be much stronger.
-    gradient = gradient * np.exp(-0.5 * (t[None, :] / config.edge_prior_px) ** 2)
+    gradient = gradient * np.array([math.exp(-0.5 * (v / config.edge_prior_px) ** 2) for v in t])[None, :]
     peak = np.argmax(gradient, axis=1)
     inner = np.clip(peak, 1, len(t) - 2)
     rows = np.arange(len(peak))
@@ -101,8 +112,8 @@ def refine_contour(
     weight = strength / max(float(np.median(strength)), 1e-6)
     weight = np.clip(weight, 0.0, 1.0)
     # Edge-weighted circular smoothing: weak edges borrow from their neighbours.
-    smooth = gaussian_filter1d(offset * weight, config.smoothing, mode="wrap")
-    norm = gaussian_filter1d(weight, config.smoothing, mode="wrap")
+    smooth = circular_gaussian_smooth(offset * weight, config.smoothing)
+    norm = circular_gaussian_smooth(weight, config.smoothing)
     offset = np.where(norm > 1e-6, smooth / np.maximum(norm, 1e-6), 0.0)
     if previous is not None and config.temporal_weight > 0:
         prior = _offsets_to(start, normals, previous)

@@ -10,6 +10,7 @@ bias of an off-axis camera. Z0 is its length, Y0 its width, A0 its area, and V0 
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import cv2
@@ -19,6 +20,7 @@ from scipy.optimize import minimize_scalar
 from v2f.errors import InputError
 from v2f.physics.geometry import paper_volume
 from v2f.robot.camera import Intrinsics
+from v2f.robot.so3 import dot3, matvec3
 from v2f.vision.contour import fourier_smooth, polygon_area
 
 
@@ -40,12 +42,12 @@ class Measurement:
 def _plane_points(contour: np.ndarray, intrinsics: Intrinsics, top_camera: np.ndarray, drop_m: float):
     """Contour back-projected onto the plane `drop_m` below the top point, with the plane's up normal; camera frame."""
     if intrinsics.camera_to_world is not None:
-        up = intrinsics.camera_to_world[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+        up = np.array(intrinsics.camera_to_world[2, :3], float)  # R^T e_z: the world's up in the camera frame
     else:
         up = np.array([0.0, 0.0, -1.0])
     rays = intrinsics.rays(contour)
-    level = float(up @ top_camera) - drop_m
-    scale = level / (rays @ up)
+    level = dot3(up, top_camera) - drop_m
+    scale = level / matvec3(rays, up)
     return rays * scale[:, None], up
 
 
@@ -59,14 +61,26 @@ def _tangent_profile(
     """For unit rays from the camera origin: the position along the axis line (through `centre`) of their closest
     approach, and their distance from the axis there, signed by the side of the axis they pass."""
     # Closest points between the lines t r and centre + s axis (r, axis unit vectors).
-    b = rays @ axis
-    d = rays @ centre
-    e = centre @ axis
+    b = matvec3(rays, axis)
+    d = matvec3(rays, centre)
+    e = dot3(centre, axis)
     denom = 1.0 - b**2
     t = (d - b * e) / denom
     s = (b * d - e) / denom
     gap = rays * t[:, None] - (centre + s[:, None] * axis)
-    return s, np.linalg.norm(gap, axis=1) * np.sign(gap @ side)
+    return s, np.linalg.norm(gap, axis=1) * np.sign(matvec3(gap, side))
+
+
+def _principal_direction(offsets: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """The direction of largest spread of points (offsets from their centroid) in the plane normal to `up`: the
+    in-plane principal axis, in closed form from the 2x2 covariance (no LAPACK: the same bits on every CPU)."""
+    e1 = np.cross(up, [1.0, 0.0, 0.0] if abs(float(up[0])) < 0.9 else [0.0, 1.0, 0.0])
+    e1 = e1 / math.hypot(*(float(v) for v in e1))
+    e2 = np.cross(up, e1)
+    u, v = matvec3(offsets, e1), matvec3(offsets, e2)
+    suu, svv, suv = math.fsum(u * u), math.fsum(v * v), math.fsum(u * v)
+    angle = 0.5 * math.atan2(2.0 * suv, suu - svv)
+    return math.cos(angle) * e1 + math.sin(angle) * e2
 
 
 def _narrowest_axis(
@@ -74,17 +88,17 @@ def _narrowest_axis(
 ) -> np.ndarray:
     """The length axis: near the silhouette's principal direction (biased by perspective off the optical axis), the
     direction across which the fruit is narrowest (the minimum-width caliper of a convex outline)."""
-    guess = first_guess / np.linalg.norm(first_guess)
+    guess = first_guess / math.hypot(*(float(v) for v in first_guess))
     across = np.cross(up, guess)
 
     def direction(angle: float) -> np.ndarray:
-        return np.cos(angle) * guess + np.sin(angle) * across
+        return math.cos(angle) * guess + math.sin(angle) * across
 
     def width(angle: float) -> float:
         axis = direction(angle)
         return float(np.ptp(_tangent_profile(rays, centre, axis, np.cross(up, axis))[1]))
 
-    bound = np.radians(search_deg)
+    bound = math.radians(search_deg)
     best = minimize_scalar(width, bounds=(-bound, bound), method="bounded", options={"xatol": 1e-4})
     return direction(float(best.x))
 
@@ -116,8 +130,7 @@ def measure_contour(
     points, up = _plane_points(contour, intrinsics, top_camera, 0.0)
     for _ in range(4):  # axis height and direction depend on what they measure: a fixed point, a few steps
         centre = points.mean(axis=0)
-        _, _, axes = np.linalg.svd(points - centre, full_matrices=False)
-        axis = _narrowest_axis(smooth_rays, centre, axes[0] - up * (axes[0] @ up), up)
+        axis = _narrowest_axis(smooth_rays, centre, _principal_direction(points - centre, up), up)
         side = np.cross(up, axis)
         along, signed = _tangent_profile(smooth_rays, centre, axis, side)
         width = float(np.ptp(signed))
@@ -128,12 +141,12 @@ def measure_contour(
     area = abs(polygon_area(np.stack(_tangent_profile(rays, centre, axis, side), axis=1)))
     if intrinsics.camera_to_world is not None:
         rot, trans = intrinsics.camera_to_world[:3, :3], intrinsics.camera_to_world[:3, 3]
-        axis_out = rot @ axis
-        centre = rot @ centre + trans
+        axis_out = matvec3(rot, axis)
+        centre = matvec3(rot, centre) + trans
     else:
         axis_out = axis
     # Orientation of the length axis (an axis, so within +-90 deg).
-    orientation = (float(np.degrees(np.arctan2(axis_out[1], axis_out[0]))) + 90.0) % 180.0 - 90.0
+    orientation = (math.degrees(math.atan2(float(axis_out[1]), float(axis_out[0]))) + 90.0) % 180.0 - 90.0
     return Measurement(
         Y0_cm=width * 100,
         Z0_cm=length * 100,

@@ -30,7 +30,7 @@ def linear_trajectory(
         speed,
         accel,
         dt,
-        lambda waypoint, seed: solve_ik(waypoint @ flange_of_tcp, seed, max_iterations=50),
+        lambda waypoint, seed: solve_ik(waypoint @ flange_of_tcp, seed),
     )
 
 

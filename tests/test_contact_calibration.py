@@ -15,6 +15,7 @@ from v2f.sim.contact import (
     calibrate_contact,
     contact_frequency_rad_s,
     static_contact_force_n,
+    twin_bioyield_force_n,
 )
 
 INVWEIGHT = 60.0  # about the scene's pad + date inverse weight
@@ -25,7 +26,7 @@ FRUITS = [("Ajwa", "Normal", 0), ("Barhi", "Moistened", 3), ("Sagai", "Dried", 5
 def _fruit(cultivar, hydration, seed):
     sample = draw_fruit(sample_rng(seed, 0), cultivar, hydration)
     body = FruitBody(sample.width_m, sample.length_m, material_of([sample]))
-    bioyield = float(body.ramp_force_n(body.bioyield_deformation_m, LAB_RATE_M_S)[0, 0])
+    bioyield = twin_bioyield_force_n(body)
     return body, (min(0.05, 0.2 * bioyield), 0.9 * bioyield)
 
 

@@ -1,30 +1,53 @@
-"""The twin is the same on every CPU: the scene's compiled model and a fixed-force episode's states hash the same
-under the CPU's default OpenBLAS kernel, under `OPENBLAS_CORETYPE=Prescott` (the oldest x86-64 kernel) and with
-numpy's SIMD dispatch switched off (`NPY_DISABLE_CPU_FEATURES`), each in a fresh process."""
+"""The twin is the same on every CPU. Under every OpenBLAS kernel this CPU can execute (read from its flags), under
+the default kernel, with numpy's SIMD dispatch switched off (`NPY_DISABLE_CPU_FEATURES`) and with torch at its
+baseline kernels (`ATEN_CPU_CAPABILITY=default`), each in a fresh process: the scenes' compiled models, six episodes
+(a fixed force, the default policy with a trained model, and a learned policy, each at two seeds) and a four-rollout
+campaign hash the same: states.npz and results.jsonl, bit for bit.
+
+On the code before the closed-form IK, the fixed-force Ajwa episode at seed 0 differed between Prescott and this
+CPU's SapphireRapids kernel: a linear move's damped least-squares IK stopped at another iterate (1e-8 rad), and one
+joint command rounded to the neighbouring 2^-20 rad step (`benchmarks/divergence.py` finds it)."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 pytestmark = pytest.mark.slow
 
-# Builds three scenes (of three cultivars and hydrations) and prints a hash of every array of each compiled model,
-# and the OpenBLAS kernel and numpy SIMD features in force.
-FINGERPRINT = """
-import hashlib, json
+# OpenBLAS's x86-64 kernels, oldest first, with the CPU flags each needs (/proc/cpuinfo's names).
+KERNEL_FLAGS: dict[str, set[str]] = {
+    "Prescott": {"sse2", "pni"},
+    "Nehalem": {"ssse3", "sse4_1", "sse4_2"},
+    "Sandybridge": {"avx"},
+    "Haswell": {"avx2", "fma"},
+    "Zen": {"avx2", "fma"},
+    "SkylakeX": {"avx512f", "avx512bw", "avx512dq", "avx512vl", "avx512cd"},
+    "CooperLake": {"avx512f", "avx512bw", "avx512vl", "avx512_bf16"},
+    "SapphireRapids": {"avx512f", "avx512bw", "avx512vl", "avx512_bf16", "avx512_fp16", "amx_tile"},
+}
+
+# Runs in each variant's fresh interpreter: the scenes' hashes, the episodes and the campaign, then what ran.
+CHILD = """
+import hashlib, json, shutil, sys
+from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_info
 from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+import torch
+from v2f.cli import main
 from v2f.sim.config import SceneConfig
 from v2f.sim.snapshot import make_twin
 
-hashes = {}
+out, commands, model = Path(sys.argv[1]), json.loads(sys.argv[2]), Path(sys.argv[3])
+models = {}
 for cultivar, hydration, seed in (("Ajwa", "Normal", 0), ("Sagai", "Dried", 5), ("Barhi", "Moistened", 11)):
     twin = make_twin(SceneConfig(), cultivar, hydration, seed)
     digest = hashlib.sha256()
@@ -33,11 +56,31 @@ for cultivar, hydration, seed in (("Ajwa", "Normal", 0), ("Sagai", "Dried", 5), 
         if isinstance(value, np.ndarray):
             digest.update(name.encode() + np.ascontiguousarray(value).tobytes())
     digest.update(np.ascontiguousarray(twin.data.qpos).tobytes())  # after the settle on the stand
-    hashes[f"{cultivar}-{hydration}-{seed}"] = digest.hexdigest()
+    models[f"{cultivar}-{hydration}-{seed}"] = digest.hexdigest()
+codes = {}
+for name, args in commands.items():
+    if args[0] == "campaign":  # a campaign's run directory holds its model
+        shutil.copytree(model, out / name / "model")
+    try:
+        codes[name] = main([*args, "--out", str(out / name)])
+    except SystemExit as exit_:
+        codes[name] = exit_.code
 blas = [i.get("architecture") for i in threadpool_info() if i.get("internal_api") == "openblas"]
 simd = [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
-print(json.dumps({"models": hashes, "openblas": blas, "simd": simd}))
+print(json.dumps({"models": models, "codes": codes, "openblas": blas, "simd": simd,
+                  "torch": torch.backends.cpu.get_cpu_capability()}))
 """
+
+
+def cpu_flags() -> set[str]:
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("flags"):
+            return set(line.split(":", 1)[1].split())
+    return set()
+
+
+def runnable_kernels(flags: set[str]) -> list[str]:
+    return [kernel for kernel, needs in KERNEL_FLAGS.items() if needs <= flags]
 
 
 def _dispatched_simd() -> str:
@@ -46,47 +89,100 @@ def _dispatched_simd() -> str:
     return " ".join(f for f in __cpu_dispatch__ if __cpu_features__.get(f))
 
 
-def _variants() -> dict[str, dict[str, str]]:
-    base = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")}
-    return {
-        "default": base,
-        "prescott": base | {"OPENBLAS_CORETYPE": "Prescott"},
-        "no-simd": base | {"NPY_DISABLE_CPU_FEATURES": _dispatched_simd()},
-    }
+def variants() -> dict[str, dict[str, str]]:
+    keys = ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES", "ATEN_CPU_CAPABILITY")
+    base = {k: v for k, v in os.environ.items() if k not in keys}
+    found = {"default": base}
+    found |= {kernel.lower(): base | {"OPENBLAS_CORETYPE": kernel} for kernel in runnable_kernels(cpu_flags())}
+    found["no-simd"] = base | {"NPY_DISABLE_CPU_FEATURES": _dispatched_simd()}
+    found["torch-default"] = base | {"ATEN_CPU_CAPABILITY": "default"}
+    return found
 
 
-def _states_digest(run_dir) -> str:
-    import hashlib
-
+def _digest(path: Path) -> str:
     digest = hashlib.sha256()
-    with np.load(run_dir / "states.npz") as states:
-        for name in sorted(states.files):
-            digest.update(name.encode() + np.ascontiguousarray(states[name]).tobytes())
+    if path.suffix == ".npz":
+        with np.load(path) as arrays:
+            for name in sorted(arrays.files):
+                digest.update(name.encode() + np.ascontiguousarray(arrays[name]).tobytes())
+    else:  # results.jsonl: its rows less the wall time, in rollout order
+        rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+        for row in sorted(rows, key=lambda r: r["rollout_id"]):
+            row.pop("wall_s", None)
+            digest.update(json.dumps(row, sort_keys=True).encode())
     return digest.hexdigest()
 
 
-def test_the_scene_and_a_fixed_force_episode_are_identical_under_every_kernel(small_model_dir, tmp_path):
-    prints, episodes = {}, {}
-    for name, env in _variants().items():
-        done = subprocess.run(
-            [sys.executable, "-c", FINGERPRINT], env=env, capture_output=True, text=True, timeout=600, check=True
+@pytest.fixture(scope="module")
+def bc_policy(small_model, tmp_path_factory):
+    """A behaviour-cloning policy from three recorded V2F episodes (as tests/test_learned_policy.py trains one)."""
+    from v2f.cli import main
+    from v2f.control.episode import EpisodeConfig, run_episode
+    from v2f.control.policy import resolve_policy
+    from v2f.control.recorder import RecorderConfig
+
+    model, metadata = small_model
+    root = tmp_path_factory.mktemp("bc-cross")
+    runs = []
+    for seed in (11, 12, 13):
+        config = EpisodeConfig("Ajwa", "Normal", seed)
+        result = run_episode(
+            config, model, metadata, rescan_deformed=False, policy=resolve_policy("v2f"), record=RecorderConfig()
         )
-        prints[name] = json.loads(done.stdout.strip().splitlines()[-1])
+        runs.append(root / f"run-{seed}")
+        runs[-1].mkdir()
+        result.recorder.save(runs[-1], result.recording_meta())
+    assert main(["export", "lerobot", *map(str, runs), "--out", str(root / "data")]) == 0
+    assert main(["train-bc", str(root / "data"), "--epochs", "600", "--out", str(root / "policy"), "--quiet"]) == 0
+    return root / "policy"
+
+
+def _commands(model_dir: Path, policy_dir: Path, campaign_toml: Path) -> dict[str, list[str]]:
+    episode = ["run", "--backend", "sim", "--model", str(model_dir), "--no-record"]
+    commands = {}
+    for seed in (0, 3):
+        commands[f"fixed-{seed}"] = [*episode, "--policy", "fixed:0.3", "--cultivar", "Ajwa", "--seed", str(seed)]
+        commands[f"default-{seed}"] = [*episode, "--cultivar", "Barhi", "--hydration", "Dried", "--seed", str(seed)]
+    for seed in (7, 14):
+        commands[f"learned-{seed}"] = [*episode, "--policy", f"learned:{policy_dir}", "--cultivar", "Ajwa"]
+        commands[f"learned-{seed}"] += ["--seed", str(seed)]
+    commands["campaign"] = ["campaign", "--config", str(campaign_toml), "--workers", "1"]
+    return commands
+
+
+def test_scenes_episodes_and_a_campaign_are_identical_under_every_kernel(small_model_dir, bc_policy, tmp_path):
+    campaign = tmp_path / "campaign.toml"
+    campaign.write_text(
+        '[campaign]\nname = "cross"\nseed = 3\ncultivars = ["Ajwa", "Sagai"]\nhydrations = ["Dried"]\n'
+        'fruits_per_cell = 1\nsafety_factors = [0.6]\npolicies = ["v2f:p20+fast", "fixed:0.3"]\n'
+    )
+    commands = _commands(small_model_dir, bc_policy, campaign)
+    running, prints = {}, {}
+    for name, env in variants().items():
         out = tmp_path / name
-        command = ["run", "--backend", "sim", "--policy", "fixed:0.3", "--cultivar", "Ajwa", "--seed", "0"]
-        subprocess.run(
-            [sys.executable, "-m", "v2f.cli", *command, "--model", str(small_model_dir), "--out", str(out)],
-            env=env,
-            capture_output=True,
-            timeout=600,
-            check=True,
-        )
-        episodes[name] = _states_digest(out)
-    # The variants really ran different code: another BLAS kernel, and numpy without its dispatched SIMD.
-    assert "Prescott" in prints["prescott"]["openblas"]
-    if "Prescott" not in prints["default"]["openblas"]:  # a CPU whose own kernel is Prescott tests one kernel less
-        assert prints["prescott"]["openblas"] != prints["default"]["openblas"]
+        child = [sys.executable, "-c", CHILD, str(out), json.dumps(commands), str(small_model_dir)]
+        running[name] = subprocess.Popen(child, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        if len(running) >= 2 or name == list(variants())[-1]:
+            for done, process in running.items():
+                stdout, stderr = process.communicate(timeout=1200)
+                assert process.returncode == 0, stderr[-3000:]
+                prints[done] = json.loads(stdout.strip().splitlines()[-1])
+            running = {}
+    # The variants really ran different code: each its own BLAS kernel, numpy without SIMD, torch at its baseline.
+    for kernel in runnable_kernels(cpu_flags()):
+        assert prints[kernel.lower()]["openblas"] == [kernel], (kernel, prints[kernel.lower()]["openblas"])
     if prints["default"]["simd"]:
         assert prints["no-simd"]["simd"] == []
-    assert prints["default"]["models"] == prints["prescott"]["models"] == prints["no-simd"]["models"]
-    assert episodes["default"] == episodes["prescott"] == episodes["no-simd"], episodes
+    assert prints["torch-default"]["torch"] == "DEFAULT"
+    reference = prints["default"]
+    assert set(reference["codes"].values()) <= {0, 1, 3}, reference["codes"]
+    digests = {}
+    for name in prints:
+        assert prints[name]["models"] == reference["models"], name
+        assert prints[name]["codes"] == reference["codes"], name
+        files = [tmp_path / name / f"{e}" / "states.npz" for e in commands if e != "campaign"]
+        files.append(tmp_path / name / "campaign" / "results.jsonl")
+        digests[name] = {f.parent.name: _digest(f) for f in files if f.is_file()}
+    assert len(digests["default"]) >= 6, digests["default"]
+    differing = {name: d for name, d in digests.items() if d != digests["default"]}
+    assert not differing, json.dumps(digests, indent=1)

@@ -24,6 +24,7 @@ from v2f.control.scripted import ScriptedGrasp
 from v2f.errors import InputError
 from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint
 from v2f.physics.slip import slip_margin
+from v2f.robot.pads import PAD_FRICTION
 from v2f.sim.backend import SimCamera
 from v2f.sim.suite import ARM_JOINTS, EpisodeFruit, gripper_action
 from v2f.vision.config import VisionConfig
@@ -164,7 +165,7 @@ def run_env_rollouts(
     from tqdm import tqdm
 
     policy = check_policy(policy_name)
-    envelope = envelope or GraspEnvelopeConfig(friction_coefficient=0.5)
+    envelope = envelope or GraspEnvelopeConfig(friction_coefficient=PAD_FRICTION)
     vision = vision or VisionConfig()
     segmenter = make_segmenter(vision) if policy is not None else None
     rng = np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(11,)))

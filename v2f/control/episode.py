@@ -23,10 +23,11 @@ from v2f.errors import InputError
 from v2f.lab.sampling import material_of
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.fruit import FruitBody
+from v2f.robot.pads import PAD_FRICTION
 from v2f.robot.so3 import matvec3
 from v2f.sim.backend import SimWorld, sim_robot
 from v2f.sim.config import SceneConfig
-from v2f.sim.contact import LAB_RATE_M_S
+from v2f.sim.contact import twin_bioyield_force_n
 from v2f.sim.scene import DateInstance, Twin
 from v2f.sim.snapshot import make_twin
 from v2f.vision.config import VisionConfig
@@ -42,11 +43,13 @@ class EpisodeConfig:
     cultivar: str = "Ajwa"
     hydration: str = "Normal"
     seed: int = 0
-    # Silicone pads on a date's skin: mu = 0.5 in the twin and in the envelope alike (an assumption; the paper's
+    # Silicone pads on a date's skin: PAD_FRICTION in the twin and in the envelope alike (an assumption; the paper's
     # conservative 0.3 leaves Sagai's envelope empty, see docs/model.md).
-    scene: SceneConfig = field(default_factory=lambda: SceneConfig(pad_friction=0.5))
+    scene: SceneConfig = field(default_factory=lambda: SceneConfig(pad_friction=PAD_FRICTION))
     vision: VisionConfig = field(default_factory=VisionConfig)
-    envelope: GraspEnvelopeConfig = field(default_factory=lambda: GraspEnvelopeConfig(friction_coefficient=0.5))
+    envelope: GraspEnvelopeConfig = field(
+        default_factory=lambda: GraspEnvelopeConfig(friction_coefficient=PAD_FRICTION)
+    )
     controller: ControllerConfig = field(default_factory=ControllerConfig)
 
 
@@ -172,8 +175,9 @@ def fruit_truth(twin: Twin) -> FruitTruth:
     contact is calibrated to (the lab's rate), where the twin counts damage; its simulated mass; the pads' friction."""
     sample = twin.date.sample
     fruit = FruitBody(sample.width_m, sample.length_m, material_of([sample]))
-    f_y = float(fruit.ramp_force_n(np.linspace(0.0, fruit.bioyield_deformation_m[0], 201)[1:], LAB_RATE_M_S)[-1, 0])
-    return FruitTruth(f_y, sample.mass_kg * twin.config.density_scale, twin.config.pad_friction)
+    return FruitTruth(
+        twin_bioyield_force_n(fruit), sample.mass_kg * twin.config.density_scale, twin.config.pad_friction
+    )
 
 
 def run_episode(

@@ -16,6 +16,9 @@ from dataclasses import dataclass
 from v2f.errors import InputError
 
 DEFAULT_PADS = "foam"
+# The pads' silicone facing on a date's skin: the twin's contact friction and the Coulomb minimum's coefficient
+# in every episode, so that the two agree (the paper's envelope assumes 0.3, `GraspEnvelopeConfig`'s default).
+PAD_FRICTION = 0.5
 FOAM_STIFFNESS_N_M = 500.0
 # The twin integrates the layer's spring explicitly on a 10 g pad at a 0.5 ms step: sqrt(k / m) dt stays below 0.7
 # up to 2e4 N/m. Above that, `acrylic` models the layer as rigid.

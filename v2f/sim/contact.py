@@ -62,6 +62,15 @@ def contact_frequency_rad_s(penetration_m: float, stiffness: float, dmin: float,
 
 
 LAB_RATE_M_S = 20e-3 / 60.0  # the compression tests' 20 mm/min: the curve the V2F model learned from
+BIOYIELD_RAMP_STEPS = 200  # one step over the whole ramp under-counts the relaxing Maxwell arm (2 % on an Ajwa)
+
+
+def twin_bioyield_force_n(fruit: FruitBody) -> float:
+    """The one definition of a twin fruit's bioyield force (N): the force at its bioyield deformation on the loading
+    curve the pad contact is calibrated to (the lab's rate, in `BIOYIELD_RAMP_STEPS` steps). The oracle decides on
+    it, the judge and the rollouts report it, and the contact's operating range ends below it."""
+    ramp = np.linspace(0.0, float(fruit.bioyield_deformation_m[0]), BIOYIELD_RAMP_STEPS + 1)[1:]
+    return float(fruit.ramp_force_n(ramp, LAB_RATE_M_S)[-1, 0])
 
 
 CALIBRATION_DIGITS = 6  # what the MJCF export keeps; far below the fit's own error (see calibrate_contact)

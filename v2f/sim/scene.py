@@ -20,7 +20,7 @@ from v2f.robot.ur10e import HOME_Q, JOINT_NAMES, dh_link_transform
 from v2f.sim import gripper as robotiq
 from v2f.sim import ur10e
 from v2f.sim.config import SceneConfig
-from v2f.sim.contact import LAB_RATE_M_S, ContactCalibration, calibrate_contact
+from v2f.sim.contact import ContactCalibration, calibrate_contact, twin_bioyield_force_n
 from v2f.sim.date_mesh import APPEARANCES, DateMesh, flatten_contacts, make_date_mesh
 
 DATE_BODY = "date"
@@ -332,7 +332,7 @@ class Twin:
         body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, DATE_BODY)
         invweight = float(self.model.body_invweight0[pad, 0] + self.model.body_invweight0[body, 0])
         # The operating range: from a light touch to the envelope's ceiling, 90 % of the bioyield force.
-        bioyield_force = float(fruit.ramp_force_n(fruit.bioyield_deformation_m, LAB_RATE_M_S)[0, 0])
+        bioyield_force = twin_bioyield_force_n(fruit)
         force_range = (min(0.05, 0.2 * bioyield_force), OPERATING_FRACTION_OF_BIOYIELD * bioyield_force)
         calibration = calibrate_contact(fruit, invweight, force_range, self.config.timestep_s)
         # Into the spec for export, and into the compiled model so it needs no second compile.

@@ -29,10 +29,11 @@ from v2f.lab.sampling import material_of
 from v2f.physics.fruit import FruitBody
 from v2f.robot.command import GripperRequest, JointLimits, StepCommand, limit_step
 from v2f.robot.gripper_2f85 import POS_CLOSED, POS_OPEN
+from v2f.robot.pads import PAD_FRICTION
 from v2f.robot.ur10e import CONTROL_PERIOD_S
 from v2f.sim.backend import ArmServos
 from v2f.sim.config import SceneConfig
-from v2f.sim.contact import LAB_RATE_M_S
+from v2f.sim.contact import twin_bioyield_force_n
 from v2f.sim.gripper import RobotiqFirmware
 from v2f.sim.scene import CAMERAS, SceneIds, Twin, pad_contacts
 from v2f.sim.snapshot import make_twin
@@ -213,7 +214,7 @@ class DamageAwareGrasp(base.Task):
             sample.length_m,
             float(physics.model.body_mass[physics.ids.date_body]),
             deformation,
-            float(body.ramp_force_n(body.bioyield_deformation_m, LAB_RATE_M_S)[0, 0]),
+            twin_bioyield_force_n(body),
             float(physics.date_position()[2]),
         )
         joint_range = np.asarray(physics.model.jnt_range[physics.ids.arm_joints], float)
@@ -337,7 +338,7 @@ class DamageAwareGrasp(base.Task):
 def load(task: GraspTaskConfig | None = None, scene: SceneConfig | None = None, seed: int = 0) -> control.Environment:
     """The damage-aware grasp as a `dm_env` environment; `seed` draws every fruit and all observation noise."""
     task = task or GraspTaskConfig()
-    scene = scene or SceneConfig(pad_friction=0.5)  # the episodes' silicone pads (see EpisodeConfig)
+    scene = scene or SceneConfig(pad_friction=PAD_FRICTION)  # the episodes' silicone pads
     grasp = DamageAwareGrasp(task, scene, random=seed)
     twin = grasp.draw_twin()
     physics = GraspPhysics.from_xml_string(twin.spec.to_xml(), twin.assets)

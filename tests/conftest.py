@@ -5,6 +5,20 @@ import pytest
 import v2f.sim  # noqa: F401  (chooses the headless GL backend, loads triton before any EGL display)
 
 
+@pytest.fixture(autouse=True)
+def no_mujoco_warnings():
+    """Any MuJoCo warning (a NaN or huge QACC, a full contact buffer, ...) fails the test that produced it, instead of
+    going to MUJOCO_LOG.TXT unseen."""
+    import mujoco  # after v2f.sim, which picks the GL backend before mujoco loads
+
+    raised: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(raised.append)
+    yield
+    mujoco.set_mju_user_warning(previous)
+    assert not raised, f"MuJoCo warned: {raised}"
+
+
 @pytest.fixture(scope="session")
 def small_model():
     """(model, metadata): V2F (proposed) fitted on 300 lab fruits with its eps_y prior, the stand-in for the demo's."""

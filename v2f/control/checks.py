@@ -14,7 +14,7 @@ from v2f.physics.slip import slip_margin
 
 @dataclass(frozen=True)
 class EpisodeChecks:
-    outcome: str  # the controller's: "placed", "refused", "aborted"
+    outcome: str  # the controller's: "placed", "refused", "released", "aborted"; "lost" when the re-scan finds no fruit
     reason: str
     hold_force_N: float | None = None
     slip_margin: float | None = None  # Coulomb: hold force over the minimum at the transport's acceleration
@@ -34,6 +34,7 @@ class EpisodeChecks:
     residual_over_bioyield_deformation: float | None = None
     rescan_residual_mm: float | None = None  # the same, measured by vision on the re-scan
     seen_on_place_stand: bool | None = None  # the cell's evidence: the re-scan found the fruit where it was placed
+    mujoco_warnings: int | None = None  # the twin's: MuJoCo's warnings during the episode (NaN or huge QACC, ...)
     success: bool = False
 
     def to_json(self) -> dict:

@@ -221,9 +221,11 @@ def judge(
     fruit = FruitBody(sample.width_m, sample.length_m, material_of([sample]))
     checks = grip_checks(log, config.envelope)
     bioyield_force = fruit_truth(twin).bioyield_force_n
+    warnings = world.mujoco_warnings()
     if not checks:
-        return EpisodeChecks(log.outcome, log.reason, bioyield_force_N=bioyield_force)
+        return EpisodeChecks(log.outcome, log.reason, bioyield_force_N=bioyield_force, mujoco_warnings=warnings)
     checks["bioyield_force_N"] = bioyield_force
+    checks["mujoco_warnings"] = warnings
     slip_max, slip_end = simulated_slip_m(log, world)
     checks["simulated_slip_mm"] = slip_max * 1e3
     checks["slip"] = slip_max > SLIP_THRESHOLD_M

@@ -107,6 +107,11 @@ class SimWorld:
     def load_cell_true_n(self, side: int = 0) -> float:
         return float(self.data.sensordata[self.ids.load_cell_adr[side] + 2])
 
+    def mujoco_warnings(self) -> int:
+        """How many warnings MuJoCo raised in this world (an unstable contact's huge QACC among them): a sound episode
+        has none."""
+        return int(sum(self.data.warning[i].number for i in range(len(self.data.warning))))
+
     def tcp_world(self) -> np.ndarray:
         pose = np.eye(4)
         pose[:3, :3] = self.data.site_xmat[self.ids.tcp_site].reshape(3, 3)

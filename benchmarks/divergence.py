@@ -90,11 +90,11 @@ def _environment(assignment: str) -> dict[str, str]:
     return env
 
 
-def _first_difference(a: np.lib.npyio.NpzFile, b: np.lib.npyio.NpzFile) -> str | None:
+def _first_difference(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> str | None:
     calls = min(len(a["time"]), len(b["time"]))
     for call in range(calls):
         for name in (*DATA_INPUTS, *MODEL_INPUTS):
-            if name not in a.files:
+            if name not in a:
                 continue
             x, y = a[name][call], b[name][call]
             if not np.array_equal(x, y):
@@ -105,7 +105,7 @@ def _first_difference(a: np.lib.npyio.NpzFile, b: np.lib.npyio.NpzFile) -> str |
                     f"  written by (a): {a['writers'][call]}\n  written by (b): {b['writers'][call]}"
                 )
         for name in STATE_OUTPUTS:
-            if name in a.files and not np.array_equal(a[name][call], b[name][call]):
+            if name in a and not np.array_equal(a[name][call], b[name][call]):
                 index = int(np.flatnonzero(a[name][call] != b[name][call])[0])
                 return (
                     f"state {name}[{index}] differs after mj_step call {call} (t = {a['time'][call]:.4f} s) with "
@@ -133,7 +133,8 @@ def main() -> int:
             out = Path(tmp) / f"run-{label}"
             command = [sys.executable, __file__, "--child", str(log), "--", *run_args, "--out", str(out)]
             subprocess.run(command, env=_environment(assignment), check=False)
-            logs[label] = np.load(log)
+            with np.load(log) as arrays:  # into memory: an NpzFile reads its zip member again at every access
+                logs[label] = {name: arrays[name] for name in arrays.files}
             print(f"run {label} ({assignment or 'default'}): {len(logs[label]['time'])} mj_step calls")
         found = _first_difference(logs["a"], logs["b"])
     print(found or "identical: every input and state at every mj_step call")

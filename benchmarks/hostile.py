@@ -255,7 +255,7 @@ def pickle_weights_model(model: Path, where: Path, marker: Path) -> Path:
 def reseal(meta: dict) -> dict:
     """What an attacker who can write every file does: recompute the manifest too (when this v2f has one)."""
     try:
-        from v2f.model.artifacts import seal
+        from v2f.io import seal
     except ImportError:
         return meta
     return seal(meta)

@@ -19,8 +19,9 @@ import skops.io as sio
 import torch
 
 from v2f.errors import InputError
+from v2f.io import seal
 from v2f.lab.dataset import make_dataset
-from v2f.model.artifacts import load_model, save_model, seal
+from v2f.model.artifacts import load_model, save_model
 from v2f.model.proposed import V2FProposed
 from v2f.model.v2f_model import V2FModel
 

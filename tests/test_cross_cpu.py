@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from bc_fixtures import train_bc_policy
 
 pytestmark = pytest.mark.slow
 
@@ -65,7 +66,8 @@ for name, args in commands.items():
         codes[name] = main([*args, "--out", str(out / name)])
     except SystemExit as exit_:
         codes[name] = exit_.code
-blas = [i.get("architecture") for i in threadpool_info() if i.get("internal_api") == "openblas"]
+blas = {Path(i["filepath"]).parent.name: i.get("architecture") for i in threadpool_info()
+        if i.get("internal_api") == "openblas"}
 simd = [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
 print(json.dumps({"models": models, "codes": codes, "openblas": blas, "simd": simd,
                   "torch": torch.backends.cpu.get_cpu_capability()}))
@@ -115,26 +117,7 @@ def _digest(path: Path) -> str:
 
 @pytest.fixture(scope="module")
 def bc_policy(small_model, tmp_path_factory):
-    """A behaviour-cloning policy from three recorded V2F episodes (as tests/test_learned_policy.py trains one)."""
-    from v2f.cli import main
-    from v2f.control.episode import EpisodeConfig, run_episode
-    from v2f.control.policy import resolve_policy
-    from v2f.control.recorder import RecorderConfig
-
-    model, metadata = small_model
-    root = tmp_path_factory.mktemp("bc-cross")
-    runs = []
-    for seed in (11, 12, 13):
-        config = EpisodeConfig("Ajwa", "Normal", seed)
-        result = run_episode(
-            config, model, metadata, rescan_deformed=False, policy=resolve_policy("v2f"), record=RecorderConfig()
-        )
-        runs.append(root / f"run-{seed}")
-        runs[-1].mkdir()
-        result.recorder.save(runs[-1], result.recording_meta())
-    assert main(["export", "lerobot", *map(str, runs), "--out", str(root / "data")]) == 0
-    assert main(["train-bc", str(root / "data"), "--epochs", "600", "--out", str(root / "policy"), "--quiet"]) == 0
-    return root / "policy"
+    return train_bc_policy(small_model, tmp_path_factory.mktemp("bc-cross"), (11, 12, 13))
 
 
 def _commands(model_dir: Path, policy_dir: Path, campaign_toml: Path) -> dict[str, list[str]]:
@@ -168,9 +151,12 @@ def test_scenes_episodes_and_a_campaign_are_identical_under_every_kernel(small_m
                 assert process.returncode == 0, stderr[-3000:]
                 prints[done] = json.loads(stdout.strip().splitlines()[-1])
             running = {}
-    # The variants really ran different code: each its own BLAS kernel, numpy without SIMD, torch at its baseline.
-    for kernel in runnable_kernels(cpu_flags()):
-        assert prints[kernel.lower()]["openblas"] == [kernel], (kernel, prints[kernel.lower()]["openblas"])
+    # The variants really ran different code: other BLAS kernels, numpy without SIMD, torch at its baseline. Each
+    # OpenBLAS build maps a kernel name to what it has (numpy's takes Katmai for Prescott, Haswell for Zen and
+    # SkylakeX for CooperLake here), so the check is that the named kernels reached numpy's in several forms.
+    kernels = runnable_kernels(cpu_flags())
+    numpy_kernels = {prints[k.lower()]["openblas"].get("numpy.libs") for k in kernels}
+    assert len(numpy_kernels) >= min(3, len(kernels)), {k: prints[k.lower()]["openblas"] for k in kernels}
     if prints["default"]["simd"]:
         assert prints["no-simd"]["simd"] == []
     assert prints["torch-default"]["torch"] == "DEFAULT"

@@ -7,8 +7,8 @@ import json
 
 import numpy as np
 import pytest
+from bc_fixtures import train_bc_policy
 
-from v2f.cli import main
 from v2f.control.learned import BCPolicy, keyframes
 from v2f.control.motion import tool_pose
 from v2f.control.policy import resolve_policy
@@ -52,31 +52,9 @@ def test_keyframes_cut_a_command_stream_where_it_changes_what_it_does():
 
 
 @pytest.fixture(scope="module")
-def learned(small_model, small_model_dir, tmp_path_factory):
+def learned(small_model, tmp_path_factory):
     """A policy trained on three recorded twin episodes of V2F, exported as a LeRobot dataset."""
-    from v2f.control.episode import EpisodeConfig, run_episode
-    from v2f.control.recorder import RecorderConfig
-
-    model, metadata = small_model
-    root = tmp_path_factory.mktemp("bc")
-    runs = []
-    for seed in DEMO_SEEDS:
-        # v2f, as experiments/bc_demos.toml records it (a campaign's policies default to v2f)
-        result = run_episode(
-            EpisodeConfig("Ajwa", "Normal", seed),
-            model,
-            metadata,
-            rescan_deformed=False,
-            policy=resolve_policy("v2f"),
-            record=RecorderConfig(),
-        )
-        assert result.log.outcome == "placed"
-        runs.append(root / f"run-{seed}")
-        runs[-1].mkdir()
-        result.recorder.save(runs[-1], result.recording_meta())
-    assert main(["export", "lerobot", *map(str, runs), "--out", str(root / "data")]) == 0
-    assert main(["train-bc", str(root / "data"), "--epochs", "600", "--out", str(root / "policy"), "--quiet"]) == 0
-    return root / "policy"
+    return train_bc_policy(small_model, tmp_path_factory.mktemp("bc"), DEMO_SEEDS)
 
 
 def test_a_policy_learned_from_twin_episodes_places_a_fruit_it_never_saw(learned, small_model):
@@ -95,7 +73,7 @@ def test_a_policy_learned_from_twin_episodes_places_a_fruit_it_never_saw(learned
     assert [e.split("learned step: ")[1] for e in log.events if "learned step" in e][-1] == "done"
 
 
-@pytest.mark.parametrize("damage", ["metadata", "weights", "format"])
+@pytest.mark.parametrize("damage", ["metadata", "weights", "format", "link"])
 def test_a_tampered_policy_is_refused_before_anything_moves(learned, tmp_path, damage):
     copy = tmp_path / "policy"
     copy.mkdir()
@@ -109,6 +87,9 @@ def test_a_tampered_policy_is_refused_before_anything_moves(learned, tmp_path, d
     (copy / "metadata.json").write_text(json.dumps(meta))
     if damage == "weights":
         (copy / "policy.safetensors").write_bytes((copy / "policy.safetensors").read_bytes()[:-8] + bytes(8))
+    elif damage == "link":  # the very weights, but through a link out of the directory: refused like the model's
+        (copy / "policy.safetensors").unlink()
+        (copy / "policy.safetensors").symlink_to((learned / "policy.safetensors").resolve())
     with pytest.raises(InputError) as refused:
         BCPolicy(copy)
     assert str(copy) in str(refused.value) and "\n" not in str(refused.value)

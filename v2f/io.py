@@ -5,6 +5,7 @@ half-written directory."""
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import math
@@ -124,6 +125,66 @@ def read_json(path: Path, what: str = "JSON") -> dict:
     if not isinstance(data, dict):
         raise InputError(f"{path}: expected a JSON object, got {type(data).__name__}")
     return data
+
+
+METADATA = "metadata.json"
+
+
+def sha256_file(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _canonical(metadata: dict) -> bytes:
+    body = {k: v for k, v in metadata.items() if k != "manifest_sha256"}
+    return json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
+
+
+def seal(metadata: dict) -> dict:
+    """`metadata` with its manifest: a sha256 over every other field, the files' own digests included."""
+    return {**metadata, "manifest_sha256": hashlib.sha256(_canonical(metadata)).hexdigest()}
+
+
+def _inside(directory: Path, path: Path, what: str) -> None:
+    """Refuse a file that resolves (through a link) outside its directory."""
+    if not path.resolve().is_relative_to(directory.resolve()):
+        raise InputError(f"{path}: points outside the {what} directory")
+
+
+def read_sealed_dir(
+    directory: Path,
+    what: str,
+    format_: str,
+    hint: str,
+    expected_files: Callable[[dict], set[str]],
+    check: Callable[[dict, Path], None] = lambda metadata, path: None,
+) -> dict:
+    """The one reader of a sealed directory (a model, a learned policy): its metadata.json inside it, of `format_`,
+    checked by `check` (its schema), its manifest intact, its files exactly `expected_files(metadata)`, each inside
+    the directory (no link out of it) and matching its checksum. `hint` says how to make a good one."""
+    meta_path = directory / METADATA
+    if not meta_path.is_file():
+        raise InputError(f"{directory}: not a {what} directory (no {METADATA}); {hint}")
+    _inside(directory, meta_path, what)
+    metadata = read_json(meta_path, f"{what} metadata")
+    if metadata.get("format") != format_:
+        raise InputError(
+            f"{meta_path}: unknown {what} format {metadata.get('format')!r} (expected {format_}); "
+            f"one saved by another version of v2f: {hint}"
+        )
+    check(metadata, meta_path)
+    if seal(metadata)["manifest_sha256"] != metadata.get("manifest_sha256"):
+        raise InputError(f"{meta_path}: manifest mismatch, the metadata was edited after training")
+    expected, files = expected_files(metadata), metadata.get("files")
+    if not isinstance(files, dict) or set(files) != expected:
+        raise InputError(f"{meta_path}: files must list exactly {', '.join(sorted(expected)) or 'nothing'}")
+    for name, digest in files.items():
+        path = directory / name
+        if not path.is_file():
+            raise InputError(f"{path}: missing {what} file")
+        _inside(directory, path, what)
+        if sha256_file(path) != digest:
+            raise InputError(f"{path}: checksum mismatch, the file was changed or truncated")
+    return metadata
 
 
 def atomic_write_json(path: Path, data: Any) -> None:

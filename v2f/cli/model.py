@@ -81,7 +81,7 @@ def _add_fit_options(p: argparse.ArgumentParser, out_help: str) -> None:
 
 
 def _data_hash(path: Path) -> str:
-    from v2f.model.artifacts import sha256_file
+    from v2f.io import sha256_file
 
     return sha256_file(path)
 

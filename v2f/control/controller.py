@@ -17,7 +17,7 @@ import numpy as np
 
 from v2f.control import DEFAULT_POLICY
 from v2f.control.motion import move_joints, move_linear
-from v2f.control.policy import FruitTruth, Policy, Schedule, resolve_policy
+from v2f.control.policy import FruitTruth, MotionLimits, Policy, Schedule, resolve_policy
 from v2f.control.refine import Refinement, fit_stiffness, refine_bioyield
 from v2f.errors import InputError
 from v2f.model.eps_prior import prior_eps_y
@@ -28,7 +28,7 @@ from v2f.robot.faults import Abort
 from v2f.robot.grasp import APPROACH_OFFSET_M, approach_poses, side_grasp_pose
 from v2f.robot.gripper_2f85 import OBJ_AT_TARGET, POS_CLOSED, TOOL_OFFSET_M, pos_of_width
 from v2f.robot.interfaces import Robot, StereoImage
-from v2f.robot.pads import DEFAULT_PADS, pad_rig
+from v2f.robot.pads import episode_pads, pad_rig
 from v2f.robot.ur10e import HOME_Q, solve_ik
 from v2f.vision.config import VisionConfig
 from v2f.vision.measure import Measurement
@@ -37,16 +37,12 @@ from v2f.vision.segment import Segmenter
 
 
 @dataclass(frozen=True)
-class ControllerConfig:
+class ControllerConfig(MotionLimits):
     home_q: tuple[float, ...] = tuple(HOME_Q.tolist())
     place_offset_m: tuple[float, float, float] = (0.0, 0.10, 0.0)  # place = pick + this (the place stand)
     approach_offset_m: float = APPROACH_OFFSET_M  # pre-grasp distance back along the approach axis
     lift_m: float = 0.03
     open_clearance_m: float = 0.012  # open to Y0 + this before the approach
-    joint_speed_rad_s: float = 1.0
-    joint_accel_rad_s2: float = 2.0
-    linear_speed_m_s: float = 0.08
-    free_accel_m_s2: float = 0.5  # straight lines with the gripper empty (a fruit in hand: the policy's transport)
     close_settle_s: float = 0.08  # wait after each POS count before reading the load cell
     close_timeout_s: float = 20.0
     hard_force_limit_n: float = 0.0  # abort and open above this; 0: the predicted yield force F_y
@@ -54,20 +50,20 @@ class ControllerConfig:
     near_gap_m: float = 0.002  # single counts once the pads are this close to the measured width
     rescan_delay_s: float = 1.0
     force_override_n: float = 0.0  # experiments only: grip at this force, bypassing the envelope (0: off)
-    # The pads (`v2f.robot.pads`): "foam", "acrylic" or a layer stiffness in N/m; empty on the twin: its scene's
-    # (calibrate on the cell). In-hand refinement subtracts the layer's compression from the closing distance.
+    # The pads (`v2f.robot.pads`): "foam", "acrylic" or a layer stiffness in N/m; empty: the scene's, or the default
+    # rig on a real cell (`episode_pads`). In-hand refinement subtracts the layer's compression from the closing.
     pads: str = ""
 
     def __post_init__(self) -> None:
-        speeds = (self.linear_speed_m_s, self.joint_speed_rad_s, self.joint_accel_rad_s2, self.free_accel_m_s2)
-        if min(speeds) <= 0 or self.close_settle_s <= 0:
+        super().__post_init__()  # the motion limits
+        if not self.close_settle_s > 0:
             raise InputError("controller: speeds, accelerations and the settle time must be positive")
         if self.pads:
             pad_rig(self.pads, "controller.pads")
 
     @property
     def schedule(self) -> Schedule:
-        return Schedule(self.joint_speed_rad_s, self.joint_accel_rad_s2, self.linear_speed_m_s, self.free_accel_m_s2)
+        return Schedule(MotionLimits.of(self))
 
 
 @dataclass
@@ -187,7 +183,7 @@ class GraspController:
         self.eps_y_prior = eps_y_prior
         self.truth = truth
         self.schedule = self.policy.schedule(config.schedule)
-        self.pads = pad_rig(config.pads or DEFAULT_PADS, "controller.pads")
+        self.pads = pad_rig(episode_pads(config.pads), "controller.pads")
         self.log = EpisodeLog(policy=self.policy.name)
 
     # --- helpers ------------------------------------------------------------------------------------------------
@@ -233,14 +229,16 @@ class GraspController:
         except ValueError:
             raise Abort(f"{what}: the joint move's pose is out of reach") from None
         stop = stop or self.schedule.settle_every_move
-        if not move_joints(self.robot, q, self.schedule.joint_speed_rad_s, self.schedule.joint_accel_rad_s2, stop):
+        if not move_joints(
+            self.robot, q, self.schedule.motion.joint_speed_rad_s, self.schedule.motion.joint_accel_rad_s2, stop
+        ):
             raise Abort(f"{what}: the joint move did not settle")
 
     def _move_linear(
         self, pose: np.ndarray, accel: float, what: str, stop: bool = True, speed: float | None = None
     ) -> None:
         stop = stop or self.schedule.settle_every_move
-        if not move_linear(self.robot, pose, speed or self.schedule.linear_speed_m_s, accel, stop):
+        if not move_linear(self.robot, pose, speed or self.schedule.motion.linear_speed_m_s, accel, stop):
             raise Abort(f"{what}: the arm could not follow the line (no IK or not settled)")
 
     # --- phases -------------------------------------------------------------------------------------------------
@@ -282,13 +280,15 @@ class GraspController:
         above, pre = approach_poses(target, c.approach_offset_m)
         self._open(self.open_width)
         self._move_joints_to(above, "approach to the pre-grasp pose", stop=False)
-        self._move_linear(pre, self.schedule.free_accel_m_s2, "approach", stop=False)
-        if self.schedule.linear_speed_m_s > c.linear_speed_m_s:
+        self._move_linear(pre, self.schedule.motion.free_accel_m_s2, "approach", stop=False)
+        if self.schedule.motion.linear_speed_m_s > c.linear_speed_m_s:
             # Fast to where the pads' leading edges reach the fruit's end; the rest, where the open pads pass the
             # fruit with a few millimetres to spare, at the configured speed (faster, the arm's tracking error pushed
             # soft fruits off the stand in the twin).
             reach = min(self.log.measurement.Z0_cm / 200 + PAD_PASS_CLEARANCE_M, c.approach_offset_m)
-            self._move_linear(_shifted(target, -reach * target[:3, 2]), self.schedule.free_accel_m_s2, "approach")
+            self._move_linear(
+                _shifted(target, -reach * target[:3, 2]), self.schedule.motion.free_accel_m_s2, "approach"
+            )
         self._move_linear(target, c.free_accel_m_s2, "approach", speed=c.linear_speed_m_s)
 
     def close(self, setpoint: SetPoint) -> None:
@@ -394,10 +394,13 @@ class GraspController:
         self._open(self.open_width)
         self._mark("retreat")
         retreat = _shifted(place, -c.approach_offset_m * place[:3, 2])
-        self._move_linear(retreat, self.schedule.free_accel_m_s2, "retreat", stop=False)
+        self._move_linear(retreat, self.schedule.motion.free_accel_m_s2, "retreat", stop=False)
         self._mark("home")
         move_joints(
-            self.robot, np.asarray(c.home_q, float), self.schedule.joint_speed_rad_s, self.schedule.joint_accel_rad_s2
+            self.robot,
+            np.asarray(c.home_q, float),
+            self.schedule.motion.joint_speed_rad_s,
+            self.schedule.motion.joint_accel_rad_s2,
         )
         self._mark("ready")
 

@@ -23,7 +23,7 @@ from v2f.errors import InputError
 from v2f.lab.sampling import material_of
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.fruit import FruitBody
-from v2f.robot.pads import PAD_FRICTION
+from v2f.robot.pads import PAD_FRICTION, episode_pads
 from v2f.robot.so3 import matvec3
 from v2f.sim.backend import SimWorld, sim_robot
 from v2f.sim.config import SceneConfig
@@ -202,7 +202,7 @@ def run_episode(
         segmenter,
         config.vision,
         config.envelope,
-        config.controller if config.controller.pads else replace(config.controller, pads=config.scene.pads),
+        replace(config.controller, pads=episode_pads(config.controller.pads, config.scene.pads)),
         metadata["eps_y_prior"],
         policy,
         truth if policy is not None and policy.needs_truth else None,

@@ -22,6 +22,7 @@ from v2f.control.recorder import EpisodeRecorder, RecorderConfig, goal_of
 from v2f.errors import InputError
 from v2f.hw.config import HardwareConfig
 from v2f.robot.gripper_2f85 import TCP_OFFSET_M, TOOL_OFFSET_M
+from v2f.robot.pads import episode_pads
 from v2f.vision.measure import stereo_depth
 from v2f.vision.segmenters import make_segmenter
 
@@ -73,7 +74,7 @@ def run_hw_episode(
         make_segmenter(episode.vision),
         episode.vision,
         episode.envelope,
-        episode.controller,
+        replace(episode.controller, pads=episode_pads(episode.controller.pads, episode.scene.pads)),
         metadata["eps_y_prior"],
         policy,
     )

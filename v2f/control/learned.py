@@ -33,7 +33,7 @@ from v2f.control.controller import GraspController
 from v2f.control.motion import tool_pose
 from v2f.control.recorder import ACTION_NAMES, GOAL_NAMES, STATE_NAMES, fruit_goal
 from v2f.errors import InputError
-from v2f.io import atomic_write, atomic_write_json, read_json, staged_dir
+from v2f.io import METADATA, atomic_write, atomic_write_json, read_sealed_dir, seal, sha256_file, staged_dir
 from v2f.model.setpoint import SetPoint
 from v2f.robot.faults import Abort
 from v2f.robot.so3 import matvec3, rotation_product, so3_exp, so3_log
@@ -263,8 +263,6 @@ def train_bc(demos: Demonstrations, out: Path, config: BCConfig, progress=None) 
     import safetensors.torch
     import torch
 
-    from v2f.model.artifacts import seal, sha256_file
-
     torch.manual_seed(config.seed)
     generator = np.random.default_rng(config.seed)
     inputs, waypoints = demos.pairs(None, 0.0)
@@ -323,6 +321,10 @@ def train_bc(demos: Demonstrations, out: Path, config: BCConfig, progress=None) 
     return metadata
 
 
+def _policy_files(_metadata: dict) -> set[str]:
+    return {WEIGHTS}
+
+
 class BCPolicy:
     """A trained policy, loaded and checked: its metadata sealed, its weights those the metadata names, every
     number finite."""
@@ -332,17 +334,8 @@ class BCPolicy:
         import torch
         from safetensors import SafetensorError
 
-        from v2f.model.artifacts import seal, sha256_file
-
-        meta_path = directory / "metadata.json"
-        meta = read_json(meta_path, "learned policy metadata")
-        if meta.get("format") != BC_FORMAT:
-            raise InputError(f"{meta_path}: not a {BC_FORMAT} policy; train one with `v2f train-bc`")
-        if seal(meta)["manifest_sha256"] != meta.get("manifest_sha256"):
-            raise InputError(f"{meta_path}: manifest mismatch, the metadata was edited after training")
-        weights = directory / WEIGHTS
-        if meta.get("files") != {WEIGHTS: sha256_file(weights) if weights.is_file() else None}:
-            raise InputError(f"{weights}: missing, or not the weights the metadata names")
+        meta_path, weights = directory / METADATA, directory / WEIGHTS
+        meta = read_sealed_dir(directory, "learned policy", BC_FORMAT, "train one with `v2f train-bc`", _policy_files)
         try:
             config = BCConfig(**meta["config"])
             norm = {k: np.asarray(v, float) for k, v in meta["normalisation"].items()}
@@ -413,7 +406,7 @@ class LearnedController(GraspController):
                 pose = waypoint_pose(waypoint, goal)
                 if holding and "lift" not in self.log.phase_times_s:
                     self._mark("lift")
-                accel = self.log.transport_accel_m_s2 if holding else self.schedule.free_accel_m_s2
+                accel = self.log.transport_accel_m_s2 if holding else self.schedule.motion.free_accel_m_s2
                 self._move(kind, pose, accel)
         raise Abort(f"learned policy: not done within {MAX_STEPS} steps")
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import ClassVar
 
@@ -56,13 +56,30 @@ class FruitTruth:
 
 
 @dataclass(frozen=True)
-class Schedule:
-    """How fast the controller moves: joint moves, straight lines without a fruit in hand, and the closing."""
+class MotionLimits:
+    """How fast the controller moves: the one definition of its speeds (`ControllerConfig`'s keys derive from it)."""
 
-    joint_speed_rad_s: float
-    joint_accel_rad_s2: float
-    linear_speed_m_s: float
-    free_accel_m_s2: float  # the straight lines with the gripper empty (approach, retreat)
+    joint_speed_rad_s: float = 1.0
+    joint_accel_rad_s2: float = 2.0
+    linear_speed_m_s: float = 0.08
+    free_accel_m_s2: float = 0.5  # straight lines with the gripper empty (a fruit in hand: the policy's transport)
+
+    def __post_init__(self) -> None:
+        values = [getattr(self, f.name) for f in fields(MotionLimits)]
+        if not all(isinstance(v, int | float) and math.isfinite(v) and v > 0 for v in values):
+            raise InputError("controller: speeds, accelerations and the settle time must be positive")
+
+    @classmethod
+    def of(cls, config: MotionLimits) -> MotionLimits:
+        """The limits part of `config` (a `ControllerConfig`)."""
+        return cls(**{f.name: getattr(config, f.name) for f in fields(cls)})
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """How the controller moves: joint moves and straight lines without a fruit in hand, and the closing."""
+
+    motion: MotionLimits
     fast_closing: bool = False  # one request to near the fruit, then single counts under force control
     # Settle after every move, or only where the next step needs the arm at rest: at the grasp (before closing), at
     # the place (before opening) and at home (before the next fruit's perception).
@@ -70,10 +87,9 @@ class Schedule:
 
 
 FAST_SCHEDULE = Schedule(
-    CELL_MAX_JOINT_SPEED_RAD_S,
-    CELL_MAX_JOINT_ACCEL_RAD_S2,
-    CELL_MAX_TCP_SPEED_M_S,
-    CELL_MAX_TCP_ACCEL_M_S2,
+    MotionLimits(
+        CELL_MAX_JOINT_SPEED_RAD_S, CELL_MAX_JOINT_ACCEL_RAD_S2, CELL_MAX_TCP_SPEED_M_S, CELL_MAX_TCP_ACCEL_M_S2
+    ),
     fast_closing=True,
     settle_every_move=False,
 )

@@ -13,7 +13,6 @@ does and does not protect against: docs/security.md.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import platform
 from pathlib import Path
@@ -29,7 +28,7 @@ from sklearn.ensemble import GradientBoostingRegressor
 
 from v2f import __version__
 from v2f.errors import InputError
-from v2f.io import atomic_write, atomic_write_json, read_json
+from v2f.io import atomic_write, atomic_write_json, read_sealed_dir, seal, sha256_file
 from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
 from v2f.model.artifact_schema import check, schema_of
 from v2f.model.conformal import LogConformal
@@ -63,22 +62,8 @@ STAGE1_TYPES = frozenset(
 )
 
 
-def sha256_file(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def _member(i: int) -> str:
     return f"stage3_member{i}.safetensors"
-
-
-def _canonical(metadata: dict) -> bytes:
-    body = {k: v for k, v in metadata.items() if k != "manifest_sha256"}
-    return json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
-
-
-def seal(metadata: dict) -> dict:
-    """`metadata` with its manifest: a sha256 over every other field, the files' own digests included."""
-    return {**metadata, "manifest_sha256": hashlib.sha256(_canonical(metadata)).hexdigest()}
 
 
 def expected_files(metadata: dict) -> set[str]:
@@ -193,40 +178,22 @@ def load_model(directory: Path) -> tuple[V2FModel | V2FProposed, dict]:
 
 def read_metadata(directory: Path) -> dict:
     """metadata.json checked against its schema and manifest, and its files against their checksums."""
-    meta_path = directory / "metadata.json"
-    if not meta_path.is_file():
-        raise InputError(f"{directory}: not a model directory (no metadata.json); train one with `v2f train`")
-    _inside(directory, meta_path)
-    metadata = read_json(meta_path, "model metadata")
-    if metadata.get("format") != FORMAT:
-        raise InputError(
-            f"{meta_path}: unknown model format {metadata.get('format')!r} (expected {FORMAT}); "
-            "a model saved by another version of v2f: train it again (`v2f train`, or delete the directory)"
-        )
+    return read_sealed_dir(
+        directory,
+        "model",
+        FORMAT,
+        "train one with `v2f train` (or delete the directory)",
+        expected_files,
+        _check_model_metadata,
+    )
+
+
+def _check_model_metadata(metadata: dict, meta_path: Path) -> None:
     if metadata.get("kind") not in ("proposed", "paper"):
         raise InputError(f"{meta_path}: kind: expected 'proposed' or 'paper', got {metadata.get('kind')!r}")
     check(metadata, schema_of(metadata["kind"]), str(meta_path))
-    if seal(metadata)["manifest_sha256"] != metadata["manifest_sha256"]:
-        raise InputError(f"{meta_path}: manifest mismatch, the metadata was edited after training")
-    expected = expected_files(metadata)
-    if set(metadata["files"]) != expected:
-        raise InputError(f"{meta_path}: files must list exactly {', '.join(sorted(expected)) or 'nothing'}")
     if metadata["kind"] == "paper" and len(metadata["training"]) != metadata["params"]["n_members"]:
         raise InputError(f"{meta_path}: training: expected one log per member")
-    for name, digest in metadata["files"].items():
-        path = directory / name
-        if not path.is_file():
-            raise InputError(f"{path}: missing model file")
-        _inside(directory, path)
-        if sha256_file(path) != digest:
-            raise InputError(f"{path}: checksum mismatch, the file was changed or truncated")
-    return metadata
-
-
-def _inside(directory: Path, path: Path) -> None:
-    """Refuse a file that resolves (through a link) outside the model directory."""
-    if not path.resolve().is_relative_to(directory.resolve()):
-        raise InputError(f"{path}: points outside the model directory")
 
 
 def _probe(model: V2FModel | V2FProposed) -> None:

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
+from v2f import exact
 from v2f.physics.geometry import equivalent_radius_m, pinch_radii_m
 from v2f.physics.hertz import FloatArray, effective_modulus_pa, unit_force_contact
 
@@ -121,7 +122,8 @@ class FruitBody:
         """Flesh force at E* = 1 Pa for a plate-to-plate deformation D: two Hertz contacts with the pit correction."""
         delta = 0.5 * np.clip(np.asarray(deformation_m, float), 0.0, None)
         chi = np.sqrt(self.equivalent_radius_m * delta) / self._arr(self.material.flesh_thickness_m)
-        return (delta / self._unit_indentation) ** 1.5 * _thin_layer_factor(chi)
+        ratio = delta / self._unit_indentation
+        return ratio * np.sqrt(ratio) * _thin_layer_factor(chi)  # ratio^1.5, no SIMD pow
 
     def damage(self, peak_deformation_m: ArrayLike) -> FloatArray:
         """Fraction of load-bearing capacity lost at a given peak deformation (0 intact, towards 1 crushed)."""
@@ -131,9 +133,9 @@ class FruitBody:
         at_yield = _incipient_damage_at_yield(self._arr(m.linear_limit_fraction))
         incipient = at_yield * (np.clip(d_peak - d_ll, 0.0, None) / (d_y - d_ll)) ** 2
         past_yield = np.clip(d_peak - d_y, 0.0, None)
-        drop = self._arr(m.post_yield_drop) * (1.0 - np.exp(-past_yield / (_POST_YIELD_WIDTH * d_y)))
+        drop = self._arr(m.post_yield_drop) * (1.0 - exact.exp(-past_yield / (_POST_YIELD_WIDTH * d_y)))
         past_rupture = np.clip(d_peak - d_r, 0.0, None)
-        rupture = self._arr(m.rupture_drop) * (1.0 - np.exp(-past_rupture / (_RUPTURE_WIDTH * d_y)))
+        rupture = self._arr(m.rupture_drop) * (1.0 - exact.exp(-past_rupture / (_RUPTURE_WIDTH * d_y)))
         intact = np.where(d_peak < d_y, 1.0 - incipient, (1.0 - at_yield) * (1.0 - drop)) * (1.0 - rupture)
         return 1.0 - intact
 
@@ -179,10 +181,11 @@ class FruitBody:
         s["peak_elastic_force_n"] = np.where(loading, self.unit_flesh_force_n(d), s["peak_elastic_force_n"])
         d_set = self.permanent_set_m(d_peak)
         unloaded_fraction = np.clip((d - d_set) / np.maximum(d_peak - d_set, 1e-12), 0.0, 1.0)
-        elastic = np.where(loading, s["peak_elastic_force_n"], s["peak_elastic_force_n"] * unloaded_fraction**1.5)
+        unloaded_elastic = s["peak_elastic_force_n"] * unloaded_fraction * np.sqrt(unloaded_fraction)
+        elastic = np.where(loading, s["peak_elastic_force_n"], unloaded_elastic)
         # Exact exponential integrator of h' = g' - h / tau for g linear over the step.
         tau = self._arr(m.relaxation_time_s)
-        decay = np.exp(-dt_s / tau)
+        decay = exact.exp(-dt_s / tau)
         s["maxwell_force_n"] = s["maxwell_force_n"] * decay + (elastic - s["elastic_force_n"]) * tau / dt_s * (
             1 - decay
         )
@@ -204,6 +207,6 @@ class FruitBody:
         d_peak = s["peak_deformation_m"]
         d_set = self.permanent_set_m(d_peak)
         ratio = self._arr(m.maxwell_modulus_ratio)
-        crept = ratio / (1.0 + ratio) * (1.0 - np.exp(-s["loaded_time_s"] / self._arr(m.relaxation_time_s)))
-        delayed = crept * (d_peak - d_set) * np.exp(-time_since_release_s / self._arr(m.retardation_time_s))
+        crept = ratio / (1.0 + ratio) * (1.0 - exact.exp(-s["loaded_time_s"] / self._arr(m.relaxation_time_s)))
+        delayed = crept * (d_peak - d_set) * exact.exp(-time_since_release_s / self._arr(m.retardation_time_s))
         return d_set + delayed

@@ -78,7 +78,7 @@ def limit_step(
     command: StepCommand, previous_target: np.ndarray, measured_q: np.ndarray, limits: JointLimits
 ) -> tuple[np.ndarray, tuple[str, ...]]:
     """(servo target, the names of the limits that changed it) for `command`, given the last target sent and the
-    joints as measured. The twin's servos put it on the command grid (`v2f.sim.backend.ArmServos`)."""
+    joints as measured."""
     previous = np.asarray(previous_target, float)
     asked = previous + command.joints * command.dt_s if command.mode == "velocity" else command.joints
     clamps = []

@@ -40,6 +40,12 @@ class PadRig:
         return 1.0 / self.layer_stiffness_n_m
 
 
+def episode_pads(controller_pads: str, scene_pads: str = DEFAULT_PADS) -> str:
+    """The one rule for the pads an episode's controller assumes: its own `controller.pads`; empty, the rig its scene
+    builds (the twin's, the emulated cell's); a real cell has no scene and gets the default rig."""
+    return controller_pads or scene_pads or DEFAULT_PADS
+
+
 def pad_rig(text: str, source: str = "pads") -> PadRig:
     """The rig called `text`: foam, acrylic, or a layer stiffness in N/m."""
     if text == "foam":

@@ -29,10 +29,6 @@ CELL_MAX_TCP_SPEED_M_S = 0.25
 CELL_MAX_TCP_ACCEL_M_S2 = 1.0
 CELL_MAX_JOINT_SPEED_RAD_S = 1.0
 CELL_MAX_JOINT_ACCEL_RAD_S2 = 2.0
-# Joint commands are rounded to this step before a backend applies them: 2^-20 rad (0.95 urad; exact in binary), 50
-# times finer than the UR10e's repeatability of +-0.05 mm at its 1.3 m reach (~4e-5 rad). The kinematics are
-# already the same bits on every CPU (docs/twin.md); the grid keeps a command a short binary number.
-JOINT_COMMAND_QUANTUM_RAD = 2.0**-20
 # Home: the TCP at (0.5, -0.05, 0.2) m in the base frame, pointing +x, elbow up: out of the camera's view, and on
 # the same IK branch as the grasps at the stands.
 HOME_Q = np.array([2.0805, -1.9343, 2.7953, -0.861, 0.5097, -1.5708])
@@ -44,11 +40,6 @@ IK_CHECK_M = 1e-9
 
 Matrix4 = tuple[tuple[float, float, float, float], ...]
 _IDENTITY: Matrix4 = ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0))
-
-
-def quantize_joint_command(q: ArrayLike) -> np.ndarray:
-    """Joint targets on the `JOINT_COMMAND_QUANTUM_RAD` grid (the same numbers on every CPU)."""
-    return np.round(np.asarray(q, float) / JOINT_COMMAND_QUANTUM_RAD) * JOINT_COMMAND_QUANTUM_RAD
 
 
 def _link(index: int, angle_rad: float) -> Matrix4:

@@ -15,7 +15,7 @@ import numpy as np
 
 from v2f.robot.camera import Intrinsics
 from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
-from v2f.robot.ur10e import CONTROL_PERIOD_S, quantize_joint_command
+from v2f.robot.ur10e import CONTROL_PERIOD_S
 from v2f.sim.gripper import RobotiqFirmware
 from v2f.sim.render import StereoRenderer, camera_intrinsics
 from v2f.sim.scene import CAMERAS, Twin, pad_contacts
@@ -38,8 +38,8 @@ class Sample:
 
 class ArmServos:
     """The twin arm's position servos: the one place that writes the arm's controls, for the sim backend and the
-    dm_env task alike. Targets go in on the command grid (`quantize_joint_command`), so that the last bits of
-    whatever computed them never reach the physics."""
+    dm_env task alike. Targets go in as computed: the kinematics give them the same bits on every CPU, so they
+    need no rounding (docs/twin.md)."""
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, ids) -> None:
         self.data = data
@@ -55,8 +55,8 @@ class ArmServos:
             raise RuntimeError("the scene's arm joints or servos are not contiguous")
 
     def command(self, q_rad: np.ndarray) -> np.ndarray:
-        """Set the servo targets; returns the targets applied (on the command grid)."""
-        q = quantize_joint_command(q_rad)
+        """Set the servo targets; returns the targets applied."""
+        q = np.array(q_rad, float)
         self.data.ctrl[self.ctrl] = q
         return q
 

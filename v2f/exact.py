@@ -39,6 +39,31 @@ def row_dot(x: np.ndarray, weights: np.ndarray) -> np.ndarray:
     return total
 
 
+def weighted_gram(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """x.T @ y for (n, k) and (n, m) arrays, summed over the rows in order (no BLAS)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    return (x[:, :, None] * y[:, None, :]).sum(axis=0)
+
+
+def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x with a @ x = b (a square, b a vector), by Gaussian elimination with partial pivoting in elementwise steps:
+    LAPACK's answer to rounding, with the same bits on every CPU. Raises ValueError for a singular `a`."""
+    m = np.column_stack([np.asarray(a, float), np.asarray(b, float)])
+    n = len(m)
+    for j in range(n):
+        pivot = j + int(np.argmax(np.abs(m[j:, j])))
+        if m[pivot, j] == 0.0:
+            raise ValueError("exact.solve: singular matrix")
+        if pivot != j:
+            m[[j, pivot]] = m[[pivot, j]]
+        below = m[j + 1 :, j] / m[j, j]
+        m[j + 1 :] = m[j + 1 :] - below[:, None] * m[j]
+    x = np.zeros(n)
+    for j in range(n - 1, -1, -1):
+        x[j] = (m[j, n] - math.fsum(m[j, j + 1 : n] * x[j + 1 :])) / m[j, j]
+    return x
+
+
 def mlp_forward(layers: Sequence[tuple[np.ndarray, np.ndarray]], x: np.ndarray) -> np.ndarray:
     """A linear-SiLU-...-linear network (torch's nn.Linear weights: (out, in), biases: (out,)) on rows `x` (n, in),
     in float64: each product summed over its inputs in order, SiLU through libm's exp."""

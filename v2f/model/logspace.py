@@ -6,6 +6,8 @@ ridge penalty shrinks every level towards the mean and an interaction never seen
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
 
@@ -45,12 +47,14 @@ def ridge(
     """
     prior = np.zeros(x.shape[1]) if prior is None else prior
     weights = np.ones(len(y)) if weights is None else weights
-    share = weights / weights.sum()
-    x_mean, y_mean = share @ x, float(share @ y)
+    # In fixed-order sums and an elementwise solve (`v2f.exact`): the same fit under every BLAS kernel.
+    share = weights / math.fsum(weights)
+    x_mean, y_mean = (x * share[:, None]).sum(axis=0), math.fsum(share * y)
     xc = x - x_mean
     xw = xc * weights[:, None]
-    w = np.linalg.solve(xw.T @ xc + np.diag(penalty), xw.T @ (y - y_mean) + penalty * prior)
-    return y_mean - float(x_mean @ w), w
+    gram = exact.weighted_gram(xw, xc) + np.diag(penalty)
+    w = exact.solve(gram, (xw * (y - y_mean)[:, None]).sum(axis=0) + penalty * prior)
+    return y_mean - math.fsum(x_mean * w), w
 
 
 HUBER_K = 2.0  # robust standard deviations: about 99 % efficiency under Gaussian noise, a 4-sigma outlier halved
@@ -64,7 +68,7 @@ def huber_ridge(
     weights = np.ones(len(y))
     for _ in range(iterations):
         b, w = ridge(x, y, penalty, prior, weights)
-        residual = y - b - x @ w
+        residual = y - b - exact.row_dot(x, w)
         scale = 1.4826 * float(np.median(np.abs(residual - np.median(residual)))) + 1e-12
         weights = np.minimum(1.0, HUBER_K * scale / np.maximum(np.abs(residual), 1e-12))
     return b, w

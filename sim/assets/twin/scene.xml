@@ -138,8 +138,8 @@
   </worldbody>
 
   <contact>
-    <pair geom1="left_pad" geom2="date_collision" name="left_pad_date" condim="4" friction="0.3 0.3 0.002" solref="-510312 -1428.72" solimp="0.3 0.78 0.000963003 0.5 1"/>
-    <pair geom1="right_pad" geom2="date_collision" name="right_pad_date" condim="4" friction="0.3 0.3 0.002" solref="-510312 -1428.72" solimp="0.3 0.78 0.000963003 0.5 1"/>
+    <pair geom1="left_pad" geom2="date_collision" name="left_pad_date" condim="4" friction="0.3 0.3 0.002" solref="-538799 -1468.06" solimp="0.3 0.7992 0.00101466 0.5 1"/>
+    <pair geom1="right_pad" geom2="date_collision" name="right_pad_date" condim="4" friction="0.3 0.3 0.002" solref="-538799 -1468.06" solimp="0.3 0.7992 0.00101466 0.5 1"/>
     <exclude body1="table" body2="shoulder_link"/>
     <exclude body1="left_pad" body2="right_pad"/>
     <exclude body1="left_pad" body2="date"/>

@@ -181,3 +181,40 @@ BROWSER_FLAGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
+
+
+@pytest.mark.parametrize(
+    "axis, values, message",
+    [
+        ("cultivars", (), "cultivars is empty"),
+        ("hydrations", (), "hydrations is empty"),
+        ("cultivars", ("Ajwa", "Ajwa"), "cultivars repeats Ajwa"),
+        ("hydrations", ("Dried", "Normal", "Dried"), "hydrations repeats Dried"),
+        ("safety_factors", (0.6, 0.6), "safety_factors repeats 0.6"),
+        ("safety_factors", (0.6, 0.6000001), "print alike"),
+        ("policies", ("v2f", "v2f"), "policies repeats v2f"),
+        ("assumption_errors", ("none", "none"), "assumption_errors repeats none"),
+    ],
+)
+def test_a_campaign_axis_is_a_set_of_at_least_one_value(axis, values, message):
+    with pytest.raises(InputError, match=message):
+        CampaignConfig(name="sets", **{axis: values})
+
+
+def test_rollout_ids_are_unique_over_every_axis():
+    config = CampaignConfig(
+        name="ids",
+        cultivars=("Ajwa", "Sagai"),
+        hydrations=("Dried", "Normal"),
+        fruits_per_cell=3,
+        safety_factors=(0.6, 0.65, 0.9),
+        policies=("v2f", "fixed:0.3", "v2f:p20+fast"),
+        assumption_errors=("none", "friction+20%"),
+        pads=("foam", "acrylic"),
+    )
+    rollouts = plan(config)
+    ids = [r.rollout_id for r in rollouts]
+    assert len(ids) == len(set(ids)) > 300
+    # Every value of every axis is planned.
+    for axis, field in (("cultivars", "cultivar"), ("safety_factors", "safety_factor"), ("pads", "pads")):
+        assert {getattr(r, field) for r in rollouts} == set(getattr(config, axis))

@@ -61,13 +61,20 @@ class CampaignConfig:
             raise InputError(
                 f"{source}: name {self.name!r} must be a plain name (letters, digits, '.', '_', '-'; no path)"
             )
+        # The axes are sets: an empty one plans no rollout, a repeated value two rollouts of one id.
+        for axis in ("cultivars", "hydrations", "safety_factors", "policies", "assumption_errors", "pads"):
+            values = list(getattr(self, axis))
+            if not values:
+                raise InputError(f"{source}: {axis} is empty: it needs at least one value")
+            if len(set(values)) != len(values):
+                repeated = sorted({str(v) for v in values if values.count(v) > 1})
+                raise InputError(f"{source}: {axis} repeats {', '.join(repeated)}: each value once")
+        if len({f"{s:g}" for s in self.safety_factors}) != len(self.safety_factors):
+            raise InputError(f"{source}: safety_factors {list(self.safety_factors)} print alike in rollout ids")
         for c, h in itertools.product(self.cultivars, self.hydrations):
             check_group(c, h, source)
-        if self.fruits_per_cell < 1 or not all((self.safety_factors, self.policies, self.assumption_errors, self.pads)):
-            raise InputError(
-                f"{source}: fruits_per_cell must be at least 1 and safety_factors, policies, assumption_errors, "
-                "pads not empty"
-            )
+        if self.fruits_per_cell < 1:
+            raise InputError(f"{source}: fruits_per_cell must be at least 1")
         size = (
             self.fruits_per_cell
             * len(self.cultivars)

@@ -17,7 +17,7 @@ from collections.abc import Iterator
 from v2f.campaign.pool import Terminated, sigterm_interrupts
 from v2f.cli.options import OUTPUTS
 from v2f.cli.parser import build_parser
-from v2f.errors import InputError, Refusal
+from v2f.errors import DeviceUnreachable, InputError, Refusal
 
 # An OSError with one of these while writing is the machine's state, not a bug: it names the path, in one line.
 WRITE_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EFBIG, errno.EPIPE}
@@ -67,6 +67,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except Refusal as exc:
         print(f"v2f: refused: {exc}", file=sys.stderr)
+        return 3
+    except DeviceUnreachable as exc:
+        print(f"v2f: device fault: {exc}", file=sys.stderr)
         return 3
     except OSError as exc:
         if exc.errno not in WRITE_ERRORS:

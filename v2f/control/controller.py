@@ -19,12 +19,12 @@ from v2f.control import DEFAULT_POLICY
 from v2f.control.motion import move_joints, move_linear
 from v2f.control.policy import FruitTruth, MotionLimits, Policy, Schedule, resolve_policy
 from v2f.control.refine import Refinement, fit_stiffness, refine_bioyield
-from v2f.errors import InputError
+from v2f.errors import DeviceUnreachable, InputError
 from v2f.model.eps_prior import prior_eps_y
 from v2f.model.features import fruit_row
 from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint, stress_force_n
 from v2f.robot.command import GripperRequest
-from v2f.robot.faults import Abort
+from v2f.robot.faults import Abort, DeviceFault
 from v2f.robot.grasp import APPROACH_OFFSET_M, approach_poses, side_grasp_pose
 from v2f.robot.gripper_2f85 import OBJ_AT_TARGET, POS_CLOSED, TOOL_OFFSET_M, pos_of_width
 from v2f.robot.interfaces import Robot, StereoImage
@@ -442,6 +442,9 @@ class GraspController:
         try:
             robot.connect()
             robot.load_cell.tare()
+        except (Abort, DeviceFault) as exc:  # no episode began: a device fault, not an aborted grasp
+            raise DeviceUnreachable(str(exc)) from None
+        try:
             m = self.perceive()
             self.log.measurement = m
             self.open_width = m.Y0_cm / 100 + self.config.open_clearance_m

@@ -20,13 +20,18 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from v2f.robot.faults import Abort, DeviceFault
-from v2f.robot.gripper_2f85 import POS_OPEN
+from v2f.robot.gripper_2f85 import POS_OPEN, force_of_for
 from v2f.robot.interfaces import ArmState, ForceReading, GripperState, Robot, StereoImage
 from v2f.robot.ur10e import (
     CELL_MAX_JOINT_ACCEL_RAD_S2,
     CELL_MAX_JOINT_SPEED_RAD_S,
     CELL_MAX_TCP_ACCEL_M_S2,
     CELL_MAX_TCP_SPEED_M_S,
+    UR10E_MAX_JOINT_ACCEL_RAD_S2,
+    UR10E_MAX_JOINT_SPEED_RAD_S,
+    UR10E_MAX_TCP_ACCEL_M_S2,
+    UR10E_MAX_TCP_SPEED_M_S,
+    UR10E_REACH_M,
     tool_pose,
 )
 
@@ -47,23 +52,27 @@ class SafetyLimits:
     workspace_max_m: tuple[float, float, float] = (1.1, 0.8, 0.9)
 
     def __post_init__(self) -> None:
+        """Every limit finite, positive and no looser than the devices allow (hw/README.md): a limit past what the
+        arm or the gripper can do would never trip, which is the same as switching its check off."""
+        from v2f.config import ranged
         from v2f.errors import InputError
 
-        source = "safety"
-        positive = (
-            "max_tcp_speed_m_s",
-            "max_tcp_accel_m_s2",
-            "max_joint_speed_rad_s",
-            "max_joint_accel_rad_s2",
-            "max_force_n",
-        )
-        for name in positive:
-            if getattr(self, name) <= 0:
-                raise InputError(f"{source}: {name} must be positive")
-        if not 0 <= self.max_gripper_speed <= 255 or not 0 <= self.max_gripper_force <= 255:
-            raise InputError(f"{source}: max_gripper_speed and max_gripper_force are registers, 0..255")
+        ranged("[safety] max_tcp_speed_m_s", self.max_tcp_speed_m_s, float, 0.0, UR10E_MAX_TCP_SPEED_M_S, True)
+        ranged("[safety] max_tcp_accel_m_s2", self.max_tcp_accel_m_s2, float, 0.0, UR10E_MAX_TCP_ACCEL_M_S2, True)
+        speed = UR10E_MAX_JOINT_SPEED_RAD_S
+        ranged("[safety] max_joint_speed_rad_s", self.max_joint_speed_rad_s, float, 0.0, speed, True)
+        accel = UR10E_MAX_JOINT_ACCEL_RAD_S2
+        ranged("[safety] max_joint_accel_rad_s2", self.max_joint_accel_rad_s2, float, 0.0, accel, True)
+        ranged("[safety] max_gripper_speed", self.max_gripper_speed, int, 0, 255)
+        ranged("[safety] max_gripper_force", self.max_gripper_force, int, 0, 255)
+        # The over-force stop must be able to trip: below what the gripper pushes at its FOR ceiling.
+        ceiling = force_of_for(self.max_gripper_force)
+        ranged("[safety] max_force_n", self.max_force_n, float, 0.0, ceiling, True)
+        for name in ("workspace_min_m", "workspace_max_m"):
+            for value in getattr(self, name):
+                ranged(f"[safety] {name}", value, float, -UR10E_REACH_M, UR10E_REACH_M)
         if any(lo >= hi for lo, hi in zip(self.workspace_min_m, self.workspace_max_m, strict=True)):
-            raise InputError(f"{source}: workspace_min_m must be below workspace_max_m on every axis")
+            raise InputError("[safety] workspace_min_m must be below workspace_max_m on every axis")
 
 
 class SafetyStop(Abort):

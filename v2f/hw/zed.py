@@ -19,15 +19,13 @@ import cv2
 import numpy as np
 
 from v2f.errors import InputError
-from v2f.robot.camera import Intrinsics
+from v2f.robot.camera import ZED_RESOLUTIONS, Intrinsics
 from v2f.robot.faults import DeviceFault
 from v2f.robot.interfaces import StereoImage
 
 # Depth (m, NaN where unknown) of a rectified pair: (left, right, intrinsics, max_disparity) -> (h, w). The vision
 # layer's StereoSGBM is passed in from above, so the driver stays below vision.
 DepthFromPair = Callable[[np.ndarray, np.ndarray, Intrinsics, int], np.ndarray]
-
-RESOLUTIONS = {"2K": (2208, 1242), "FHD": (1920, 1080), "HD": (1280, 720), "VGA": (672, 376)}
 
 
 class CameraFault(DeviceFault):
@@ -47,8 +45,8 @@ class StereoCalibration:
     @classmethod
     def from_zed_conf(cls, path: str | Path, resolution: str = "HD") -> StereoCalibration:
         """Read a ZED factory calibration file for one resolution (2K, FHD, HD, VGA)."""
-        if resolution not in RESOLUTIONS:
-            raise InputError(f"camera resolution: {resolution!r} is not one of {', '.join(RESOLUTIONS)}")
+        if resolution not in ZED_RESOLUTIONS:
+            raise InputError(f"camera resolution: {resolution!r} is not one of {', '.join(ZED_RESOLUTIONS)}")
         parser = configparser.ConfigParser()
         try:
             if not parser.read(path):
@@ -75,7 +73,7 @@ class StereoCalibration:
         except (KeyError, ValueError, configparser.Error) as exc:
             raise InputError(f"{path}: not a ZED calibration file for {resolution} ({exc})") from None
         rotation, _ = cv2.Rodrigues(rotation_vector)
-        return cls(RESOLUTIONS[resolution], *lens["LEFT"], *lens["RIGHT"], rotation, translation)
+        return cls(ZED_RESOLUTIONS[resolution], *lens["LEFT"], *lens["RIGHT"], rotation, translation)
 
     def baseline_m(self) -> float:
         return float(np.linalg.norm(self.translation_m))

@@ -13,6 +13,21 @@ MAX_IMAGE_SIDE_PX = 100_000
 # A focal length in pixels over the image side: 0.05 is a ~170 degree fisheye, 50 a ~1 degree telescope.
 FOCAL_PER_SIDE = (0.05, 50.0)
 MAX_BASELINE_M = 2.0  # a stereo rig on a bench, not a survey
+# The ZED's capture modes (side-by-side frame of two eyes, each this size).
+ZED_RESOLUTIONS = {"2K": (2208, 1242), "FHD": (1920, 1080), "HD": (1280, 720), "VGA": (672, 376)}
+
+
+def is_rigid(pose: np.ndarray) -> bool:
+    """A finite 4x4 rigid transform: an orthonormal rotation with determinant +1 (to 1e-3) and a last row 0 0 0 1."""
+    pose = np.asarray(pose, float)
+    if pose.shape != (4, 4) or not np.isfinite(pose).all():
+        return False
+    rotation = pose[:3, :3]
+    return bool(
+        np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-3)
+        and np.linalg.det(rotation) > 0
+        and np.allclose(pose[3], [0, 0, 0, 1])
+    )
 
 
 @dataclass(frozen=True)
@@ -65,12 +80,7 @@ class Intrinsics:
                 raise InputError(f"{source}: extrinsics of {camera} need a camera_to_world 4x4 matrix") from None
             if pose.shape != (4, 4) or not np.isfinite(pose).all():
                 raise InputError(f"{source}: extrinsics of {camera} must be a finite 4x4 matrix")
-            rotation = pose[:3, :3]
-            if not (
-                np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-3)
-                and np.linalg.det(rotation) > 0
-                and np.allclose(pose[3], [0, 0, 0, 1])
-            ):
+            if not is_rigid(pose):
                 raise InputError(f"{source}: extrinsics of {camera} are not a rigid transform (rotation and offset)")
         baseline = number("baseline_m") if data.get("baseline_m") is not None else None
         if baseline is not None and not 0 < baseline <= MAX_BASELINE_M:

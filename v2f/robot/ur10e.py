@@ -29,6 +29,15 @@ CELL_MAX_TCP_SPEED_M_S = 0.25
 CELL_MAX_TCP_ACCEL_M_S2 = 1.0
 CELL_MAX_JOINT_SPEED_RAD_S = 1.0
 CELL_MAX_JOINT_ACCEL_RAD_S2 = 2.0
+# The UR10e's own limits, as UR publishes them (e-Series datasheet and user manual; hw/README.md): the RTDE rates
+# of the controller, joint speeds of 120 deg/s at the size-4 joints (the tightest, so the bound for one limit over
+# every joint) and a 1 m/s tool. UR publishes no acceleration maximum: the bounds are stated, 5x the cell's.
+UR10E_RTDE_FREQUENCIES_HZ = (125.0, 500.0)
+UR10E_MAX_JOINT_SPEED_RAD_S = 2.0 * math.pi / 3.0
+UR10E_MAX_TCP_SPEED_M_S = 1.0
+UR10E_MAX_JOINT_ACCEL_RAD_S2 = 5.0 * CELL_MAX_JOINT_ACCEL_RAD_S2
+UR10E_MAX_TCP_ACCEL_M_S2 = 5.0 * CELL_MAX_TCP_ACCEL_M_S2
+UR10E_REACH_M = 1.3
 # Home: the TCP at (0.5, -0.05, 0.2) m in the base frame, pointing +x, elbow up: out of the camera's view, and on
 # the same IK branch as the grasps at the stands.
 HOME_Q = np.array([2.0805, -1.9343, 2.7953, -0.861, 0.5097, -1.5708])

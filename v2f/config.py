@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from v2f.errors import InputError, Refusal
+from v2f.io import read_text
 
 T = TypeVar("T")
 
@@ -122,14 +123,13 @@ def read_toml_table(path: Path | None, section: str, required: bool = False) -> 
     """The `[section]` table of a TOML file (empty when no file is given; an error when `required` and absent)."""
     if path is None:
         return {}
+    text = read_text(Path(path), "TOML")
     try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not UTF-8 text (TOML files are UTF-8)") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise InputError(f"{path}: not valid TOML (nested too deeply)") from None
     for name in data:
         if name not in KNOWN_SECTIONS:
             raise InputError(f"{path}: unknown section [{name}]{_nearest(name, KNOWN_SECTIONS)}")

@@ -81,6 +81,9 @@ def quiet_stderr() -> Iterator[None]:
         os.close(devnull)
 
 
+# Output names: the file system's 255 bytes a name and 4096 a path, less room for the staging name around them.
+MAX_NAME_BYTES = 200
+MAX_PATH_BYTES = 3800
 MAX_TEXT_BYTES = 512 * 2**20  # a text input larger than this is not one of ours (the largest, results.jsonl, ~1 MB)
 
 
@@ -89,9 +92,12 @@ def read_text(path: Path, what: str = "text") -> str:
     unreadable, too large or not UTF-8."""
     path = Path(path)
     try:
-        if path.stat().st_size > MAX_TEXT_BYTES:
+        # A bounded read: a device or a pipe (/dev/zero) reports no size and never ends.
+        with path.open("rb") as stream:
+            data = stream.read(MAX_TEXT_BYTES + 1)
+        if len(data) > MAX_TEXT_BYTES:
             raise InputError(f"{path}: larger than {MAX_TEXT_BYTES // 2**20} MiB, not a {what} file of v2f's")
-        return path.read_text(encoding="utf-8-sig")
+        return data.decode("utf-8-sig")
     except FileNotFoundError:
         raise InputError(f"{path}: no such {what} file") from None
     except IsADirectoryError:
@@ -195,6 +201,12 @@ def check_out(out: Path, kind: str = "directory", option: str = "--out") -> None
     """Refuse an output path that cannot be written, before any work: an existing path of the other kind (or not a
     plain file), or a nearest existing ancestor that is a file or not writable."""
     out = Path(out)
+    too_long = [part for part in out.parts if len(os.fsencode(part)) > MAX_NAME_BYTES]
+    if too_long or len(os.fsencode(str(out.absolute()))) > MAX_PATH_BYTES:
+        raise InputError(
+            f"{option} {str(out)[:60]}...: a name longer than {MAX_NAME_BYTES} bytes or a path longer than "
+            f"{MAX_PATH_BYTES} (the file system's limits, less room for the staging name)"
+        )
     if out.exists() and (out.is_dir() if kind == "file" else not out.is_dir()):
         raise InputError(f"{option} {out}: is {'a directory' if out.is_dir() else 'a file'}, expected a {kind}")
     if kind == "file" and out.exists() and not out.is_file():
@@ -204,10 +216,21 @@ def check_out(out: Path, kind: str = "directory", option: str = "--out") -> None
         ancestor = ancestor.parent
     if not ancestor.is_dir():
         raise InputError(f"{option} {out}: {ancestor} is a file, not a directory")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
+    if not os.access(ancestor, os.W_OK | os.X_OK) or not _can_create_in(ancestor):
         raise InputError(f"{option} {out}: {ancestor} is not writable")
     if kind == "file" and out.exists() and not os.access(out, os.W_OK):
         raise InputError(f"{option} {out}: is not writable")
+
+
+def _can_create_in(directory: Path) -> bool:
+    """Whether a file can be made in `directory`, tried: permission bits do not tell /proc or a read-only mount."""
+    try:
+        handle, name = tempfile.mkstemp(prefix=".v2f-probe.", dir=directory)
+    except OSError:
+        return False
+    os.close(handle)
+    os.unlink(name)
+    return True
 
 
 @contextmanager
@@ -217,7 +240,9 @@ def staged_dir(out: Path) -> Iterator[Path]:
     checked); when it fails nothing of it remains and `out` is as it was."""
     out = Path(out)
     check_out(out)
-    base = out.parent
+    # The stage lies on the file system its outputs go to, so that they are renamed, never copied: inside an `out`
+    # that exists (it may be a mount point, a volume), else beside where `out` will be made.
+    base = out if out.is_dir() else out.parent
     while not base.exists():
         base = base.parent
     stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=base))

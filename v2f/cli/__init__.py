@@ -60,7 +60,8 @@ def main(argv: list[str] | None = None) -> int:
         with sigterm_interrupts(), library_warnings(args.verbose):
             check_outputs(args)
             status = args.func(args)
-            sys.stdout.flush()  # a full stdout fails here, inside the contract, not at the interpreter's exit
+            if sys.stdout is not None:  # None: started with stdout closed, and print() writes nothing
+                sys.stdout.flush()  # a full stdout fails here, inside the contract, not at the interpreter's exit
         return status
     except InputError as exc:
         print(f"v2f: error: {exc}", file=sys.stderr)

@@ -10,8 +10,15 @@ import importlib
 import importlib.util
 import os
 
+from v2f.errors import InputError
+
+GL_BACKENDS = ("egl", "osmesa", "glfw")  # what mujoco's Python bindings accept in MUJOCO_GL
+
 
 def _choose_gl_backend() -> None:
+    chosen = os.environ.get("MUJOCO_GL")
+    if chosen is not None and chosen.lower() not in GL_BACKENDS:
+        raise InputError(f"MUJOCO_GL: {chosen!r} is not one of {', '.join(GL_BACKENDS)} (unset, the twin uses egl)")
     if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         os.environ["MUJOCO_GL"] = "egl"
         os.environ.setdefault("PYOPENGL_PLATFORM", "egl")

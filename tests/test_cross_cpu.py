@@ -172,3 +172,35 @@ def test_scenes_episodes_and_a_campaign_are_identical_under_every_kernel(small_m
     assert len(digests["default"]) >= 6, digests["default"]
     differing = {name: d for name, d in digests.items() if d != digests["default"]}
     assert not differing, json.dumps(digests, indent=1)
+
+
+def test_training_gives_the_same_artifacts_under_every_kernel(bc_policy, tmp_path):
+    """`v2f train` (Stage 3 off, as this lab's data chooses) and `v2f train-bc` write the same files, bit for bit,
+    under the default kernel, Prescott, numpy without SIMD and torch at another capability."""
+    dataset = tmp_path / "lab.csv"
+    assert (
+        subprocess.run(
+            [sys.executable, "-m", "v2f.cli", "dataset", "make", "--n", "300", "--out", str(dataset)],
+            capture_output=True,
+        ).returncode
+        == 0
+    )
+    every = variants()
+    chosen = {name: every[name] for name in ("default", "prescott", "no-simd")}
+    chosen["torch-avx2"] = every["default"] | {"ATEN_CPU_CAPABILITY": "avx2"}
+    files = {}
+    for name, env in chosen.items():
+        out = tmp_path / name
+        for command in (
+            ["train", "--data", str(dataset), "--out", str(out / "model")],
+            ["train-bc", str(bc_policy.parent / "data"), "--epochs", "300", "--out", str(out / "bc"), "--quiet"],
+        ):
+            done = subprocess.run([sys.executable, "-m", "v2f.cli", *command], env=env, capture_output=True, text=True)
+            assert done.returncode == 0, done.stderr[-2000:]
+        model_meta = json.loads((out / "model" / "metadata.json").read_text())
+        files[name] = {
+            "model": {k: v for k, v in model_meta.items() if k not in ("created", "versions")},
+            "bc": hashlib.sha256((out / "bc" / "policy.safetensors").read_bytes()).hexdigest(),
+        }
+    differing = [name for name in files if files[name] != files["default"]]
+    assert not differing, differing

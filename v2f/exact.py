@@ -28,6 +28,8 @@ exp = _elementwise(math.exp)
 log = _elementwise(math.log)
 log1p = _elementwise(math.log1p)
 cbrt = _elementwise(math.cbrt)
+cos = _elementwise(math.cos)
+sin = _elementwise(math.sin)
 
 
 def row_dot(x: np.ndarray, weights: np.ndarray) -> np.ndarray:

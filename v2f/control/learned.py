@@ -23,6 +23,12 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing
+import os
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import TimeoutError as FuturesTimeout
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -96,15 +102,18 @@ def features(tcp_position: np.ndarray, request_closed, has_closed, goal: np.ndar
     the fruit's frame, so a fruit turned on the stand needs no demonstration of its own."""
     tcp, goal = np.atleast_2d(tcp_position), np.atleast_2d(goal)
     yaw, (dx, dy, dz) = goal[:, GOAL_NAMES.index("fruit_yaw_rad")], (tcp - goal[:, :3]).T
-    in_fruit = np.c_[np.cos(yaw) * dx + np.sin(yaw) * dy, -np.sin(yaw) * dx + np.cos(yaw) * dy, dz]  # R_z(yaw)^T
+    c, s = exact.cos(yaw), exact.sin(yaw)
+    in_fruit = np.c_[c * dx + s * dy, -s * dx + c * dy, dz]  # R_z(yaw)^T
     flags = [np.broadcast_to(np.asarray(v, float), len(tcp)) for v in (request_closed, has_closed)]
     return np.column_stack([in_fruit, *flags])
 
 
 def waypoint_in_fruit(pose: np.ndarray, goal: np.ndarray) -> np.ndarray:
     """A TCP pose as the network gives it: position and rotation vector in the fruit's frame."""
-    relative = np.linalg.inv(fruit_frame(goal)) @ pose
-    return np.r_[relative[:3, 3], so3_log(relative[:3, :3])]
+    frame, pose = fruit_frame(goal), np.asarray(pose, float)
+    to_fruit = frame[:3, :3].T  # a rigid inverse in fixed-order sums: the same bits on every CPU
+    position = matvec3(to_fruit, pose[:3, 3] - frame[:3, 3])
+    return np.r_[position, so3_log(rotation_product(to_fruit, pose[:3, :3]))]
 
 
 def waypoint_pose(waypoint: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -258,17 +267,47 @@ def _scale(values: np.ndarray, floor: float) -> tuple[np.ndarray, np.ndarray]:
     return values.mean(axis=0), np.maximum(values.std(axis=0), floor)
 
 
-def train_bc(demos: Demonstrations, out: Path, config: BCConfig, progress=None) -> dict:
-    """Fit the policy to the demonstrations (`read_demonstrations`) and write it to `out`; returns its metadata."""
-    import safetensors.torch
+# torch's CPU results follow its kernels (ATEN_CPU_CAPABILITY), MKL's code path and the thread count. Training at
+# torch's baseline kernels, in MKL's conditional-numerical-reproducibility mode and on one thread gives the same
+# weights on every x86-64 CPU (docs/model.md).
+REPRODUCIBLE_TORCH = {
+    "ATEN_CPU_CAPABILITY": "default",
+    "MKL_CBWR": "COMPATIBLE",
+    "OMP_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
+_EPOCHS_DONE = None  # the training process's shared epoch counter (for the parent's progress bar)
+
+
+@contextmanager
+def _environment(settings: dict[str, str]) -> Iterator[None]:
+    saved = {key: os.environ.get(key) for key in settings}
+    os.environ.update(settings)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def _count_epochs_in(counter) -> None:
+    global _EPOCHS_DONE
+    _EPOCHS_DONE = counter
+
+
+def _fit(demos: Demonstrations, config: BCConfig, scales) -> tuple[dict[str, np.ndarray], list[float]]:
+    """The training loop (in the training process): the network's weights and the loss at every epoch."""
     import torch
 
+    x_mean, x_std, w_mean, w_std = scales
     torch.manual_seed(config.seed)
+    torch.set_num_threads(1)
     generator = np.random.default_rng(config.seed)
     inputs, waypoints = demos.pairs(None, 0.0)
-    x_mean, x_std = _scale(inputs, INPUT_STD_FLOOR)
     moves = demos.kind <= STEP_KINDS.index("linear")
-    w_mean, w_std = _scale(waypoints[moves], 1e-3)
     net = _network(len(FEATURE_NAMES), len(OUTPUT_NAMES), config.hidden, config.layers)
     optimiser = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, config.epochs)
@@ -287,10 +326,42 @@ def train_bc(demos: Demonstrations, out: Path, config: BCConfig, progress=None) 
         optimiser.step()
         schedule.step()
         losses.append(loss.item())
-        if progress is not None:
-            progress()
-    with torch.no_grad():
-        predicted = net(torch.from_numpy((inputs - x_mean) / x_std)).numpy()
+        if _EPOCHS_DONE is not None:
+            with _EPOCHS_DONE.get_lock():
+                _EPOCHS_DONE.value += 1
+    return {name: value.detach().numpy().copy() for name, value in net.state_dict().items()}, losses
+
+
+def train_bc(demos: Demonstrations, out: Path, config: BCConfig, progress=None) -> dict:
+    """Fit the policy to the demonstrations (`read_demonstrations`) and write it to `out`; returns its metadata.
+    The fit runs in a fresh process with torch's results pinned (`REPRODUCIBLE_TORCH`)."""
+    import safetensors.torch
+    import torch
+
+    inputs, waypoints = demos.pairs(None, 0.0)
+    x_mean, x_std = _scale(inputs, INPUT_STD_FLOOR)
+    moves = demos.kind <= STEP_KINDS.index("linear")
+    w_mean, w_std = _scale(waypoints[moves], 1e-3)
+    context = multiprocessing.get_context("spawn")
+    epochs_done = context.Value("q", 0)
+    with _environment(REPRODUCIBLE_TORCH):  # read by the fresh interpreter as torch loads
+        pool = ProcessPoolExecutor(1, mp_context=context, initializer=_count_epochs_in, initargs=(epochs_done,))
+        future = pool.submit(_fit, demos, config, (x_mean, x_std, w_mean, w_std))
+    with pool:
+        reported = 0
+        while True:
+            try:
+                state, losses = future.result(timeout=0.2)
+                break
+            except FuturesTimeout:
+                pass
+            finally:
+                while progress is not None and reported < epochs_done.value:
+                    progress()
+                    reported += 1
+    net = _network(len(FEATURE_NAMES), len(OUTPUT_NAMES), config.hidden, config.layers)
+    net.load_state_dict({name: torch.from_numpy(value) for name, value in state.items()})
+    predicted = exact.mlp_forward(exact.torch_layers(net), (inputs - x_mean) / x_std)
     kinds_right = float(np.mean(predicted[:, 6:].argmax(axis=1) == demos.kind))
     waypoint_error = np.abs(predicted[moves, :3] * w_std[:3] + w_mean[:3] - waypoints[moves, :3]).max()
     metadata = {

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from v2f.config import build_sections
+from v2f.config import MAX_SEED, build_config, build_sections, ranged
 from v2f.control.controller import ControllerConfig
 from v2f.control.episode import EpisodeConfig, EpisodeResult, run_episode
 from v2f.errors import InputError
@@ -42,19 +42,27 @@ def episode_config(
     return EpisodeConfig(cultivar=cultivar, hydration=hydration, seed=seed, **parts)
 
 
-def config_from_json(data: dict) -> EpisodeConfig:
-    def section(cls, values):
-        hints = {f.name: f.type for f in dataclasses.fields(cls)}
-        return cls(
-            **{k: tuple(v) if isinstance(v, list) and "tuple" in str(hints[k]) else v for k, v in values.items()}
-        )
-
-    return EpisodeConfig(
-        cultivar=data["cultivar"],
-        hydration=data["hydration"],
-        seed=data["seed"],
-        **{name: section(cls, data[name]) for name, cls in SECTIONS.items()},
-    )
+def config_from_json(data: dict, source: str = "episode") -> EpisodeConfig:
+    """The episode a run.json records, read as strictly as a TOML config: every section typed and validated, the
+    cultivar and hydration known, the seed a whole number in range (not 1.5, not true)."""
+    if not isinstance(data, dict):
+        raise InputError(f"{source}: expected an object, got {type(data).__name__}")
+    missing = [key for key in ("cultivar", "hydration", "seed", *SECTIONS) if key not in data]
+    if missing:
+        raise InputError(f"{source}: missing {', '.join(missing)}")
+    for key in ("cultivar", "hydration"):
+        if not isinstance(data[key], str):
+            raise InputError(f"{source}: {key}: expected a string, got {data[key]!r}")
+    check_group(data["cultivar"], data["hydration"], source)
+    if isinstance(data["seed"], bool) or not isinstance(data["seed"], int):
+        raise InputError(f"{source}: seed: expected a whole number, got {data['seed']!r}")
+    seed = ranged(f"{source}: seed", data["seed"], int, 0, MAX_SEED)
+    sections = {}
+    for name, cls in SECTIONS.items():
+        if not isinstance(data[name], dict):
+            raise InputError(f"{source}: {name}: expected an object, got {type(data[name]).__name__}")
+        sections[name] = build_config(cls, data[name], None, f"{source}: {name}")
+    return EpisodeConfig(cultivar=data["cultivar"], hydration=data["hydration"], seed=seed, **sections)
 
 
 def train_default_model(directory: Path, n: int = 500, seed: int = 0, alpha: float | None = None):
@@ -118,14 +126,16 @@ def replay(run_dir: Path) -> tuple[bool, str]:
         raise InputError(f"{run_dir}: not a run directory (states.npz missing)") from None
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         raise InputError(f"{run_dir / 'states.npz'}: damaged ({type(exc).__name__})") from None
-    try:
-        model_dir, episode = Path(run["model"]), config_from_json(run["episode"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise InputError(f"{run_dir / 'run.json'}: not a recorded episode ({type(exc).__name__}: {exc})") from None
+    where = run_dir / "run.json"
+    if not isinstance(run.get("model"), str) or not isinstance(run.get("policy", "v2f"), str):
+        raise InputError(f"{where}: not a recorded episode (model and policy must be strings)")
+    episode = config_from_json(run.get("episode"), f"{where}: episode")
+    if not (isinstance(result_json.get("log"), dict) and isinstance(result_json.get("checks"), dict)):
+        raise InputError(f"{run_dir / 'result.json'}: not an episode's result (log and checks must be objects)")
     from v2f.control.policy import resolve_policy
 
-    model, metadata = load_model(model_dir)
-    policy = resolve_policy(run.get("policy", "v2f"), f"{run_dir / 'run.json'}: policy")
+    model, metadata = load_model(Path(run["model"]))
+    policy = resolve_policy(run.get("policy", "v2f"), f"{where}: policy")
     result = run_episode(episode, model, metadata, policy=policy)
     states = np.stack([s.state for s in result.world.samples])
     if states.shape != recorded["state"].shape:

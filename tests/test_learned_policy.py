@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from bc_fixtures import train_bc_policy
 
+from v2f.cli import main
 from v2f.control.learned import BCPolicy, keyframes
 from v2f.control.motion import tool_pose
 from v2f.control.policy import resolve_policy
@@ -98,3 +99,24 @@ def test_a_tampered_policy_is_refused_before_anything_moves(learned, tmp_path, d
 def test_a_learned_policy_name_must_name_a_policy_directory(tmp_path):
     with pytest.raises(InputError, match="not a learned policy's directory"):
         resolve_policy(f"learned:{tmp_path / 'missing'}")
+
+
+@pytest.mark.parametrize("damage", ["narrow actions", "a demonstration that never moves"])
+def test_a_dataset_of_the_wrong_shape_is_refused_before_training(learned, tmp_path, capsys, damage):
+    import shutil
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    data = tmp_path / "data"
+    shutil.copytree(learned.parent / "data", data)
+    for path in sorted((data / "data").rglob("*.parquet")):
+        table = pq.read_table(path)
+        actions = table.column("action").to_pylist()
+        actions = [row[:3] for row in actions] if damage == "narrow actions" else [actions[0]] * len(actions)
+        index = table.schema.get_field_index("action")
+        pq.write_table(table.set_column(index, "action", pa.array(actions, pa.list_(pa.float32()))), path)
+    capsys.readouterr()
+    assert main(["train-bc", str(data), "--epochs", "5", "--out", str(tmp_path / "policy"), "--quiet"]) == 2
+    error = capsys.readouterr().err
+    assert str(data) in error and error.count("\n") == 1 and not (tmp_path / "policy").exists()

@@ -135,7 +135,9 @@ def test_recordings_without_camera_frames_export_without_the_video(runs, tmp_pat
     assert "recorded no camera frames" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("damage", ["missing", "truncated", "shapes"])
+@pytest.mark.parametrize(
+    "damage", ["missing", "truncated", "shapes", "float index", "float images", "int16 images", "2-D times"]
+)
 def test_a_bad_recording_is_refused_with_one_line_leaving_nothing(runs, tmp_path, capsys, damage):
     bad = tmp_path / "bad"
     bad.mkdir()
@@ -145,6 +147,18 @@ def test_a_bad_recording_is_refused_with_one_line_leaving_nothing(runs, tmp_path
         (bad / "recording.npz").unlink()
     elif damage == "truncated":
         (bad / "recording.npz").write_bytes((bad / "recording.npz").read_bytes()[:200])
+    elif damage != "shapes":  # well-formed arrays of the wrong type
+        with np.load(bad / "recording.npz") as data:
+            arrays = {k: data[k] for k in data.files}
+        if damage == "float index":
+            arrays["image_index"] = arrays["image_index"].astype(float) + 0.5
+        elif damage == "float images":
+            arrays["images"] = arrays["images"].astype(float) / 255
+        elif damage == "int16 images":
+            arrays["images"] = arrays["images"].astype(np.int16)
+        else:
+            arrays["time_s"] = arrays["time_s"][:, None]
+        np.savez(bad / "recording.npz", **arrays)
     else:
         meta = json.loads((bad / "recording.json").read_text())
         meta["version"] = 99

@@ -21,6 +21,7 @@ force limit (over F_y the closing aborts and opens), the joint limits of `limit_
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import multiprocessing
@@ -78,9 +79,12 @@ class BCConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        ints = {k: getattr(self, k) for k in ("hidden", "layers", "epochs", "augment")}
-        if not all(isinstance(v, int) and 1 <= v <= 100_000 for v in ints.values()):
-            raise InputError(f"train-bc: hidden, layers, epochs and augment must be whole numbers 1..100000: {ints}")
+        # A network and a batch a workstation trains in minutes: a larger one is a typo or a hostile file.
+        bounds = {"hidden": 4096, "layers": 16, "epochs": 100_000, "augment": 200}
+        values = {k: getattr(self, k) for k in bounds}
+        if not all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= bounds[k] for k, v in values.items()):
+            limits = ", ".join(f"{k} 1..{n}" for k, n in bounds.items())
+            raise InputError(f"train-bc: expected whole numbers {limits}, got {values}")
         if not 0 < self.learning_rate <= 1:
             raise InputError(f"train-bc: learning_rate must be in (0, 1], got {self.learning_rate!r}")
         if not 0 <= self.seed < 2**32:
@@ -218,8 +222,13 @@ def read_demonstrations(roots: list[Path]) -> Demonstrations:
             for episode in np.unique(columns["episode_index"]):
                 rows = columns["episode_index"] == episode
                 state, goal, action = (columns[k][rows] for k in keys)
+                widths = {k: len(expected[k]) for k in keys}
+                if any(columns[k].ndim != 2 or columns[k].shape[1] != n for k, n in widths.items()):
+                    raise InputError(f"{root}: a data file's columns are not {widths} numbers wide")
                 if len(state) < 2:
                     raise InputError(f"{root}: episode {int(episode)} has fewer than two frames")
+                if np.ptp(action[:, :6], axis=0).max() == 0.0:
+                    raise InputError(f"{root}: episode {int(episode)} never moves (its joint targets are constant)")
                 _add_episode(parts, state, goal, action)
                 episodes += 1
     joined = {k: np.asarray(v, float) for k, v in parts.items()}
@@ -248,6 +257,15 @@ def _add_episode(parts: dict, state: np.ndarray, goal: np.ndarray, action: np.nd
         else:
             parts["waypoint"].append(waypoint_in_fruit(step.waypoint, goal[k]))
         parts["kind"].append(STEP_KINDS.index(step.kind))
+
+
+def _layer_shapes(n_in: int, n_out: int, hidden: int, layers: int) -> dict[str, tuple[int, ...]]:
+    """The state-dict shapes of `_network`: its Linear layers sit at every other index of the Sequential."""
+    widths = [n_in, *[hidden] * layers, n_out]
+    shapes = {}
+    for i, (width_in, width_out) in enumerate(itertools.pairwise(widths)):
+        shapes[f"{2 * i}.weight"], shapes[f"{2 * i}.bias"] = (width_out, width_in), (width_out,)
+    return shapes
 
 
 def _network(n_in: int, n_out: int, hidden: int, layers: int):
@@ -401,7 +419,7 @@ class BCPolicy:
     number finite."""
 
     def __init__(self, directory: Path) -> None:
-        import safetensors.torch
+        import safetensors.numpy
         import torch
         from safetensors import SafetensorError
 
@@ -411,7 +429,9 @@ class BCPolicy:
             config = BCConfig(**meta["config"])
             norm = {k: np.asarray(v, float) for k, v in meta["normalisation"].items()}
             names_ok = tuple(meta["feature_names"]) == FEATURE_NAMES and tuple(meta["output_names"]) == OUTPUT_NAMES
-        except (KeyError, TypeError, ValueError) as exc:
+        except InputError as exc:
+            raise InputError(f"{meta_path}: {exc}") from None
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise InputError(f"{meta_path}: malformed ({type(exc).__name__}: {exc})") from None
         sizes = {
             "input_mean": len(FEATURE_NAMES),
@@ -423,14 +443,18 @@ class BCPolicy:
         sane = sane and all(norm[k].shape == (n,) and np.all(np.isfinite(norm[k])) for k, n in sizes.items())
         if not sane or np.any(norm["input_std"] <= 0) or np.any(norm["waypoint_std"] <= 0):
             raise InputError(f"{meta_path}: its names or normalisation do not fit this version of v2f")
-        net = _network(len(FEATURE_NAMES), len(OUTPUT_NAMES), config.hidden, config.layers)
+        # The tensors' names and shapes against the network metadata.json describes, before one is built.
         try:
-            state = safetensors.torch.load_file(str(weights))
-            net.load_state_dict(state)
-        except (SafetensorError, OSError, RuntimeError) as exc:
-            raise InputError(f"{weights}: weights do not fit the network in metadata.json ({exc})") from None
-        if not all(torch.isfinite(p).all() and p.dtype == torch.float64 for p in state.values()):
+            state = safetensors.numpy.load_file(str(weights))
+        except (SafetensorError, OSError) as exc:
+            raise InputError(f"{weights}: not a safetensors file ({str(exc).splitlines()[0]})") from None
+        expected = _layer_shapes(len(FEATURE_NAMES), len(OUTPUT_NAMES), config.hidden, config.layers)
+        if {name: value.shape for name, value in state.items()} != expected:
+            raise InputError(f"{weights}: weights do not fit the network in metadata.json (layers and sizes)")
+        if not all(value.dtype == np.float64 and np.isfinite(value).all() for value in state.values()):
             raise InputError(f"{weights}: weights are not finite float64 numbers")
+        net = _network(len(FEATURE_NAMES), len(OUTPUT_NAMES), config.hidden, config.layers)
+        net.load_state_dict({name: torch.from_numpy(value) for name, value in state.items()})
         self.layers, self.norm, self.meta = exact.torch_layers(net), norm, meta
 
     def act(self, step_features: np.ndarray) -> tuple[str, np.ndarray]:

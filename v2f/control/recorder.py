@@ -187,6 +187,11 @@ def load_recording(directory: Path) -> Recording:
             arrays = {k: data[k] for k in ("time_s", "state", "goal", "action", "image_index", "images")}
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         raise InputError(f"{directory}: unreadable recording ({exc})") from None
+    kinds = {"time_s": "f", "state": "f", "goal": "f", "action": "f", "image_index": "iu", "images": "u"}
+    wrong = [k for k, kind in kinds.items() if arrays[k].dtype.kind not in kind]
+    if wrong or arrays["images"].dtype.itemsize != 1 or arrays["time_s"].ndim != 1:
+        detail = ", ".join(f"{k} is {arrays[k].dtype}" for k in wrong) or "images must be uint8, time_s 1-D"
+        raise InputError(f"{directory}: recording.npz holds the wrong types ({detail})")
     n = len(arrays["time_s"])
     expected = {
         "state": (n, len(STATE_NAMES)),

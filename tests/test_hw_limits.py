@@ -66,3 +66,29 @@ def test_a_device_that_cannot_be_reached_is_a_device_fault_with_nothing_written(
     assert done.returncode == 3, done.stderr
     assert done.stderr.startswith("v2f: device fault: ") and done.stderr.count("\n") == 1, done.stderr
     assert not out.exists()
+
+
+def _numeric_fields():
+    import dataclasses
+    import typing
+
+    from v2f.hw.config import HW_SECTIONS
+
+    for section, cls in HW_SECTIONS.items():
+        hints = typing.get_type_hints(cls)
+        for field in dataclasses.fields(cls):
+            kind = hints[field.name]
+            if kind in (int, float):
+                yield section, field.name, 1
+            elif typing.get_origin(kind) is tuple:
+                default = getattr(cls(), field.name)
+                yield section, field.name, max(len(default), 16 if field.name == "camera_to_base" else 1)
+
+
+@pytest.mark.parametrize(("section", "name", "count"), list(_numeric_fields()))
+@pytest.mark.parametrize("extreme", ["1e300", "-1e300"])
+def test_every_numeric_hardware_value_is_bounded(section, name, count, extreme):
+    """Generic over the config classes: a numeric value added without a bound fails here."""
+    with pytest.raises(Exception) as refused:
+        load_hw_config(EXAMPLE, [f"{section}.{name}={','.join([extreme] * count)}"])
+    assert type(refused.value).__name__ == "InputError" and "\n" not in str(refused.value)

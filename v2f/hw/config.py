@@ -7,6 +7,7 @@ The same file carries the episode's sections ([vision], [envelope], [controller]
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -49,7 +50,11 @@ class RobotConfig:
         # Data older than the watchdog's period cannot be current: the controller would have stopped by then.
         ranged("[robot] stale_s", self.stale_s, float, 2.0 / self.rtde_frequency_hz, 1.0 / self.watchdog_hz)
         offset = np.asarray(self.tcp_offset_m, float)
-        if offset.shape != (3,) or not np.isfinite(offset).all() or np.linalg.norm(offset) > MAX_TCP_OFFSET_M:
+        if (
+            offset.shape != (3,)
+            or not np.all(np.abs(offset) <= MAX_TCP_OFFSET_M)
+            or math.hypot(*offset) > MAX_TCP_OFFSET_M
+        ):
             raise InputError(f"[robot] tcp_offset_m: 3 finite metres within {MAX_TCP_OFFSET_M:g} m of the flange")
 
 

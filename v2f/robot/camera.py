@@ -23,6 +23,8 @@ def is_rigid(pose: np.ndarray) -> bool:
     if pose.shape != (4, 4) or not np.isfinite(pose).all():
         return False
     rotation = pose[:3, :3]
+    if np.abs(rotation).max() > 1.0 + 1e-3:  # no entry of a rotation exceeds 1 (and no product below overflows)
+        return False
     return bool(
         np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-3)
         and np.linalg.det(rotation) > 0

@@ -41,6 +41,8 @@ class Case:
     check: Callable[[], str | None] | None = None  # extra check after the run: a problem, or None
     timeout_s: float | None = None
     stdout_to: str | None = None  # a path for stdout (a full device), else captured
+    env: dict[str, str] = field(default_factory=dict)  # settings of the case's own environment
+    reason: str | None = None  # what a refusal must name (a refusal for another reason is a problem)
 
 
 @dataclass
@@ -67,7 +69,7 @@ def snapshot(path: Path | None) -> list[str] | None:
 def run_case(case: Case, timeout_s: float) -> Outcome:
     before = snapshot(case.out)
     start = time.monotonic()
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "PYTHONPATH": str(ROOT), **case.env}
     sink = open(case.stdout_to, "w") if case.stdout_to else None  # noqa: SIM115 (closed below)
     try:
         proc = subprocess.run(
@@ -102,6 +104,8 @@ def run_case(case: Case, timeout_s: float) -> Outcome:
         p.append("accepted")
     if case.expect == "ok" and rc != 0:
         p.append("refused")
+    if case.reason is not None and rc not in (0, None) and case.reason not in stderr:
+        p.append("wrong reason")
     if case.check is not None and (problem := case.check()):
         p.append(problem)
     return outcome
@@ -533,6 +537,7 @@ def cases(tmp: Path, fx: dict[str, Path]) -> list[Case]:
     c.append(Case("report: leaves results.jsonl as it is", cli("report", torn_dir), expect="ok", check=unchanged(torn)))
     c.append(Case("hw probe: refused connection", cli("hw", "probe", "--robot-host", "127.0.0.59")))
     c += issue25_cases(tmp, fx, out)
+    c += issue33_cases(tmp, fx, out)
     return c
 
 
@@ -682,6 +687,99 @@ def issue25_cases(tmp: Path, fx: dict[str, Path], out: Path) -> list[Case]:
     return c
 
 
+def issue33_cases(tmp: Path, fx: dict[str, Path], out: Path) -> list[Case]:
+    """Issue #33's cases, grouped by their root cause."""
+    c: list[Case] = []
+    model = fx["model"]
+    example = ROOT / "hw" / "example.toml"
+    # 1. A hardware value that would switch a safety check off, or ask a device for what it cannot do.
+    for override in (
+        "loadcell.scale=0",
+        "robot.watchdog_hz=0",
+        "safety.max_force_n=1e300",
+        "robot.stale_s=1e9",
+        "loadcell.stale_s=1e9",
+        "robot.rtde_frequency_hz=300",
+        "loadcell.baudrate=1234",
+        "camera.camera_to_base=2,0,0,0,0,1,0,0,0,0,1,0,0,0,0,1",
+        "safety.max_tcp_speed_m_s=50",
+    ):
+        argv = cli("handoff", "--config", example, "--set", override, "--out", out / "handoff")
+        section, key = override.split("=")[0].split(".")
+        c.append(Case(f"#33 hardware value {override}", argv, out=out, reason=f"[{section}] {key}"))
+    # 2. A device that cannot be reached: a device fault (exit 3), nothing written.
+    unreachable = write(
+        tmp / "i33_unreachable.toml",
+        example.read_text()
+        .replace('host = "192.168.1.10"', 'host = "127.0.0.1"')
+        .replace("socket://192.168.1.10:63352", "socket://127.0.0.1:9")
+        .replace("/dev/ttyACM0", "/dev/null-v2f"),
+    )
+    cell = out / "i33_cell"
+    c.append(
+        Case(
+            "#33 run --backend hw: nothing listens",
+            cli("run", "--backend", "hw", "--config", unreachable, "--model", model, "--out", cell),
+            out=cell,
+            check=absent(cell, "a result of an unreachable cell"),
+        )
+    )
+    # 3. Run directories of the right files but the wrong shape.
+    run_dir = tmp / "i33_run"
+    subprocess.run(
+        cli(
+            "run",
+            "--backend",
+            "sim",
+            "--policy",
+            "fixed:0.3",
+            "--seed",
+            2,
+            "--no-record",
+            "--model",
+            model,
+            "--out",
+            run_dir,
+        ),
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        capture_output=True,
+        check=True,
+    )
+    edits: dict[str, tuple[str, Callable[[dict], None]]] = {
+        "result.json {}": ("result.json", lambda d: d.clear()),
+        "policy 5": ("run.json", lambda d: d.update(policy=5)),
+        "policy null": ("run.json", lambda d: d.update(policy=None)),
+        "scene a list": ("run.json", lambda d: d["episode"].update(scene=[1])),
+        "seed 1.5": ("run.json", lambda d: d["episode"].update(seed=1.5)),
+        "seed true": ("run.json", lambda d: d["episode"].update(seed=True)),
+    }
+    for name, (file, edit) in edits.items():
+        copy = tmp / f"i33_run_{len(c)}"
+        shutil.copytree(run_dir, copy)
+        data = json.loads((copy / file).read_text())
+        edit(data)
+        (copy / file).write_text(json.dumps(data))
+        c.append(Case(f"#33 replay: {name}", cli("replay", copy)))
+    # 4. Campaign plans that are not sets.
+    for name, body in (
+        ("empty cultivars", "cultivars = []"),
+        ("duplicate cultivars", 'cultivars = ["Ajwa", "Ajwa"]'),
+        ("duplicate safety factors", "safety_factors = [0.6, 0.6]"),
+        ("duplicate hydrations", 'hydrations = ["Dried", "Dried"]'),
+    ):
+        plan = write(tmp / f"i33_plan_{len(c)}.toml", f'[campaign]\nname = "sets"\n{body}\n')
+        c.append(Case(f"#33 campaign: {name}", cli("campaign", "--config", plan, "--out", out / "sets"), out=out))
+    # 5. Resources: sizes, nesting, names, the terminal and the environment.
+    deep_toml = write(tmp / "i33_deep.toml", "[campaign]\nx = " + "[" * 5000 + "]" * 5000 + "\n")
+    c.append(Case("#33 TOML nested 5000 deep", cli("campaign", "--config", deep_toml)))
+    c.append(Case("#33 /dev/zero as a CSV", cli("dataset", "validate", "/dev/zero")))
+    c.append(Case("#33 /dev/zero as a campaign", cli("campaign", "--config", "/dev/zero")))
+    c.append(Case("#33 a 300-character output name", cli("dataset", "make", "--n", 3, "--out", tmp / ("a" * 300))))
+    c.append(Case("#33 an output in /proc", cli("dataset", "make", "--n", 3, "--out", "/proc/v2f.csv")))
+    c.append(Case("#33 a bad MUJOCO_GL", cli("sim", "render", "--out", out / "gl"), env={"MUJOCO_GL": "bogus"}))
+    return c
+
+
 def _result_line() -> str:
     row = {
         "rollout_id": "Ajwa-Normal-sf0.9-000",
@@ -746,6 +844,7 @@ def main(argv: list[str] | None = None) -> int:
         "refused",
         "ran code",
         "rewrote its input",
+        "wrong reason",
     ]
     counts = {k: sum(k in o.problems for o in outcomes) for k in kinds}
     failing = sum(bool(o.problems) for o in outcomes)

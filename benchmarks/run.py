@@ -1,6 +1,6 @@
 """Benchmarks (not timed tests): dataset generation, the whole `v2f cv`, the twin's step rate and render times.
 
-Run: python benchmarks/run.py [--n 500] [--only lab|twin|vision|episode|campaign|hw|env] [--out benchmarks/results.json]
+Run: python benchmarks/run.py [--n 500] [--only lab|ik|twin|vision|episode|campaign|hw|env] [--out benchmarks/results.json]
 Targets from the issues: 500 samples in under 30 s; the full cv (16 models x 5 folds) in under 60 s, on 2 cores.
 The hardware figures (the ur_rtde client against the UR emulator, a fault to the safe stop) hold the wall-clock
 bounds that the tests leave out: a loaded machine stretches them, so they are figures, not pass/fail.
@@ -48,6 +48,33 @@ def bench_lab(n: int, seed: int) -> dict:
         "cv_seconds": cv,
         "cv_seconds_per_model": evaluation.seconds,
     }
+
+
+def bench_ik(seed: int) -> dict:
+    """The closed-form UR10e IK: its error against the DH forward kinematics over random poses (every branch), and
+    the time of one solve from the home pose and from a seed 1 mrad away (a linear move's knot)."""
+    import numpy as np
+
+    from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
+    from v2f.robot.ur10e import HOME_Q, dh_forward_kinematics, ik_solutions, solve_ik, tool_pose
+
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    for _ in range(500):
+        target = dh_forward_kinematics(rng.uniform(-np.pi, np.pi, 6))
+        worst = max([worst, *(float(np.abs(dh_forward_kinematics(q) - target).max()) for q in ik_solutions(target))])
+    goal = np.asarray(HOME_Q) + rng.uniform(-0.3, 0.3, 6)
+    target = tool_pose(goal, TOOL_OFFSET_M)
+    timings = {}
+    for name, q_seed in (("from home", HOME_Q), ("near the seed", goal + 1e-3)):
+        start = time.perf_counter()
+        for _ in range(200):
+            solve_ik(target, q_seed, TOOL_OFFSET_M)
+        timings[name] = (time.perf_counter() - start) / 200 * 1e6
+    _row("ik: worst FK residual over 500 poses (pm)", worst * 1e12)
+    for name, us in timings.items():
+        _row(f"ik: one solve {name} (us)", us)
+    return {"worst_residual": worst, "solve_us": timings}
 
 
 def bench_twin(seed: int) -> dict:
@@ -336,7 +363,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--n", type=int, default=500)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--only", choices=("lab", "twin", "vision", "episode", "campaign", "hw", "env"))
+    parser.add_argument("--only", choices=("lab", "ik", "twin", "vision", "episode", "campaign", "hw", "env"))
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results.json"))
     args = parser.parse_args()
 
@@ -344,6 +371,8 @@ def main() -> None:
     results = {}
     if args.only in (None, "lab"):
         results["lab"] = bench_lab(args.n, args.seed)
+    if args.only in (None, "ik"):
+        results["ik"] = bench_ik(args.seed)
     if args.only in (None, "twin"):
         results["twin"] = bench_twin(args.seed)
     if args.only in (None, "vision"):

@@ -72,6 +72,7 @@ def run_rollout(rollout: Rollout, campaign: CampaignConfig, model_dirs: dict[str
         "simulated_slip_mm": c.simulated_slip_mm,
         "transport_accel_m_s2": result.log.transport_accel_m_s2,
         "cycle_time_s": result.log.cycle_time_s,
+        "mujoco_warnings": c.mujoco_warnings,
         "wall_s": time.perf_counter() - start,
     }
 

@@ -141,7 +141,7 @@ TOUR: tuple[Step, ...] = (
     ),
     Step(
         "v2f campaign --config experiments/bc_demos.toml --workers 2",
-        "campaign --config experiments/bc_demos.toml --workers 2 --limit 4",
+        "campaign --config experiments/bc_demos.toml --workers 2 --limit 12",
     ),
     Step("v2f export lerobot runs/bc_demos --out runs/bc_data", "export lerobot runs/bc_demos --out runs/bc_data"),
     Step("v2f train-bc runs/bc_data --out models/bc", "train-bc runs/bc_data --epochs 600 --out models/bc"),

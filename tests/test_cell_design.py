@@ -42,11 +42,11 @@ def test_the_transport_acceleration_inverts_the_coulomb_minimum():
 
 def test_fast_moves_at_the_cells_safety_limits():
     limits = SafetyLimits()
-    assert (FAST_SCHEDULE.joint_speed_rad_s, FAST_SCHEDULE.joint_accel_rad_s2) == (
+    assert (FAST_SCHEDULE.motion.joint_speed_rad_s, FAST_SCHEDULE.motion.joint_accel_rad_s2) == (
         limits.max_joint_speed_rad_s,
         limits.max_joint_accel_rad_s2,
     )
-    assert (FAST_SCHEDULE.linear_speed_m_s, FAST_SCHEDULE.free_accel_m_s2) == (
+    assert (FAST_SCHEDULE.motion.linear_speed_m_s, FAST_SCHEDULE.motion.free_accel_m_s2) == (
         limits.max_tcp_speed_m_s,
         limits.max_tcp_accel_m_s2,
     )

@@ -178,7 +178,7 @@ def load_model(directory: Path) -> tuple[V2FModel | V2FProposed, dict]:
 
 def read_metadata(directory: Path) -> dict:
     """metadata.json checked against its schema and manifest, and its files against their checksums."""
-    return read_sealed_dir(
+    metadata = read_sealed_dir(
         directory,
         "model",
         FORMAT,
@@ -186,14 +186,15 @@ def read_metadata(directory: Path) -> dict:
         expected_files,
         _check_model_metadata,
     )
+    if metadata["kind"] == "paper" and len(metadata["training"]) != metadata["params"]["n_members"]:
+        raise InputError(f"{directory / 'metadata.json'}: training: expected one log per member")
+    return metadata
 
 
 def _check_model_metadata(metadata: dict, meta_path: Path) -> None:
     if metadata.get("kind") not in ("proposed", "paper"):
         raise InputError(f"{meta_path}: kind: expected 'proposed' or 'paper', got {metadata.get('kind')!r}")
     check(metadata, schema_of(metadata["kind"]), str(meta_path))
-    if metadata["kind"] == "paper" and len(metadata["training"]) != metadata["params"]["n_members"]:
-        raise InputError(f"{meta_path}: training: expected one log per member")
 
 
 def _probe(model: V2FModel | V2FProposed) -> None:

@@ -225,12 +225,10 @@ def check_out(out: Path, kind: str = "directory", option: str = "--out") -> None
 def _can_create_in(directory: Path) -> bool:
     """Whether a file can be made in `directory`, tried: permission bits do not tell /proc or a read-only mount."""
     try:
-        handle, name = tempfile.mkstemp(prefix=".v2f-probe.", dir=directory)
+        with tempfile.TemporaryFile(dir=directory):  # unlinked as it is made (O_TMPFILE or an immediate unlink)
+            return True
     except OSError:
         return False
-    os.close(handle)
-    os.unlink(name)
-    return True
 
 
 @contextmanager

@@ -61,8 +61,8 @@ def test_dry_run_takes_the_emulators_devices_and_the_cells_safety_limits(tmp_pat
         tmp_path / "cell.toml",
         HardwareConfig(**_devices("127.0.0.9"), safety=SafetyLimits(max_force_n=3.0, max_tcp_speed_m_s=0.1)),
     )
-    hw = emulated_hw_config(generated, cell, ["robot.stale_s=0.2", "safety.max_force_n=2.5"])
-    assert hw.robot.host == "127.0.0.7" and hw.robot.stale_s == 0.2
+    hw = emulated_hw_config(generated, cell, ["robot.stale_s=0.05", "safety.max_force_n=2.5"])
+    assert hw.robot.host == "127.0.0.7" and hw.robot.stale_s == 0.05
     assert hw.gripper.url == "socket://127.0.0.7:63352"
     assert hw.safety.max_force_n == 2.5 and hw.safety.max_tcp_speed_m_s == 0.1
     assert hw.source == generated

@@ -216,10 +216,12 @@ def run_campaign(
 def _run(campaign, out, config_json, workers, ray_address, limit, progress) -> list[dict]:
     from tqdm import tqdm
 
+    from v2f.control.learned import check_policies
     from v2f.control.policy import resolve_policy
     from v2f.control.runs import load_or_train, train_default_model
     from v2f.model.v2f_model import V2FModel
 
+    check_policies(resolve_policy(name) for name in campaign.policies)  # before a model is trained for them
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "campaign.json", config_json)
     _, model_dir = load_or_train(None, out)

@@ -85,6 +85,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from v2f.control.episode import run_episode
+    from v2f.control.learned import check_policies
     from v2f.control.policy import resolve_policy
     from v2f.control.recorder import RecorderConfig
     from v2f.control.runs import episode_config, load_or_train, save_run
@@ -95,6 +96,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     hw_overrides, episode_overrides = split_overrides(args.set)
     config = episode_config(args.cultivar, args.hydration, args.seed, args.config, episode_overrides)
     policy = resolve_policy(args.policy)
+    check_policies([policy])
     if policy.model == "paper" and args.model is None:
         raise InputError("--policy v2f-paper: give --model DIR of a paper-faithful model (v2f train --kind paper)")
     if args.backend == "hw":

@@ -410,6 +410,14 @@ def train_bc(demos: Demonstrations, out: Path, config: BCConfig, progress=None) 
     return metadata
 
 
+def check_policies(policies) -> None:
+    """Read every learned policy among `policies` whole (`BCPolicy`): a broken one is refused before a model is
+    trained, a campaign starts or a device moves."""
+    for policy in policies:
+        if policy.learned_dir:
+            BCPolicy(Path(policy.learned_dir))
+
+
 def _policy_files(_metadata: dict) -> set[str]:
     return {WEIGHTS}
 

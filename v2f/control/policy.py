@@ -278,9 +278,6 @@ class Learned(Policy):
     def parse(cls, argument: str, name: str, source: str) -> Policy:
         if not (Path(argument) / "metadata.json").is_file():
             raise InputError(f"{source}: {name!r}: {argument!r} is not a learned policy's directory (v2f train-bc)")
-        from v2f.control.learned import BCPolicy
-
-        BCPolicy(Path(argument))  # read and checked whole now, before a model is trained or a device moves
         return cls(name, directory=argument)
 
     @property

@@ -183,7 +183,11 @@ def test_sigterm_leaves_nothing_behind(tmp_path, dataset_csv, command):
         env={**os.environ, "PYTHONPATH": str(ROOT)},
     )
     deadline = time.monotonic() + 300
-    while not any(p.name.startswith(".out.") for p in tmp_path.iterdir()):  # the staged run directory
+
+    def stages() -> list[Path]:  # the staged run directory: beside --out, or inside it once it exists (its model)
+        return [p for d in (tmp_path, out) if d.is_dir() for p in d.iterdir() if p.name.startswith(".out.")]
+
+    while not stages():
         assert proc.poll() is None and time.monotonic() < deadline, "the command never staged its output"
         time.sleep(0.2)
     time.sleep(1.0)
@@ -191,6 +195,7 @@ def test_sigterm_leaves_nothing_behind(tmp_path, dataset_csv, command):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143 and err.strip().splitlines()[-1] == "v2f: terminated", err
     assert sorted(p.name for p in tmp_path.iterdir() if p.name != "out") == [], list(tmp_path.iterdir())
+    assert stages() == []
     assert not out.exists() or not any(out.iterdir()) or (out / "model").is_dir()
 
 

@@ -13,7 +13,7 @@ import pytest
 from hw_fixtures import dashboard, ur_emulator, wait_until
 
 from v2f.control.motion import move_joints, move_linear
-from v2f.hw.backend import WallClock
+from v2f.hw.backend import ControllerClock, WallClock
 from v2f.hw.emulators.ur_motion import tcp_pose
 from v2f.hw.ur_arm import ArmFault, URArm
 from v2f.robot.interfaces import Robot
@@ -128,6 +128,34 @@ def test_urarm_reports_its_tcp_in_the_controllers_kinematics():
             assert np.allclose(arm.observe().q, state.q, atol=1e-3)
         finally:
             arm.disconnect()
+
+
+def test_the_cells_clock_is_the_controllers_and_carries_on_without_it():
+    """A settle on the cell spans that much of the controller's time, also when the controller runs slower than real
+    time (a loaded PC behind an emulator); a frozen or lost controller never holds a wait (a safe stop's opening)."""
+    with ur_emulator() as (_, host):
+        arm = URArm(host, frequency_hz=125.0, stale_s=0.1)
+        clock = ControllerClock(arm)
+        arm.connect()
+        try:
+            assert dashboard(host, "emulate speed 0.4") == "ok"
+            for _ in range(3):
+                before, wall = arm.receive.getTimestamp(), time.monotonic()
+                clock.sleep(0.1)
+                assert arm.receive.getTimestamp() - before >= 0.1 - 1.0 / arm.frequency_hz  # one packet behind
+                assert time.monotonic() - wall > 0.1 / 0.4 * 0.9  # a wall clock would have stopped at 0.1 s
+            assert dashboard(host, "emulate speed 1") == "ok"
+            dashboard(host, "emulate freeze")
+            frozen, start = clock.now(), time.monotonic()
+            clock.sleep(0.3)
+            assert clock.now() - frozen >= 0.3 and time.monotonic() - start < 5.0
+            dashboard(host, "emulate thaw")
+            assert clock.now() >= frozen + 0.3  # never backwards when the timestamp moves on
+        finally:
+            arm.disconnect()
+        carried = clock.now()
+        clock.sleep(0.05)
+        assert clock.now() >= carried + 0.05
 
 
 def hold_the_interpreter(seconds: float) -> None:

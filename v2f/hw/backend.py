@@ -24,6 +24,42 @@ class WallClock:
         time.sleep(seconds)
 
 
+class ControllerClock:
+    """The cell's time is the arm controller's: its RTDE timestamp, which advances in real time on a UR10e and with
+    the physics behind an emulator. A settle, a deadline or a cycle time then spans the same stretch of the physical
+    process even when the controller's host falls behind real time (a loaded PC running the twin-backed emulators).
+
+    Between two timestamps the local clock carries it on by at most one receive period. When the timestamp stops
+    (a stale or lost link, or no link yet) the local clock carries it on after `stale_s`, so that a safe stop's
+    gripper opening never waits on the arm."""
+
+    def __init__(self, arm) -> None:
+        self.arm = arm
+        self._time_s, self._local_s = 0.0, time.monotonic()  # the last time given, and when
+        self._offset_s: float | None = None  # controller time to this clock's, fixed when a link's first reading comes
+
+    def now(self) -> float:
+        local = time.monotonic()
+        carried = self._time_s + (local - self._local_s)
+        reading = self.arm.controller_time()
+        if reading is None:
+            self._offset_s, t = None, carried
+        else:
+            stamp, seen_at = reading
+            quiet = local - seen_at
+            t = stamp + min(quiet, 1.0 / self.arm.frequency_hz) + max(0.0, quiet - self.arm.stale_s)
+            if self._offset_s is None:
+                self._offset_s = carried - t
+            t += self._offset_s
+        self._time_s, self._local_s = max(t, self._time_s), local
+        return self._time_s
+
+    def sleep(self, seconds: float) -> None:
+        end = self.now() + seconds
+        while (left := end - self.now()) > 0:
+            time.sleep(min(left, 0.5 / self.arm.frequency_hz))
+
+
 def make_gripper(url: str, slave: int = 9):
     """`socket://HOST:PORT` (the URCap socket) or `rtu:///dev/PORT` (Modbus RTU)."""
     from v2f.hw.preflight import check_host
@@ -62,7 +98,7 @@ def hw_robot(config: HardwareConfig, depth_from_pair: DepthFromPair) -> tuple[Ro
         make_gripper(config.gripper.url, config.gripper.modbus_slave),
         SerialLoadCell(lc.url, lc.stale_s, lc.baudrate, lc.scale, lc.rate_hz),
         make_camera(config, depth_from_pair),
-        WallClock(),
+        ControllerClock(arm),
     )
     return safe_robot(robot, config.safety)
 

@@ -244,6 +244,16 @@ class URArm:
             )
         return now
 
+    def controller_time(self) -> tuple[float, float] | None:
+        """(the controller's latest timestamp, the local monotonic time it was first seen), or None unconnected."""
+        with self._lock:
+            if self.receive is None or self._dead:
+                return None
+            stamp = float(self.receive.getTimestamp())
+            if stamp != self._stamp[0]:
+                self._stamp = (stamp, time.monotonic())
+            return self._stamp
+
     def observe(self) -> ArmState:
         if self.receive is None:
             raise ArmFault("arm: not connected")

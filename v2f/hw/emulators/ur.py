@@ -12,7 +12,8 @@ It serves, on one host address, the ports ur_rtde opens:
 
 Faults for tests, as dashboard commands only this emulator knows: `emulate protective_stop`, `emulate
 emergency_stop`, `emulate freeze` (data keeps flowing, the timestamp and state stop), `emulate thaw`,
-`emulate drop` (every RTDE connection is closed).
+`emulate drop` (every RTDE connection is closed), `emulate speed <x>` (the controller's clock runs at x times real
+time, as a loaded PC running this emulator does).
 
 Run it as its own process (`python -m v2f.hw.emulators.ur --host 127.0.0.2`): ur_rtde's constructors hold the
 GIL while they wait for the controller, so an emulator in the same interpreter would deadlock.
@@ -628,6 +629,7 @@ class UREmulator:
     def __init__(self, host: str = "127.0.0.1", q0=None, drive=None, ports: dict[str, int] | None = None) -> None:
         self.host = host
         self.controller = URController(np.asarray(q0 if q0 is not None else HOME_Q), drive)
+        self.speed = 1.0  # the controller clock against real time (`emulate speed`)
         self.ports = {"rtde": RTDE_PORT, "dashboard": DASHBOARD_PORT} | {f"script{p}": p for p in SCRIPT_PORTS}
         self.ports |= ports or {}
         self.sessions: list[RTDESession] = []
@@ -758,6 +760,14 @@ class UREmulator:
         elif fault == "drop":
             for session in list(self.sessions):
                 session.close()
+        elif fault.startswith("speed "):
+            try:
+                speed = float(fault.removeprefix("speed "))
+            except ValueError:
+                return f"bad speed: {fault}"
+            if not 0.01 <= speed <= 1.0:
+                return f"bad speed: {fault} (0.01 to 1)"
+            self.speed = speed
         elif fault == "events":
             with ctrl.state.lock:
                 return json.dumps(ctrl.state.events)
@@ -779,7 +789,7 @@ class UREmulator:
         next_tick = time.monotonic()
         while not stop.is_set():
             self.controller.tick()
-            next_tick += CONTROL_PERIOD_S
+            next_tick += CONTROL_PERIOD_S / self.speed
             lag = next_tick - time.monotonic()
             if lag > 0:
                 time.sleep(lag)

@@ -233,7 +233,7 @@ class Workcell:
                     force = w.load_cell_true_n()
                 self.peak_force_n = max(self.peak_force_n, force)
                 self.loadcell.force_n = force + self.rng.normal(0.0, w.load_cell_noise_n)
-                next_tick += CONTROL_PERIOD_S
+                next_tick += CONTROL_PERIOD_S / self.ur.speed
                 lag = next_tick - time.monotonic()
                 if lag > 0:
                     time.sleep(lag)

@@ -99,6 +99,22 @@ def test_a_dry_run_against_the_emulators_places_the_date(small_model_dir, tmp_pa
     assert result["emulator"]["fruit_on_place_stand"]
     assert result["emulator"]["peak_force_n"] == pytest.approx(log["setpoint"]["F_set_N"], rel=0.25)
     assert log["rescan"] is not None
+    # Before the tare the load cell weighed its own pad, as the twin's force sensor carries it.
+    (weighed,) = [e for e in log["events"] if "weighs its pad" in e]
+    assert float(weighed.split(" at ")[1].split(" g")[0]) == pytest.approx(10.0, rel=0.05)
+
+
+def test_a_dry_run_with_a_wrong_load_cell_scale_stops_at_connect_with_nothing_written(small_model_dir, tmp_path):
+    # The scale is within its range (0.5 to 2): only the weighing at connect can tell that it is wrong.
+    out = tmp_path / "scale"
+    files = ["--out", str(out), "--model", str(small_model_dir)]
+    command = [sys.executable, "-m", "v2f.cli", *DRY_RUN, fresh_host(), "--cultivar", "Ajwa", *files]
+    run = subprocess.run([*command, "--set", "loadcell.scale=0.7"], capture_output=True, text=True)
+    assert run.returncode == 3 and run.stdout == ""
+    (line,) = run.stderr.splitlines()
+    assert line.startswith("v2f: device fault: load cell: scale check failed: the load cell weighs its pad at ")
+    assert float(line.split(" at ")[1].split(" g")[0]) == pytest.approx(7.0, rel=0.05)  # 0.7 of the pad's 10 g
+    assert not out.exists()
 
 
 def test_a_dry_run_with_a_low_force_limit_ends_in_a_safe_stop(small_model_dir, tmp_path):

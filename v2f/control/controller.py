@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
@@ -185,6 +186,8 @@ class GraspController:
         self.schedule = self.policy.schedule(config.schedule)
         self.pads = pad_rig(episode_pads(config.pads), "controller.pads")
         self.log = EpisodeLog(policy=self.policy.name)
+        # Run once connected, before the tare; returns what it found, raises DeviceFault (the cell's pad weighing).
+        self.connect_check: Callable[[], str] | None = None
 
     # --- helpers ------------------------------------------------------------------------------------------------
 
@@ -441,6 +444,8 @@ class GraspController:
         self.open_width = 0.085
         try:
             robot.connect()
+            if self.connect_check is not None:
+                self._event(self.connect_check())
             robot.load_cell.tare()
         except (Abort, DeviceFault) as exc:  # no episode began: a device fault, not an aborted grasp
             raise DeviceUnreachable(str(exc)) from None

@@ -19,6 +19,7 @@ from v2f.control.episode import EpisodeConfig, recording_meta
 from v2f.control.learned import make_controller
 from v2f.control.policy import Policy
 from v2f.control.recorder import EpisodeRecorder, RecorderConfig, goal_of
+from v2f.control.weighing import weigh_pad
 from v2f.errors import InputError
 from v2f.hw.config import HardwareConfig
 from v2f.robot.gripper_2f85 import TCP_OFFSET_M, TOOL_OFFSET_M
@@ -78,6 +79,8 @@ def run_hw_episode(
         metadata["eps_y_prior"],
         policy,
     )
+    home_q = np.asarray(episode.controller.home_q, float)
+    controller.connect_check = lambda: weigh_pad(robot, home_q, hw.loadcell.pad_mass_g / 1e3).summary()
     # No camera frames on the cell: each one costs the ZED driver a capture (and the emulator a render) in the
     # servo loop's thread, which stalls the 8 ms stream; the perceive and re-scan frames are in the log.
     recorder = None

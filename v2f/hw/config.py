@@ -18,6 +18,7 @@ from v2f.errors import InputError
 from v2f.hw.safety import SafetyLimits
 from v2f.robot.camera import ZED_RESOLUTIONS, is_rigid
 from v2f.robot.gripper_2f85 import TOOL_OFFSET_M
+from v2f.robot.pads import PAD_MASS_KG
 from v2f.robot.ur10e import UR10E_RTDE_FREQUENCIES_HZ
 
 # The devices' own limits (hw/README.md gives the sources). Each value of a hardware config is checked against them
@@ -30,6 +31,9 @@ LOADCELL_RATE_HZ = (1, 1000)  # what the firmware's R<hz> accepts (hw/firmware/v
 # A reference-weight correction on top of the firmware's own COUNTS_PER_NEWTON: past a factor of 2 either way the
 # firmware's calibration is wrong, and a scale near 0 would read every force as none.
 LOADCELL_SCALE_RANGE = (0.5, 2.0)
+# The pad that the load cell weighs at connect: below 2 g its weight drowns in the amplifier's noise; past 200 g it is
+# not a fingertip pad.
+PAD_MASS_RANGE_G = (2.0, 200.0)
 MAX_STALE_S = 0.5  # no reading may be older than this, whatever the rates
 MAX_FLUSH_FRAMES = 30
 
@@ -74,6 +78,7 @@ class LoadCellConfig:
     stale_s: float = 0.1
     scale: float = 1.0  # reference-weight calibration on top of the firmware's own
     rate_hz: int = 200  # asked of the firmware at connect (R<hz>)
+    pad_mass_g: float = PAD_MASS_KG * 1e3  # what the cell carries in front of it, weighed at commissioning
 
     def __post_init__(self) -> None:
         if self.baudrate not in SERIAL_BAUDRATES:
@@ -82,6 +87,7 @@ class LoadCellConfig:
             )
         ranged("[loadcell] rate_hz", self.rate_hz, int, *LOADCELL_RATE_HZ)
         ranged("[loadcell] scale", self.scale, float, *LOADCELL_SCALE_RANGE)
+        ranged("[loadcell] pad_mass_g", self.pad_mass_g, float, *PAD_MASS_RANGE_G)
         # At least two samples within the stale limit, so that one late line is not a fault, and never a long one.
         ranged("[loadcell] stale_s", self.stale_s, float, 2.0 / self.rate_hz, MAX_STALE_S)
 

@@ -34,13 +34,12 @@ from v2f.robot.gripper_2f85 import (
     force_of_for,
     speed_of_spe,
 )
-from v2f.robot.pads import DEFAULT_PADS, FOAM_STIFFNESS_N_M, PadRig, pad_rig
+from v2f.robot.pads import DEFAULT_PADS, FOAM_STIFFNESS_N_M, PAD_MASS_KG, PadRig, pad_rig
 from v2f.robot.ur10e import CONTROL_PERIOD_S
 from v2f.sim.ur10e import ROBOT_CONAFFINITY, ROBOT_CONTYPE
 
 PAD_HALF_SIZE_M = (0.011, 0.004, 0.01875)  # 22 mm wide, 8 mm thick, 37.5 mm long (the real pad)
 FINGER_MASS_KG = 0.05
-PAD_MASS_KG = 0.01  # pad with its load cell
 PAD_LAYER_TRAVEL_M = 0.004
 RIGID_TRAVEL_M = 1e-6
 FINGER_STIFFNESS_N_M = 60_000.0  # the worm drive is not back-drivable: a stiff servo

@@ -10,7 +10,7 @@ import sys
 
 import pytest
 from backend_contract import ALL_CHECKS
-from hw_fixtures import check_contract, fresh_host
+from hw_fixtures import check_contract, fresh_host, loosest
 
 from v2f.cli import main
 from v2f.hw.config import load_hw_config
@@ -104,16 +104,20 @@ def test_a_dry_run_against_the_emulators_places_the_date(small_model_dir, tmp_pa
     assert float(weighed.split(" at ")[1].split(" g")[0]) == pytest.approx(10.0, rel=0.05)
 
 
-def test_a_dry_run_with_a_wrong_load_cell_scale_stops_at_connect_with_nothing_written(small_model_dir, tmp_path):
-    # The scale is within its range (0.5 to 2): only the weighing at connect can tell that it is wrong.
+@pytest.mark.parametrize("toward", [0.0, 1e9], ids=["lowest", "highest"])
+def test_a_dry_run_at_a_loosest_load_cell_scale_stops_at_connect_with_nothing_written(
+    small_model_dir, tmp_path, toward
+):
+    # The loosest scale the config accepts: only the weighing at connect can tell that it is wrong.
+    scale = loosest("loadcell.scale", toward)
     out = tmp_path / "scale"
     files = ["--out", str(out), "--model", str(small_model_dir)]
     command = [sys.executable, "-m", "v2f.cli", *DRY_RUN, fresh_host(), "--cultivar", "Ajwa", *files]
-    run = subprocess.run([*command, "--set", "loadcell.scale=0.7"], capture_output=True, text=True)
+    run = subprocess.run([*command, "--set", f"loadcell.scale={scale}"], capture_output=True, text=True)
     assert run.returncode == 3 and run.stdout == ""
     (line,) = run.stderr.splitlines()
     assert line.startswith("v2f: device fault: load cell: scale check failed: the load cell weighs its pad at ")
-    assert float(line.split(" at ")[1].split(" g")[0]) == pytest.approx(7.0, rel=0.05)  # 0.7 of the pad's 10 g
+    assert float(line.split(" at ")[1].split(" g")[0]) == pytest.approx(10.0 * scale, rel=0.05)  # of the pad's 10 g
     assert not out.exists()
 
 

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import gc
 import json
-import sys
 import time
 
 import numpy as np
 import pytest
-from hw_fixtures import dashboard, ur_emulator, wait_until
+from hw_fixtures import dashboard, hold_the_interpreter, ur_emulator, wait_until
 
 from v2f.control.motion import move_joints, move_linear
 from v2f.hw.backend import ControllerClock, WallClock
@@ -156,18 +155,6 @@ def test_the_cells_clock_is_the_controllers_and_carries_on_without_it():
         carried = clock.now()
         clock.sleep(0.05)
         assert clock.now() >= carried + 0.05
-
-
-def hold_the_interpreter(seconds: float) -> None:
-    """Keep every other Python thread waiting, as a library loading its native code does."""
-    interval = sys.getswitchinterval()
-    sys.setswitchinterval(2 * seconds)
-    try:
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            pass
-    finally:
-        sys.setswitchinterval(interval)
 
 
 def test_a_stall_past_the_watchdog_stops_the_program_and_the_arm_says_why():

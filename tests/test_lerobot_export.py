@@ -161,7 +161,7 @@ def test_a_bad_recording_is_refused_with_one_line_leaving_nothing(runs, tmp_path
         np.savez(bad / "recording.npz", **arrays)
     else:
         meta = json.loads((bad / "recording.json").read_text())
-        meta["version"] = 99
+        meta["format"] = "v2f-recording/99"
         (bad / "recording.json").write_text(json.dumps(meta))
     out = tmp_path / "never"
     assert main(["export", "lerobot", str(runs[0]), str(bad), "--out", str(out)]) == 2

@@ -17,10 +17,43 @@ from pathlib import Path
 from v2f.campaign.plan import CampaignConfig, Rollout, plan
 from v2f.campaign.pool import bind_to_parent, sigterm_interrupts, terminate_workers
 from v2f.errors import InputError
-from v2f.io import atomic_write, atomic_write_json, json_text, read_json
+from v2f.io import atomic_write, json_text
+from v2f.schema import MAYBE_NUMBER, Format, boolean, integer, nullable, of_dataclass, text
 
-RESULTS = "results.jsonl"
 _MODELS: dict[str, tuple] = {}  # per worker process: model directory -> (model, metadata)
+CAMPAIGN_FORMAT = Format("campaign.json", "v2f-campaign/1", of_dataclass(CampaignConfig), "campaign plan")
+# One line of results.jsonl per rollout (the campaign's format versions it): the plan's rollout and what happened.
+RESULT_ROW = Format(
+    "results.jsonl",
+    None,
+    of_dataclass(Rollout)
+    | {name: boolean for name in ("success", "slip", "drop", "damage")}
+    | {"outcome": text, "mujoco_warnings": nullable(integer(0, 2**31))}
+    | {
+        name: MAYBE_NUMBER
+        for name in (
+            "residual_mm",
+            "F_set_N",
+            "F_y_N",
+            "F_slip_N",
+            "F_y_true_N",
+            "F_y_refined_N",
+            "F_y_refined_lower_N",
+            "E_star_hat_kPa",
+            "E_star_measured_kPa",
+            "hold_force_N",
+            "force_error_N",
+            "slip_margin",
+            "bioyield_margin",
+            "simulated_slip_mm",
+            "transport_accel_m_s2",
+            "cycle_time_s",
+            "wall_s",
+        )
+    },
+    "campaign result row",
+)
+RESULTS = RESULT_ROW.file
 
 
 def run_rollout(rollout: Rollout, campaign: CampaignConfig, model_dirs: dict[str, str], out_dir: str) -> dict:
@@ -91,31 +124,8 @@ def read_results(path: Path) -> list[dict]:
             row = json.loads(line)
         except json.JSONDecodeError:
             raise InputError(f"{path}: line {number} is not JSON; the results file is damaged") from None
-        if not isinstance(row, dict) or not isinstance(row.get("rollout_id"), str):
-            raise InputError(f"{path}: line {number} is not a rollout's row; the results file is damaged")
-        wrong = next((k for k, v in row.items() if not _of_its_kind(k, v)), None)
-        if wrong is not None:
-            raise InputError(f"{path}: line {number}: {wrong} = {row[wrong]!r} is not a {_kind(wrong)}")
-        rows.append(row)
+        rows.append(RESULT_ROW.validate(row, f"{path}: line {number}"))
     return rows
-
-
-FLAG_COLUMNS = {"success", "damage", "slip", "drop"}
-TEXT_COLUMNS = {"rollout_id", "cultivar", "hydration", "outcome", "policy", "pads", "assumption_error", "reason"}
-
-
-def _kind(column: str) -> str:
-    return "true/false" if column in FLAG_COLUMNS else "text" if column in TEXT_COLUMNS else "number or null"
-
-
-def _of_its_kind(column: str, value) -> bool:
-    """A result row's value has its column's type: flags are booleans, names are text, the rest numbers (a NaN
-    is written as null)."""
-    if column in FLAG_COLUMNS:
-        return isinstance(value, bool)
-    if column in TEXT_COLUMNS:
-        return isinstance(value, str)
-    return value is None or (isinstance(value, int | float) and not isinstance(value, bool))
 
 
 def _whole_lines(text: str) -> str:
@@ -132,7 +142,9 @@ def cut_torn_line(path: Path) -> None:
 
 def append_result(path: Path, row: dict) -> None:
     """One whole line per write (O_APPEND), flushed to disk before the next rollout is counted as done."""
-    data = (json_text(row, sort_keys=True) + "\n").encode()
+    line = json_text(row, sort_keys=True)
+    RESULT_ROW.validate(json.loads(line), f"{path} (row {row.get('rollout_id')!r} as written)")
+    data = (line + "\n").encode()
     fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     try:
         os.write(fd, data)
@@ -207,7 +219,7 @@ def run_campaign(
         check_ray_address(ray_address)
     recorded = out / "campaign.json"
     config_json = dataclasses.asdict(campaign)
-    if recorded.is_file() and read_json(recorded) != json.loads(json.dumps(config_json)):
+    if recorded.is_file() and CAMPAIGN_FORMAT.read(recorded) != json.loads(json.dumps(config_json)):
         raise InputError(f"{out}: holds another campaign's results (campaign.json differs); use a new --out")
     with _removed_unless_started(out):
         return _run(campaign, out, config_json, workers, ray_address, limit, progress)
@@ -223,7 +235,7 @@ def _run(campaign, out, config_json, workers, ray_address, limit, progress) -> l
 
     check_policies(resolve_policy(name) for name in campaign.policies)  # before a model is trained for them
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(out / "campaign.json", config_json)
+    CAMPAIGN_FORMAT.write(out / CAMPAIGN_FORMAT.file, config_json)
     _, model_dir = load_or_train(None, out)
     model_dirs = {"proposed": str(model_dir)}
     if any(resolve_policy(name).model == "paper" for name in campaign.policies):

@@ -77,7 +77,7 @@ def run_hw(
     writes `out`/result.json (the caller stages `out`); (0 when the fruit was placed and the re-scan saw it there,
     the result)."""
     from v2f.control.cell import run_cell_episode
-    from v2f.io import atomic_write_json
+    from v2f.control.hw_episode import HW_RESULT_FORMAT
 
     model, metadata = loaded
     result = run_cell_episode(
@@ -93,7 +93,7 @@ def run_hw(
         out if record else None,
     )
     result["model"] = str(model_dir)
-    atomic_write_json(out / "result.json", result)
+    HW_RESULT_FORMAT.write(out / HW_RESULT_FORMAT.file, result)
     log = result["log"]
     print(
         json_text(

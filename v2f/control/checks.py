@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass
 from v2f.control.controller import EpisodeLog, place_position_m
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.slip import slip_margin
+from v2f.schema import of_dataclass
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,8 @@ class EpisodeChecks:
     def to_json(self) -> dict:
         return {k: v for k, v in asdict(self).items() if v is not None}
 
+
+CHECKS_SCHEMA = of_dataclass(EpisodeChecks, omit_none=True)  # what `EpisodeChecks.to_json` writes
 
 PLACE_TOLERANCE_M = 0.02  # the re-scanned fruit's centre from the place position, in the table's plane
 

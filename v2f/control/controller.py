@@ -31,6 +31,7 @@ from v2f.robot.gripper_2f85 import OBJ_AT_TARGET, POS_CLOSED, TOOL_OFFSET_M, pos
 from v2f.robot.interfaces import Robot, StereoImage
 from v2f.robot.pads import episode_pads, pad_rig
 from v2f.robot.ur10e import HOME_Q, solve_ik
+from v2f.schema import MAYBE_NUMBER, of_dataclass
 from v2f.vision.config import VisionConfig
 from v2f.vision.measure import Measurement
 from v2f.vision.pipeline import Detection, measure_frame
@@ -109,6 +110,9 @@ class EpisodeLog:
         data["refinement"] = self.refinement.to_json() if self.refinement else None
         return data
 
+
+# What `EpisodeLog.to_json` writes (result.json's "log"): its fields by their annotations, the frames left out.
+LOG_SCHEMA = of_dataclass(EpisodeLog, exclude=("images",)) | {"cycle_time_s": MAYBE_NUMBER}
 
 PAD_PASS_CLEARANCE_M = 0.02  # the pads' half length along the approach (11 mm) and a margin
 FAST_CLOSING_GAP_M = 0.006  # the fast schedule's one request stops at the measured width + this

@@ -25,6 +25,7 @@ from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.fruit import FruitBody
 from v2f.robot.pads import PAD_FRICTION, episode_pads
 from v2f.robot.so3 import matvec3
+from v2f.schema import of_dataclass
 from v2f.sim.backend import SimWorld, sim_robot
 from v2f.sim.config import SceneConfig
 from v2f.sim.contact import twin_bioyield_force_n
@@ -51,6 +52,9 @@ class EpisodeConfig:
         default_factory=lambda: GraspEnvelopeConfig(friction_coefficient=PAD_FRICTION)
     )
     controller: ControllerConfig = field(default_factory=ControllerConfig)
+
+
+EPISODE_SCHEMA = of_dataclass(EpisodeConfig)  # its types and shapes; `config_from_json` checks every range
 
 
 @dataclass

@@ -13,19 +13,45 @@ from pathlib import Path
 
 import numpy as np
 
-from v2f.control.checks import EpisodeChecks, grip_checks, seen_on_place_stand
-from v2f.control.controller import EpisodeLog
-from v2f.control.episode import EpisodeConfig, recording_meta
+from v2f.control.checks import CHECKS_SCHEMA, EpisodeChecks, grip_checks, seen_on_place_stand
+from v2f.control.controller import LOG_SCHEMA, EpisodeLog
+from v2f.control.episode import EPISODE_SCHEMA, EpisodeConfig, recording_meta
 from v2f.control.learned import make_controller
 from v2f.control.policy import Policy
 from v2f.control.recorder import EpisodeRecorder, RecorderConfig, goal_of
 from v2f.control.weighing import weigh_pad
 from v2f.errors import InputError
 from v2f.hw.config import HardwareConfig
+from v2f.hw.safety import SafetyRecord
 from v2f.robot.gripper_2f85 import TCP_OFFSET_M, TOOL_OFFSET_M
 from v2f.robot.pads import episode_pads
+from v2f.schema import FINITE, Format, boolean, exactly, of_dataclass, optional, sized, text
 from v2f.vision.measure import stereo_depth
 from v2f.vision.segmenters import make_segmenter
+
+HW_RESULT_FORMAT = Format(
+    "result.json",
+    "v2f-cell-result/1",
+    {
+        "backend": exactly("hw"),
+        "hardware": of_dataclass(HardwareConfig, source=text),
+        "episode": EPISODE_SCHEMA,
+        "log": LOG_SCHEMA,
+        "safety": [of_dataclass(SafetyRecord)],
+        "checks": CHECKS_SCHEMA,
+        "emulator": optional(
+            {
+                "time_s": FINITE,
+                "peak_force_n": FINITE,
+                "fruit_position_m": sized(FINITE, 3, 3),
+                "fruit_on_place_stand": boolean,
+                "controller_events": [text],
+            }
+        ),
+        "model": text,
+    },
+    "cell episode result",
+)
 
 
 @dataclass(frozen=True)

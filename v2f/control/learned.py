@@ -37,13 +37,15 @@ import numpy as np
 
 from v2f import exact
 from v2f.control.controller import GraspController
+from v2f.control.lerobot_export import INFO_FORMAT
 from v2f.control.motion import tool_pose
 from v2f.control.recorder import ACTION_NAMES, GOAL_NAMES, STATE_NAMES, fruit_goal
 from v2f.errors import InputError
-from v2f.io import METADATA, atomic_write, atomic_write_json, read_sealed_dir, seal, sha256_file, staged_dir
+from v2f.io import METADATA, atomic_write, atomic_write_json, json_text, read_sealed_dir, seal, sha256_file, staged_dir
 from v2f.model.setpoint import SetPoint
 from v2f.robot.faults import Abort
 from v2f.robot.so3 import matvec3, rotation_product, so3_exp, so3_log
+from v2f.schema import FINITE, Format, exactly, integer, mapping, number, of_dataclass, sha256_hex, sized, text
 
 BC_FORMAT = "v2f-bc/1"
 WEIGHTS = "policy.safetensors"
@@ -89,6 +91,35 @@ class BCConfig:
             raise InputError(f"train-bc: learning_rate must be in (0, 1], got {self.learning_rate!r}")
         if not 0 <= self.seed < 2**32:
             raise InputError(f"train-bc: seed must be 0 <= seed < 2**32, got {self.seed!r}")
+
+
+_NORMALISATION = {
+    "input_mean": sized(FINITE, len(FEATURE_NAMES), len(FEATURE_NAMES)),
+    "input_std": sized(number(0.0, math.inf, low_open=True), len(FEATURE_NAMES), len(FEATURE_NAMES)),
+    "waypoint_mean": sized(FINITE, 6, 6),
+    "waypoint_std": sized(number(0.0, math.inf, low_open=True), 6, 6),
+}
+POLICY_METADATA = Format(
+    METADATA,
+    BC_FORMAT,
+    {
+        "config": of_dataclass(BCConfig),  # its ranges: BCConfig's own validation
+        "feature_names": exactly(list(FEATURE_NAMES)),
+        "output_names": exactly(list(OUTPUT_NAMES)),
+        "normalisation": _NORMALISATION,
+        "training": {
+            "episodes": integer(1, 10**7),
+            "steps": integer(1, 10**9),
+            "final_loss": number(0.0),
+            "kinds_right": number(0.0, 1.0),
+            "worst_waypoint_error_m": number(0.0),
+            "datasets": [text],
+        },
+        "files": mapping(exactly(WEIGHTS), sha256_hex),
+        "manifest_sha256": sha256_hex,
+    },
+    "learned policy metadata",
+)
 
 
 def fruit_frame(goal: np.ndarray) -> np.ndarray:
@@ -204,9 +235,9 @@ def read_demonstrations(roots: list[Path]) -> Demonstrations:
     keys = ("observation.state", "observation.environment_state", "action")
     expected = dict(zip(keys, (STATE_NAMES, GOAL_NAMES, ACTION_NAMES), strict=True))
     for root in roots:
+        info = INFO_FORMAT.read(root / "meta" / INFO_FORMAT.file)
         try:
-            info = json.loads((root / "meta" / "info.json").read_text(encoding="utf-8"))
-            names = {k: tuple(info["features"][k]["names"]) for k in keys}
+            names = {k: tuple(info["features"][k]["names"] or ()) for k in keys}
             tables = [pq.read_table(p) for p in sorted((root / "data").rglob("*.parquet"))]
         except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
             raise InputError(f"{root}: not a LeRobot dataset of v2f recordings ({type(exc).__name__}: {exc})") from None
@@ -406,6 +437,7 @@ def train_bc(demos: Demonstrations, out: Path, config: BCConfig, progress=None) 
         atomic_write(stage / WEIGHTS, lambda tmp: safetensors.torch.save_file(net.state_dict(), str(tmp)))
         metadata["files"] = {WEIGHTS: sha256_file(stage / WEIGHTS)}
         metadata = seal(metadata)
+        POLICY_METADATA.validate(json.loads(json_text(metadata)), "metadata")  # never write what BCPolicy refuses
         atomic_write_json(stage / "metadata.json", metadata)
     return metadata
 
@@ -432,25 +464,19 @@ class BCPolicy:
         from safetensors import SafetensorError
 
         meta_path, weights = directory / METADATA, directory / WEIGHTS
-        meta = read_sealed_dir(directory, "learned policy", BC_FORMAT, "train one with `v2f train-bc`", _policy_files)
+        meta = read_sealed_dir(
+            directory,
+            "learned policy",
+            BC_FORMAT,
+            "train one with `v2f train-bc`",
+            _policy_files,
+            lambda metadata, path: POLICY_METADATA.validate(metadata, str(path)),
+        )
         try:
             config = BCConfig(**meta["config"])
-            norm = {k: np.asarray(v, float) for k, v in meta["normalisation"].items()}
-            names_ok = tuple(meta["feature_names"]) == FEATURE_NAMES and tuple(meta["output_names"]) == OUTPUT_NAMES
         except InputError as exc:
             raise InputError(f"{meta_path}: {exc}") from None
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            raise InputError(f"{meta_path}: malformed ({type(exc).__name__}: {exc})") from None
-        sizes = {
-            "input_mean": len(FEATURE_NAMES),
-            "input_std": len(FEATURE_NAMES),
-            "waypoint_mean": 6,
-            "waypoint_std": 6,
-        }
-        sane = names_ok and set(norm) == set(sizes)
-        sane = sane and all(norm[k].shape == (n,) and np.all(np.isfinite(norm[k])) for k, n in sizes.items())
-        if not sane or np.any(norm["input_std"] <= 0) or np.any(norm["waypoint_std"] <= 0):
-            raise InputError(f"{meta_path}: its names or normalisation do not fit this version of v2f")
+        norm = {k: np.asarray(v, float) for k, v in meta["normalisation"].items()}
         # The tensors' names and shapes against the network metadata.json describes, before one is built.
         try:
             state = safetensors.numpy.load_file(str(weights))

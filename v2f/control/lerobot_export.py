@@ -16,7 +16,8 @@ import numpy as np
 
 from v2f.control.recorder import ACTION_NAMES, GOAL_NAMES, IMAGE_SIZE, STATE_NAMES, Recording, load_recording
 from v2f.errors import InputError
-from v2f.io import atomic_write_json, staged_dir
+from v2f.io import staged_dir
+from v2f.schema import FINITE, Format, integer, json_value, mapping, nullable, number, one_of, optional, sized, text
 
 CODEBASE_VERSION = "v3.0"
 VIDEO_KEY = "observation.images.left"
@@ -25,6 +26,47 @@ TASK = "pick the date from the pick stand and place it on the place stand withou
 CHUNKS_SIZE, DATA_FILE_MB, VIDEO_FILE_MB = 1000, 100, 200  # lerobot's defaults
 FILE = "chunk-000/file-000"
 QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
+
+
+_FEATURE = {
+    "dtype": one_of("float32", "float64", "int64", "bool", "string", "video", "image"),
+    "shape": sized(integer(1, 10**6), 1, 4),
+    "names": nullable([text]),
+    "info": optional(mapping(text, json_value)),
+}
+STAT_NAMES = ("min", "max", "mean", "std", "count", *(f"q{round(q * 100):02d}" for q in QUANTILES))
+
+
+def _array(v) -> str | None:
+    """A non-empty list of finite numbers, or of such lists (an image's per-channel (3, 1, 1))."""
+    if not isinstance(v, list) or not v:
+        return f"expected a non-empty list of numbers, got {v!r:.40}"
+    return next((p for x in v if (p := _array(x) if isinstance(x, list) else FINITE(x))), None)
+
+
+STATS_FORMAT = Format("stats.json", None, mapping(text, {name: _array for name in STAT_NAMES}), "LeRobot statistics")
+INFO_FORMAT = Format(
+    "info.json",
+    CODEBASE_VERSION,
+    {
+        "robot_type": text,
+        "total_episodes": integer(0, 10**7),
+        "total_frames": integer(0, 10**10),
+        "total_tasks": integer(0, 10**6),
+        "chunks_size": integer(1, 10**6),
+        "data_files_size_in_mb": number(0.0, 1e6, low_open=True),
+        "video_files_size_in_mb": number(0.0, 1e6, low_open=True),
+        "fps": number(0.0, 1000.0, low_open=True),
+        "splits": mapping(text, text),
+        "data_path": text,
+        "video_path": nullable(text),
+        "features": mapping(text, _FEATURE),
+        "v2f_sources": [text],
+        "v2f_left_out": integer(0, 10**9),
+    },
+    "LeRobot dataset info",
+    version_key="codebase_version",
+)
 
 
 def _features(height: int, width: int, fps: int, video: bool) -> dict:
@@ -181,7 +223,6 @@ def export_lerobot(paths: list[Path], out: Path) -> dict:
         for key, field in (("observation.state", "state"), (GOAL_KEY, "goal"), ("action", "action"))
     }
     info = {
-        "codebase_version": CODEBASE_VERSION,
         "robot_type": "ur10e_robotiq_2f85",
         "total_episodes": len(recordings),
         "total_frames": start,
@@ -225,6 +266,6 @@ def export_lerobot(paths: list[Path], out: Path) -> dict:
             (stage / f"videos/{VIDEO_KEY}/{FILE}").parent.mkdir(parents=True)
             _encode_video(np.concatenate(frames), fps, stage / f"videos/{VIDEO_KEY}/{FILE}.mp4")
             stats[VIDEO_KEY] = _stats(np.concatenate(frames))
-        atomic_write_json(stage / "meta/stats.json", stats)
-        atomic_write_json(stage / "meta/info.json", info)
-    return info
+        STATS_FORMAT.write(stage / "meta" / STATS_FORMAT.file, stats)
+        INFO_FORMAT.write(stage / "meta" / INFO_FORMAT.file, info)
+    return INFO_FORMAT.stamped(info)

@@ -22,14 +22,18 @@ from pathlib import Path
 
 import numpy as np
 
+from v2f.config import MAX_SEED
+from v2f.control.checks import CHECKS_SCHEMA
 from v2f.control.controller import EpisodeLog
 from v2f.errors import InputError
-from v2f.io import atomic_write, atomic_write_json, read_json
+from v2f.io import atomic_write
+from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
 from v2f.model.setpoint import SetPoint
 from v2f.robot.command import SentCommand
 from v2f.robot.interfaces import Robot
 from v2f.robot.so3 import so3_log
 from v2f.robot.ur10e import JOINT_NAMES
+from v2f.schema import Format, exactly, integer, of_dataclass, one_of, text
 from v2f.vision.measure import Measurement
 
 STATE_NAMES: tuple[str, ...] = (
@@ -48,7 +52,6 @@ GOAL_NAMES: tuple[str, ...] = (
     "f_set_n",  # the set-point the policy grips at
 )
 IMAGE_SIZE = (94, 168)  # (height, width): the ZED's 376x672 left image at a quarter, the learning env's pixels
-RECORDING_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,31 @@ class RecorderConfig:
     def __post_init__(self) -> None:
         if not (0 <= self.camera_hz <= self.rate_hz <= 500 and self.rate_hz > 0):
             raise InputError("recorder: rates must satisfy 0 <= camera_hz <= rate_hz <= 500 Hz, rate_hz > 0")
+
+
+RECORDING_FORMAT = Format(
+    "recording.json",
+    "v2f-recording/3",
+    {
+        "config": of_dataclass(RecorderConfig),  # its ranges: RecorderConfig's own validation
+        "frames": integer(1, 10**9),
+        "images": integer(0, 10**9),
+        "state_names": exactly(list(STATE_NAMES)),
+        "goal_names": exactly(list(GOAL_NAMES)),
+        "action_names": exactly(list(ACTION_NAMES)),
+        "image_size": exactly(list(IMAGE_SIZE)),
+        "episode": {
+            "backend": one_of("sim", "hw"),
+            "policy": text,
+            "cultivar": one_of(*CULTIVARS),
+            "hydration": one_of(*HYDRATION_STATES),
+            "seed": integer(0, MAX_SEED),
+            "outcome": text,
+            "checks": CHECKS_SCHEMA,
+        },
+    },
+    "recording",
+)
 
 
 def fruit_goal(measurement: Measurement | None, setpoint: SetPoint | None) -> np.ndarray:
@@ -133,7 +161,6 @@ class EpisodeRecorder:
         }
         atomic_write(directory / "recording.npz", lambda tmp: np.savez_compressed(tmp.open("wb"), **arrays))
         meta = {
-            "version": RECORDING_VERSION,
             "config": asdict(self.config),
             "frames": len(self.time_s),
             "images": len(self.images),
@@ -143,7 +170,7 @@ class EpisodeRecorder:
             "image_size": list(IMAGE_SIZE),
             "episode": episode,
         }
-        atomic_write_json(directory / "recording.json", meta)
+        RECORDING_FORMAT.write(directory / RECORDING_FORMAT.file, meta)
 
 
 def _next(scheduled_s: float, now_s: float, rate_hz: float) -> float:
@@ -181,8 +208,8 @@ def load_recording(directory: Path) -> Recording:
     meta_path, data_path = directory / "recording.json", directory / "recording.npz"
     if not meta_path.is_file() or not data_path.is_file():
         raise InputError(f"{directory}: no recording (recording.json and recording.npz); run v2f run with recording on")
+    meta = RECORDING_FORMAT.read(meta_path)
     try:
-        meta = read_json(meta_path, "recording")
         with np.load(data_path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in ("time_s", "state", "goal", "action", "image_index", "images")}
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
@@ -201,8 +228,8 @@ def load_recording(directory: Path) -> Recording:
         "images": (len(arrays["images"]), *IMAGE_SIZE, 3),
     }
     shapes_ok = all(arrays[k].shape == shape for k, shape in expected.items())
-    if not isinstance(meta, dict) or meta.get("version") != RECORDING_VERSION or not shapes_ok or n == 0:
-        raise InputError(f"{directory}: recording.npz does not match recording.json's layout (version, shapes)")
+    if not shapes_ok or n == 0 or n != meta["frames"] or len(arrays["images"]) != meta["images"]:
+        raise InputError(f"{directory}: recording.npz does not match recording.json's layout (frames, shapes)")
     try:
         RecorderConfig(**meta["config"])
     except (TypeError, KeyError, InputError) as exc:

@@ -15,14 +15,43 @@ from pathlib import Path
 import numpy as np
 
 from v2f.config import MAX_SEED, build_config, build_sections, ranged
-from v2f.control.controller import ControllerConfig
-from v2f.control.episode import EpisodeConfig, EpisodeResult, run_episode
+from v2f.control.checks import CHECKS_SCHEMA
+from v2f.control.controller import LOG_SCHEMA, ControllerConfig
+from v2f.control.episode import EPISODE_SCHEMA, EpisodeConfig, EpisodeResult, run_episode
 from v2f.errors import InputError
-from v2f.io import atomic_write, atomic_write_json, json_text, read_json
+from v2f.io import atomic_write, atomic_write_json, json_text
 from v2f.lab.priors import check_group
 from v2f.model.setpoint import GraspEnvelopeConfig
+from v2f.schema import MAYBE_NUMBER, Format, boolean, text
 from v2f.sim.config import SceneConfig
 from v2f.vision.config import VisionConfig
+
+RUN_FORMAT = Format(
+    "run.json",
+    "v2f-run/1",
+    {"episode": EPISODE_SCHEMA, "model": text, "policy": text},
+    "run record",
+)
+RESULT_FORMAT = Format(
+    "result.json",
+    "v2f-result/1",
+    {
+        "config": EPISODE_SCHEMA,
+        "log": LOG_SCHEMA,
+        "checks": CHECKS_SCHEMA,
+        "table_row": {
+            "cultivar": text,
+            "hydration": text,
+            "area_cm2": MAYBE_NUMBER,
+            "predicted_force_N": MAYBE_NUMBER,
+            "residual_mm": MAYBE_NUMBER,
+            "slip_margin": MAYBE_NUMBER,
+            "bioyield_margin": MAYBE_NUMBER,
+            "success": boolean,
+        },
+    },
+    "episode result",
+)
 
 SECTIONS = {
     "scene": SceneConfig,
@@ -98,11 +127,11 @@ def load_or_train(model_dir: Path | None, out: Path):
 
 def save_run(result: EpisodeResult, model_dir: Path, out: Path, recording: bool = True) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(
+    RUN_FORMAT.write(
         out / "run.json",
         {"episode": dataclasses.asdict(result.config), "model": str(model_dir), "policy": result.log.policy},
     )
-    atomic_write_json(out / "result.json", result.to_json())
+    RESULT_FORMAT.write(out / "result.json", result.to_json())
     times = np.array([s.time_s for s in result.world.samples])
     states = np.stack([s.state for s in result.world.samples])
     atomic_write(out / "states.npz", lambda tmp: np.savez_compressed(tmp.open("wb"), time_s=times, state=states))
@@ -118,7 +147,7 @@ def replay(run_dir: Path) -> tuple[bool, str]:
     """Re-run a recorded episode; (identical, message)."""
     from v2f.model.artifacts import load_model
 
-    run, result_json = (_read_json(run_dir / name) for name in ("run.json", "result.json"))
+    run, result_json = (_read(run_dir, f) for f in (RUN_FORMAT, RESULT_FORMAT))
     try:
         with np.load(run_dir / "states.npz", allow_pickle=False) as npz:
             recorded = {"time_s": npz["time_s"], "state": npz["state"]}
@@ -127,15 +156,11 @@ def replay(run_dir: Path) -> tuple[bool, str]:
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         raise InputError(f"{run_dir / 'states.npz'}: damaged ({type(exc).__name__})") from None
     where = run_dir / "run.json"
-    if not isinstance(run.get("model"), str) or not isinstance(run.get("policy", "v2f"), str):
-        raise InputError(f"{where}: not a recorded episode (model and policy must be strings)")
-    episode = config_from_json(run.get("episode"), f"{where}: episode")
-    if not (isinstance(result_json.get("log"), dict) and isinstance(result_json.get("checks"), dict)):
-        raise InputError(f"{run_dir / 'result.json'}: not an episode's result (log and checks must be objects)")
+    episode = config_from_json(run["episode"], f"{where}: episode")
     from v2f.control.policy import resolve_policy
 
     model, metadata = load_model(Path(run["model"]))
-    policy = resolve_policy(run.get("policy", "v2f"), f"{where}: policy")
+    policy = resolve_policy(run["policy"], f"{where}: policy")
     result = run_episode(episode, model, metadata, policy=policy)
     states = np.stack([s.state for s in result.world.samples])
     if states.shape != recorded["state"].shape:
@@ -152,10 +177,11 @@ def replay(run_dir: Path) -> tuple[bool, str]:
     return True, f"identical: {states.shape[0]} states and the result, bit for bit"
 
 
-def _read_json(path: Path) -> dict:
+def _read(run_dir: Path, format_: Format) -> dict:
+    path = run_dir / format_.file
     if not path.is_file():
-        raise InputError(f"{path.parent}: not a run directory ({path.name} missing)")
-    return read_json(path, "run")
+        raise InputError(f"{run_dir}: not a run directory ({format_.file} missing)")
+    return format_.read(path)
 
 
 def table3_csv(rows: list[dict]) -> str:

@@ -1,135 +1,35 @@
 """The schema of a model's metadata.json: every field typed and ranged, so an edited file is refused, not trusted.
 
-A schema is a nested value: a dict maps each key to its schema (no other key allowed; a key is required unless its
-schema is `optional(...)`), a list `[item]` is a list of any length, and a callable checks one value and returns None or what is wrong. `check(value, schema, where)`
-raises InputError naming the file and the field. The ranges are what training can produce with room to spare; the
+Declared with `v2f.schema`, as every file format is. The ranges are what training can produce with room to spare; the
 manifest (`v2f.model.artifacts`) catches an edit within them.
 """
 
 from __future__ import annotations
 
 import math
-import re
-from collections.abc import Callable
 from typing import Any
 
 from v2f.errors import InputError
 from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
 from v2f.model.domain import CHECKED
 from v2f.model.features import FEATURE_NAMES
-
-Check = Callable[[Any], str | None]
-HEX64 = re.compile(r"[0-9a-f]{64}")
-
-
-def number(low: float = -math.inf, high: float = math.inf, low_open: bool = False) -> Check:
-    """A finite number (not a bool) in [low, high], or (low, high] when `low_open`."""
-
-    def check(v: Any) -> str | None:
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            return f"expected a finite number, got {v!r}"
-        if v < low or v > high or (low_open and v == low):
-            return f"expected a number in {'(' if low_open else '['}{low:g}, {high:g}], got {v!r}"
-        return None
-
-    return check
-
-
-def integer(low: int, high: int) -> Check:
-    def check(v: Any) -> str | None:
-        if isinstance(v, bool) or not isinstance(v, int) or not low <= v <= high:
-            return f"expected a whole number in [{low}, {high}], got {v!r}"
-        return None
-
-    return check
-
-
-def one_of(*choices: Any) -> Check:
-    return lambda v: None if v in choices else f"expected one of {', '.join(map(repr, choices))}, got {v!r}"
-
-
-def exactly(expected: Any) -> Check:
-    return lambda v: None if v == expected else f"expected {expected!r}"
-
-
-def text(v: Any) -> str | None:
-    return None if isinstance(v, str) else f"expected a string, got {v!r}"
-
-
-def boolean(v: Any) -> str | None:
-    return None if isinstance(v, bool) else f"expected true or false, got {v!r}"
-
-
-def sha256_hex(v: Any) -> str | None:
-    return None if isinstance(v, str) and HEX64.fullmatch(v) else f"expected a sha256 hex digest, got {v!r}"
-
-
-def mapping(keys: Check, values: Any) -> Check:
-    """A dict of any keys passing `keys`, each value passing the schema `values`; checked in `check`."""
-    return _Mapping(keys, values)
-
-
-class _Mapping:
-    def __init__(self, keys: Check, values: Any):
-        self.keys, self.values = keys, values
-
-
-class optional:
-    """A key that may be absent; when present its value passes `schema`."""
-
-    def __init__(self, schema: Any):
-        self.schema = schema
-
-
-def check(value: Any, schema: Any, where: str) -> None:
-    """Raise InputError `where: what is wrong` at the first value that does not fit the schema."""
-    if isinstance(schema, dict):
-        if not isinstance(value, dict):
-            raise InputError(f"{where}: expected an object, got {type(value).__name__}")
-        required = {k for k, sub in schema.items() if not isinstance(sub, optional)}
-        missing, extra = sorted(required - value.keys()), sorted(value.keys() - schema.keys())
-        if missing or extra:
-            what = "; ".join(
-                part
-                for part in (
-                    f"missing {', '.join(missing)}" if missing else "",
-                    f"unknown {', '.join(extra)}" if extra else "",
-                )
-                if part
-            )
-            raise InputError(f"{where}: {what}")
-        for key, sub in schema.items():
-            if key in value:
-                check(value[key], sub.schema if isinstance(sub, optional) else sub, f"{where}: {key}")
-    elif isinstance(schema, _Mapping):
-        if not isinstance(value, dict):
-            raise InputError(f"{where}: expected an object, got {type(value).__name__}")
-        for key, item in value.items():
-            if problem := schema.keys(key):
-                raise InputError(f"{where}: key {key!r}: {problem}")
-            check(item, schema.values, f"{where}: {key}")
-    elif isinstance(schema, list):
-        if not isinstance(value, list):
-            raise InputError(f"{where}: expected a list, got {type(value).__name__}")
-        for i, item in enumerate(value):
-            check(item, schema[0], f"{where}[{i}]")
-    elif problem := schema(value):
-        raise InputError(f"{where}: {problem}")
-
-
-def sized(item: Check, low: int, high: int) -> Check:
-    """A list of `low` to `high` values, each passing `item`."""
-
-    def check_list(v: Any) -> str | None:
-        if not isinstance(v, list) or not low <= len(v) <= high:
-            return f"expected a list of {low} to {high} values"
-        return next((f"[{i}]: {p}" for i, x in enumerate(v) if (p := item(x))), None)
-
-    return check_list
-
+from v2f.schema import (
+    FINITE,
+    Format,
+    boolean,
+    check,
+    exactly,
+    integer,
+    mapping,
+    number,
+    one_of,
+    optional,
+    sha256_hex,
+    sized,
+    text,
+)
 
 GROUPS = tuple(f"{c}/{h}" for c in CULTIVARS for h in HYDRATION_STATES)
-FINITE = number()
 POSITIVE = number(0.0, math.inf, low_open=True)
 WIDTHS = sized(integer(1, 4096), 0, 8)
 GROUP_LIST = sized(one_of(*GROUPS), 1, len(GROUPS))
@@ -137,7 +37,6 @@ DOMAIN_BOUNDS = {c: POSITIVE for c in CHECKED}
 EPS_Y = number(0.0, 100.0, low_open=True)  # percent
 
 COMMON = {
-    "format": text,  # compared with FORMAT before the schema
     "feature_order": exactly(list(FEATURE_NAMES)),
     "category_levels": exactly({"date_type": list(CULTIVARS), "hydration_state": list(HYDRATION_STATES)}),
     "kind": one_of("proposed", "paper"),
@@ -220,3 +119,18 @@ PROPOSED = {
 
 def schema_of(kind: str) -> dict:
     return COMMON | (PAPER if kind == "paper" else PROPOSED)
+
+
+def _by_kind(metadata: Any) -> str | None:
+    kind = metadata.get("kind") if isinstance(metadata, dict) else None
+    if kind not in ("proposed", "paper"):
+        return f"kind: expected 'proposed' or 'paper', got {kind!r}"
+    try:
+        check(metadata, schema_of(kind), "")
+    except InputError as exc:
+        return str(exc).removeprefix(": ")
+    return None
+
+
+MODEL_FORMAT = "v2f-model/5"
+MODEL_METADATA = Format("metadata.json", MODEL_FORMAT, _by_kind, "model metadata")

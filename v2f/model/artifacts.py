@@ -30,14 +30,13 @@ from v2f import __version__
 from v2f.errors import InputError
 from v2f.io import atomic_write, atomic_write_json, read_sealed_dir, seal, sha256_file
 from v2f.lab.priors import CULTIVARS, HYDRATION_STATES
-from v2f.model.artifact_schema import check, schema_of
+from v2f.model.artifact_schema import MODEL_FORMAT, MODEL_METADATA
 from v2f.model.conformal import LogConformal
 from v2f.model.domain import TrainingDomain
 from v2f.model.features import FEATURE_NAMES
 from v2f.model.proposed import LinearStage, V2FProposed
 from v2f.model.v2f_model import ResidualNet, TrainingLog, V2FModel
 
-FORMAT = "v2f-model/5"
 _STAGE3 = "stage3.safetensors"
 _STAGE1 = {"modulus_model_": "stage1_E.skops", "poisson_model_": "stage1_nu.skops"}
 # Every type a fitted GradientBoostingRegressor's skops file names, exactly (no prefixes): anything else is refused.
@@ -131,7 +130,7 @@ def save_model(model: V2FModel | V2FProposed, directory: Path, extra: dict) -> N
             "training": [vars(log) for log in model.logs_],
         }
     metadata = {
-        "format": FORMAT,
+        "format": MODEL_FORMAT,
         "feature_order": list(FEATURE_NAMES),
         "category_levels": {"date_type": list(CULTIVARS), "hydration_state": list(HYDRATION_STATES)},
         "params": params,
@@ -150,7 +149,7 @@ def save_model(model: V2FModel | V2FProposed, directory: Path, extra: dict) -> N
         **extra,
     }
     metadata = seal(json.loads(json.dumps(metadata)))  # as load_model will read it back: lists, not tuples
-    check(metadata, schema_of(metadata["kind"]), "metadata")  # never write what load_model would refuse
+    MODEL_METADATA.validate(metadata, "metadata")  # never write what load_model would refuse
     atomic_write_json(directory / "metadata.json", metadata)
 
 
@@ -181,7 +180,7 @@ def read_metadata(directory: Path) -> dict:
     metadata = read_sealed_dir(
         directory,
         "model",
-        FORMAT,
+        MODEL_FORMAT,
         "train one with `v2f train` (or delete the directory)",
         expected_files,
         _check_model_metadata,
@@ -192,9 +191,7 @@ def read_metadata(directory: Path) -> dict:
 
 
 def _check_model_metadata(metadata: dict, meta_path: Path) -> None:
-    if metadata.get("kind") not in ("proposed", "paper"):
-        raise InputError(f"{meta_path}: kind: expected 'proposed' or 'paper', got {metadata.get('kind')!r}")
-    check(metadata, schema_of(metadata["kind"]), str(meta_path))
+    MODEL_METADATA.validate(metadata, str(meta_path))
 
 
 def _probe(model: V2FModel | V2FProposed) -> None:

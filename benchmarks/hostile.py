@@ -13,6 +13,7 @@ Fixtures (a 90-sample dataset and a one-member model) are built once in a tempor
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import shutil
@@ -769,7 +770,78 @@ def issue33_cases(tmp: Path, fx: dict[str, Path], out: Path) -> list[Case]:
     ):
         plan = write(tmp / f"i33_plan_{len(c)}.toml", f'[campaign]\nname = "sets"\n{body}\n')
         c.append(Case(f"#33 campaign: {name}", cli("campaign", "--config", plan, "--out", out / "sets"), out=out))
-    # 5. Resources: sizes, nesting, names, the terminal and the environment.
+    # 5. Files that do not fit their declared format (`v2f.schema`), each read by the command that reads it.
+    recorded = tmp / "i33_recorded"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    subprocess.run(
+        cli("run", "--backend", "sim", "--seed", 3, "--model", model, "--out", recorded),
+        env=env,
+        capture_output=True,
+        check=True,
+    )
+    dataset, policy = tmp / "i33_data", tmp / "i33_policy"
+    subprocess.run(cli("export", "lerobot", recorded, "--out", dataset), env=env, capture_output=True, check=True)
+    bc = cli("train-bc", dataset, "--epochs", 20, "--out", policy, "--quiet")
+    subprocess.run(bc, env=env, capture_output=True, check=True)
+    formats: dict[str, tuple[Path, str, Callable[[dict], None], Callable[[Path], list[str]]]] = {
+        "recording.json seed 1.5": (
+            recorded,
+            "recording.json",
+            lambda d: d["episode"].update(seed=1.5),
+            lambda root: cli("export", "lerobot", root, "--out", out / "i33_export"),
+        ),
+        "recording.json an unknown backend": (
+            recorded,
+            "recording.json",
+            lambda d: d["episode"].update(backend="mars"),
+            lambda root: cli("export", "lerobot", root, "--out", out / "i33_export"),
+        ),
+        "info.json fps 'fast'": (
+            dataset,
+            "meta/info.json",
+            lambda d: d.update(fps="fast"),
+            lambda root: cli("train-bc", root, "--epochs", 5, "--out", out / "i33_bc", "--quiet"),
+        ),
+        "info.json features a list": (
+            dataset,
+            "meta/info.json",
+            lambda d: d.update(features=[]),
+            lambda root: cli("train-bc", root, "--epochs", 5, "--out", out / "i33_bc", "--quiet"),
+        ),
+        "policy metadata kinds_right 2": (
+            policy,
+            "metadata.json",
+            lambda d: d["training"].update(kinds_right=2.0),
+            lambda root: cli("run", "--backend", "sim", "--policy", f"learned:{root}", "--out", out / "i33_learned"),
+        ),
+        "result.json events a number": (
+            recorded,
+            "result.json",
+            lambda d: d["log"].update(events=5),
+            lambda root: cli("replay", root),
+        ),
+    }
+    for name, (source, file, edit, command) in formats.items():
+        copy = tmp / f"i33_format_{len(c)}"
+        shutil.copytree(source, copy)
+        data = json.loads((copy / file).read_text())
+        edit(data)
+        (copy / file).write_text(json.dumps(data))
+        c.append(Case(f"#33 format: {name}", command(copy), out=out, reason=Path(file).name))
+    # 6. A load-cell scale inside its range but wrong: the weighing at connect finds it (a device fault, exit 3).
+    for scale in (0.5, 2.0):
+        weighed = out / f"i33_scale_{scale:g}"
+        dry_run = cli("run", "--backend", "hw", "--emulate", "--emulator-host", f"127.0.{len(c)}.9", "--model", model)
+        c.append(
+            Case(
+                f"#33 loadcell.scale={scale:g} on the emulated cell",
+                [*dry_run, "--out", weighed, "--set", f"loadcell.scale={scale:g}"],
+                out=weighed,
+                reason="scale check failed",
+                check=absent(weighed, "a result of a cell that misweighs its pad"),
+            )
+        )
+    # 7. Resources: sizes, nesting, names, the terminal and the environment.
     deep_toml = write(tmp / "i33_deep.toml", "[campaign]\nx = " + "[" * 5000 + "]" * 5000 + "\n")
     c.append(Case("#33 TOML nested 5000 deep", cli("campaign", "--config", deep_toml)))
     c.append(Case("#33 /dev/zero as a CSV", cli("dataset", "validate", "/dev/zero")))
@@ -781,32 +853,16 @@ def issue33_cases(tmp: Path, fx: dict[str, Path], out: Path) -> list[Case]:
 
 
 def _result_line() -> str:
-    row = {
-        "rollout_id": "Ajwa-Normal-sf0.9-000",
-        "seed": 1,
-        "cultivar": "Ajwa",
-        "hydration": "Normal",
-        "safety_factor": 0.9,
-        "friction": 0.5,
-        "mass_scale": 1.0,
-        "stiffness_scale": 1.0,
-        "outcome": "placed",
-        "success": True,
-        "slip": False,
-        "drop": False,
-        "damage": False,
-        "residual_mm": 0.5,
-        "F_set_N": 0.5,
-        "F_y_N": 1.0,
-        "F_slip_N": 0.2,
-        "hold_force_N": 0.5,
-        "force_error_N": 0.0,
-        "slip_margin": 2.0,
-        "bioyield_margin": 0.5,
-        "simulated_slip_mm": 0.0,
-        "wall_s": 1.0,
-    }
-    return json.dumps(row) + "\n"
+    """One results.jsonl row as a campaign writes it: its plan's rollout and a placed fruit."""
+    from v2f.campaign.plan import CampaignConfig, plan
+    from v2f.campaign.runner import RESULT_ROW
+
+    rollout = dataclasses.asdict(
+        plan(CampaignConfig(cultivars=("Ajwa",), hydrations=("Normal",), fruits_per_cell=1))[0]
+    )
+    outcome = {k: 0.5 for k in RESULT_ROW.schema if k not in rollout}
+    flags = {"outcome": "placed", "success": True, "slip": False, "drop": False, "damage": False, "mujoco_warnings": 0}
+    return json.dumps({**outcome, **rollout, **flags}) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:

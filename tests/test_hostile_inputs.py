@@ -182,9 +182,16 @@ def test_non_utf8_json_is_a_one_line_error(tmp_path, reader):
 
 
 def _row(rollout_id: str) -> dict:
-    return {"rollout_id": rollout_id, "cultivar": "Ajwa", "hydration": "Normal", "safety_factor": 0.9,
-            "outcome": "placed", "success": True, "damage": False, "slip": False, "residual_mm": 0.4,
-            "force_error_N": 0.01, "F_y_N": 1.2, "F_slip_N": 0.2}  # fmt: skip
+    """A row as the campaign writes one: its plan's rollout and a placed fruit."""
+    import dataclasses
+
+    from v2f.campaign.plan import CampaignConfig, plan
+    from v2f.campaign.runner import RESULT_ROW
+
+    rollout = plan(CampaignConfig(cultivars=("Ajwa",), hydrations=("Normal",), fruits_per_cell=1))[0]
+    outcome = {k: 0.5 for k in RESULT_ROW.schema if k not in dataclasses.asdict(rollout)}
+    flags = {"success": True, "damage": False, "slip": False, "drop": False, "mujoco_warnings": 0}
+    return {**outcome, **dataclasses.asdict(rollout), "rollout_id": rollout_id, "outcome": "placed", **flags}
 
 
 def test_report_reads_results_without_rewriting_them(tmp_path):
@@ -201,8 +208,8 @@ def test_report_reads_results_without_rewriting_them(tmp_path):
 
 @pytest.mark.parametrize(("content", "words"), [
     (LATIN1, "not UTF-8"),
-    (b'{"rollout_id": "a"}\n', "rows without"),
-    (b"[1, 2]\n", "not a rollout's row"),
+    (b'{"rollout_id": "a"}\n', "line 1: missing .*cultivar"),
+    (b"[1, 2]\n", "line 1: expected an object, got list"),
 ])  # fmt: skip
 def test_report_refuses_damaged_results(tmp_path, content, words):
     from v2f.campaign.report import build_report

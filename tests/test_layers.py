@@ -15,7 +15,7 @@ import pytest
 
 # The rule, lowest layer first; a name covers its package or module and everything below it.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("v2f.errors", "v2f.io", "v2f.config", "v2f.exact"),  # L0
+    ("v2f.errors", "v2f.io", "v2f.config", "v2f.exact", "v2f.schema"),  # L0
     ("v2f.physics", "v2f.robot"),  # L1: pure (see PURE)
     ("v2f.lab",),  # L2
     ("v2f.model",),  # L3

@@ -65,7 +65,9 @@ def _record(directory: Path, seed: int, moves: int, camera_hz: float = 5.0) -> P
         move_joints(robot, start + 0.1 * (k % 2) * np.array([1.0, 0.0, 0.0, 0.0, 1.0, 0.0]), 1.0, 2.0)
     robot.disconnect()
     directory.mkdir(parents=True)
-    recorder.save(directory, {"backend": "sim", "seed": seed})
+    checks = {"outcome": "placed", "reason": "", "success": True}
+    episode = {"backend": "sim", "policy": "v2f", "cultivar": "Ajwa", "hydration": "Normal", "seed": seed}
+    recorder.save(directory, {**episode, "outcome": "placed", "checks": checks})
     return directory
 
 

@@ -207,3 +207,20 @@ def test_each_reader_refuses_a_file_that_does_not_fit_its_format(written, tmp_pa
     assert Path(name).name in error
     if output is not None:
         assert not Path(output.replace("ROOT", str(copy))).exists()
+
+
+def test_docs_formats_lists_every_declared_format():
+    import importlib
+    import pkgutil
+
+    import v2f
+
+    for module in pkgutil.walk_packages(v2f.__path__, "v2f."):
+        if not module.name.endswith("__main__"):
+            importlib.import_module(module.name)  # every format registers itself where it is declared
+    table = (Path(__file__).resolve().parents[1] / "docs" / "formats.md").read_text()
+    rows = {line.split("|")[1].strip() for line in table.splitlines() if line.startswith("| ")}
+    assert len(FORMATS) >= 10
+    for description, format_ in FORMATS.items():
+        assert description in rows, f"docs/formats.md has no row for the format {description!r}"
+        assert format_.version is None or format_.version in table

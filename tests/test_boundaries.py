@@ -170,7 +170,11 @@ def test_dataset_make_leaves_no_csv_when_its_metadata_cannot_be_written(tmp_path
     [
         ({"run.json": "{not json", "result.json": "{}"}, "run.json: not valid JSON"),
         ({"run.json": "[1]", "result.json": "{}"}, "run.json: expected a JSON object"),
-        ({"run.json": '{"model": "m", "episode": {}}', "result.json": "{}"}, "run.json: episode: missing cultivar"),
+        ({"run.json": '{"model": "m", "episode": {}}', "result.json": "{}"}, "run.json: not a run record of format"),
+        (
+            {"run.json": '{"format": "v2f-run/1", "model": "m", "policy": "v2f", "episode": {}}', "result.json": "{}"},
+            "run.json: episode: missing .*cultivar",
+        ),
     ],
 )
 def test_replay_of_a_damaged_run_is_a_one_line_error(tmp_path, files, says):

@@ -147,7 +147,6 @@ def replay(run_dir: Path) -> tuple[bool, str]:
     """Re-run a recorded episode; (identical, message)."""
     from v2f.model.artifacts import load_model
 
-    run, result_json = (_read(run_dir, f) for f in (RUN_FORMAT, RESULT_FORMAT))
     try:
         with np.load(run_dir / "states.npz", allow_pickle=False) as npz:
             recorded = {"time_s": npz["time_s"], "state": npz["state"]}
@@ -155,6 +154,7 @@ def replay(run_dir: Path) -> tuple[bool, str]:
         raise InputError(f"{run_dir}: not a run directory (states.npz missing)") from None
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         raise InputError(f"{run_dir / 'states.npz'}: damaged ({type(exc).__name__})") from None
+    run, result_json = (_read(run_dir, f) for f in (RUN_FORMAT, RESULT_FORMAT))
     where = run_dir / "run.json"
     episode = config_from_json(run["episode"], f"{where}: episode")
     from v2f.control.policy import resolve_policy

@@ -208,28 +208,37 @@ def test_wilson_interval_matches_its_definition():
 
 
 def _row(policy, cultivar, k, success, damage=False, slip=False, outcome="placed"):
-    return {
-        "rollout_id": f"{cultivar}-Normal-{policy}-sf0.9-{k:03d}",
-        "policy": policy,
-        "cultivar": cultivar,
-        "hydration": "Normal",
-        "k": k,
-        "safety_factor": 0.9,
-        "assumption_error": "none",
-        "outcome": outcome,
-        "success": success,
-        "damage": damage,
-        "slip": slip,
-        "drop": False,
-        "residual_mm": 0.01,
-        "force_error_N": 0.0,
-        "F_y_N": 0.9,
-        "F_slip_N": 0.05,
-        "F_y_true_N": 1.0,
-        "F_y_refined_N": 1.1 if policy == "v2f-refine" else None,
-        "E_star_hat_kPa": 700.0,
-        "E_star_measured_kPa": 690.0,
-    }
+    from v2f.campaign.runner import RESULT_ROW
+
+    unmeasured = dict.fromkeys(RESULT_ROW.schema)  # every column of a row; a number not measured is null
+    rollout = {"seed": k, "friction": 0.5, "mass_scale": 1.0, "stiffness_scale": 1.0, "pads": "foam"}
+    return (
+        unmeasured
+        | rollout
+        | {
+            "mujoco_warnings": 0,
+            "rollout_id": f"{cultivar}-Normal-{policy}-sf0.9-{k:03d}",
+            "policy": policy,
+            "cultivar": cultivar,
+            "hydration": "Normal",
+            "k": k,
+            "safety_factor": 0.9,
+            "assumption_error": "none",
+            "outcome": outcome,
+            "success": success,
+            "damage": damage,
+            "slip": slip,
+            "drop": False,
+            "residual_mm": 0.01,
+            "force_error_N": 0.0,
+            "F_y_N": 0.9,
+            "F_slip_N": 0.05,
+            "F_y_true_N": 1.0,
+            "F_y_refined_N": 1.1 if policy == "v2f-refine" else None,
+            "E_star_hat_kPa": 700.0,
+            "E_star_measured_kPa": 690.0,
+        }
+    )
 
 
 def test_report_compares_policies_with_intervals_and_pairs(tmp_path):

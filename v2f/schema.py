@@ -14,6 +14,7 @@ and refuse a file that has none (tests/test_file_formats.py).
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import re
 import types
@@ -24,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from v2f.errors import InputError
+from v2f.io import atomic_write_json, json_text, read_json
 
 Check = Callable[[Any], str | None]
 HEX64 = re.compile(r"[0-9a-f]{64}")
@@ -236,8 +238,8 @@ FORMATS: dict[str, Format] = {}  # description -> the format (several may share 
 
 @dataclass(frozen=True)
 class Format:
-    """One file format: `file` names it (`*.x` for a suffix), `version` is written under `version_key` and compared
-    before the schema, and `schema` (which leaves `version_key` out) checks the rest."""
+    """One file format: `file` names it, `version` is written under `version_key` and compared before the schema, and
+    `schema` (which leaves `version_key` out) checks the rest."""
 
     file: str
     version: str | None
@@ -258,7 +260,7 @@ class Format:
             found = value.get(self.version_key)
             if found != self.version:
                 raise InputError(
-                    f"{where}: not a {self.description} of format {self.version} ({self.version_key} is {found!r})"
+                    f"{where}: not a {self.description} of format {self.version} ({self.version_key} is {found!r:.60})"
                 )
             value = {k: v for k, v in value.items() if k != self.version_key}
         check(value, self.schema, str(where))
@@ -269,16 +271,10 @@ class Format:
 
     def read(self, path: Path) -> dict:
         """The file at `path`, validated; its version key left out."""
-        from v2f.io import read_json
-
         return self.validate(read_json(Path(path), self.description), str(path))
 
     def write(self, path: Path, value: dict) -> None:
         """Write `value` (without the version key) atomically, after it passed the schema as it will be read."""
-        import json
-
-        from v2f.io import atomic_write_json, json_text
-
         stamped = self.stamped(value)
         self.validate(json.loads(json_text(stamped)), f"{path} (as written)")
         atomic_write_json(Path(path), stamped)

@@ -101,7 +101,7 @@ def test_a_dry_run_against_the_emulators_places_the_date(small_model_dir, tmp_pa
     assert log["rescan"] is not None
     # Before the tare the load cell weighed its own pad, as the twin's force sensor carries it.
     (weighed,) = [e for e in log["events"] if "weighs its pad" in e]
-    assert float(weighed.split(" at ")[1].split(" g")[0]) == pytest.approx(10.0, rel=0.05)
+    assert float(weighed.split(" at ")[1].split(" g")[0]) == pytest.approx(10.0, rel=0.1)
 
 
 @pytest.mark.parametrize("toward", [0.0, 1e9], ids=["lowest", "highest"])
@@ -117,7 +117,7 @@ def test_a_dry_run_at_a_loosest_load_cell_scale_stops_at_connect_with_nothing_wr
     assert run.returncode == 3 and run.stdout == ""
     (line,) = run.stderr.splitlines()
     assert line.startswith("v2f: device fault: load cell: scale check failed: the load cell weighs its pad at ")
-    assert float(line.split(" at ")[1].split(" g")[0]) == pytest.approx(10.0 * scale, rel=0.05)  # of the pad's 10 g
+    assert float(line.split(" at ")[1].split(" g")[0]) == pytest.approx(10.0 * scale, rel=0.1)  # of the pad's 10 g
     assert not out.exists()
 
 

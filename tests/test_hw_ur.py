@@ -133,7 +133,8 @@ def test_the_cells_clock_is_the_controllers_and_carries_on_without_it():
     """A settle on the cell spans that much of the controller's time, also when the controller runs slower than real
     time (a loaded PC behind an emulator); a frozen or lost controller never holds a wait (a safe stop's opening)."""
     with ur_emulator() as (_, host):
-        arm = URArm(host, frequency_hz=125.0, stale_s=0.1)
+        # An emulator stall shorter than stale_s never lets wall time into the clock.
+        arm = URArm(host, frequency_hz=125.0, stale_s=0.3)
         clock = ControllerClock(arm)
         arm.connect()
         try:
@@ -141,8 +142,10 @@ def test_the_cells_clock_is_the_controllers_and_carries_on_without_it():
             for _ in range(3):
                 before, wall = arm.receive.getTimestamp(), time.monotonic()
                 clock.sleep(0.1)
-                assert arm.receive.getTimestamp() - before >= 0.1 - 1.0 / arm.frequency_hz  # one packet behind
-                assert time.monotonic() - wall > 0.1 / 0.4 * 0.9  # a wall clock would have stopped at 0.1 s
+                # The clock leads the last packet by at most one receive period.
+                assert arm.receive.getTimestamp() - before >= 0.1 - 1.0 / arm.frequency_hz - 1e-9
+                # 0.25 s at 0.4x, less that period's lead: a wall clock would have stopped at 0.1 s.
+                assert time.monotonic() - wall > (0.1 - 2.0 / arm.frequency_hz) / 0.4
             assert dashboard(host, "emulate speed 1") == "ok"
             dashboard(host, "emulate freeze")
             frozen, start = clock.now(), time.monotonic()

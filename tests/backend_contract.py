@@ -64,8 +64,14 @@ def check_gripper_and_load_cell(robot: Robot) -> None:
     assert _wait_at_target(robot).object_status == 3
     robot.clock.sleep(0.5)
     robot.load_cell.tare()
-    readings = [robot.load_cell.observe().force_n for _ in range(50)]
-    assert abs(np.mean(readings)) < 0.01  # nothing between the pads after a tare
+    # Readings spread over time: back-to-back calls return one line 50 times, one noise draw (sigma 4 mN), and
+    # that single draw alone failed the bound at 2.5 sigma (1 run in ~80, found in CI).
+    readings = {}
+    while len(readings) < 50:
+        reading = robot.load_cell.observe()
+        readings[reading.timestamp_s] = reading.force_n
+        robot.clock.sleep(0.01)
+    assert abs(np.mean(list(readings.values()))) < 0.01  # nothing between the pads after a tare
 
 
 def check_step_commands_report_what_was_sent(robot: Robot) -> None:

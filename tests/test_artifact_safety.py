@@ -154,18 +154,19 @@ def test_a_resealed_metadata_outside_its_schema_is_refused(paper_dir, tmp_path, 
     assert says in _refused(copy, "metadata.json")
 
 
+@pytest.mark.parametrize("key", ["conformal_prior_eps_residuals", "conformal_stiffness_errors"])
 @pytest.mark.parametrize(
     "edit",
     [
-        lambda m: m.update(conformal_prior_eps_residuals=m["conformal_prior_eps_residuals"][:-1]),
-        lambda m: m.update(conformal_prior_eps_residuals=["0.1"] * len(m["conformal_groups"])),
-        lambda m: m.pop("conformal_prior_eps_residuals"),
+        lambda m, key: m.update({key: m[key][:-1]}),
+        lambda m, key: m.update({key: ["0.1"] * len(m["conformal_groups"])}),
+        lambda m, key: m.pop(key),
     ],
 )
-def test_a_resealed_prior_calibration_that_does_not_fit_is_refused(proposed, tmp_path, edit):
+def test_a_resealed_prior_calibration_that_does_not_fit_is_refused(proposed, tmp_path, edit, key):
     copy = _copy(proposed[1], tmp_path)
-    _rewrite(copy, edit)
-    assert "conformal_prior_eps_residuals" in _refused(copy, "metadata.json")
+    _rewrite(copy, lambda m: edit(m, key))
+    assert key in _refused(copy, "metadata.json")
 
 
 @pytest.mark.parametrize("value", [0.0, -0.1, 50.0, "0.1", None])

@@ -15,6 +15,7 @@ from scipy.optimize import brentq
 from v2f.campaign.plan import CampaignConfig, plan
 from v2f.campaign.report import build_report
 from v2f.campaign.stats import paired_against, wilson_interval
+from v2f.control import CYCLE_PHASES
 from v2f.control.policy import FruitTruth, oracle_force_n, resolve_policy
 from v2f.control.refine import fit_stiffness, refine_bioyield
 from v2f.errors import InputError
@@ -237,6 +238,9 @@ def _row(policy, cultivar, k, success, damage=False, slip=False, outcome="placed
             "F_y_refined_N": 1.1 if policy == "v2f-refine" else None,
             "E_star_hat_kPa": 700.0,
             "E_star_measured_kPa": 690.0,
+            "probed": False,
+            "cycle_time_s": 8.0,
+            **{f"phase_{p}_s": 0.8 for p in CYCLE_PHASES},
         }
     )
 
@@ -273,6 +277,51 @@ def test_report_compares_policies_with_intervals_and_pairs(tmp_path):
     assert "policies.png" in md and html_path.read_text().count("data:image/png;base64,") >= 3
 
 
+def test_report_breaks_the_cycle_into_phases_counts_in_hand_decisions_and_writes_no_nan(tmp_path):
+    rows = [_row("v2f", "Ajwa", k, success=k != 0, damage=k == 0) for k in range(4)]  # 1 in 4 damaged: no rate
+    outcomes = ("placed", "released", "set aside", "placed")
+    rows += [_row("v2f-probe", "Ajwa", k, success=k != 1, outcome=outcomes[k]) for k in range(4)]
+    rows[4]["probed"] = rows[5]["probed"] = True  # vision refused fruits 0 and 1: one placed, one released
+    rows[5]["damage"] = True  # the closing passed its bioyield before the release
+    rows[6]["success"] = False
+    (tmp_path / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    _, md_path = build_report(tmp_path)
+    md = md_path.read_text()
+    assert "Cycle time by phase" in md and "phases.png" in md and (tmp_path / "phases.png").is_file()
+    # Ten phases of 0.8 s each, grouped: perceive and predict 1.6, approach 0.8, close 0.8, transport 2.4, ...
+    assert "| v2f-probe | 2 | 1.6 | 0.8 | 0.8 | 2.4 | 0.8 | 1.6 | 8.0 |" in md
+    assert "| v2f-probe | 4 | 2 | 1 | 1 | 1 | 1 | 1 |" in md  # probed 2, placed 1, released 1, set aside 1, ...
+    assert "nan" not in md.lower() and "| None" not in md
+    assert "| v2f | 4 | 0.750" in md and " - |" in md  # v2f damaged 25 %: its fruits per hour are not counted
+
+
+def _campaign(tmp_path, seed: int, damaged_by_p20: int):
+    from v2f.campaign.runner import CAMPAIGN_FORMAT
+
+    directory = tmp_path / f"seed{seed}"
+    directory.mkdir()
+    CAMPAIGN_FORMAT.write(directory / CAMPAIGN_FORMAT.file, json.loads(json.dumps(CampaignConfig(seed=seed).__dict__)))
+    rows = [_row("v2f", "Ajwa", k, success=k < 14) for k in range(20)]
+    rows += [_row("v2f:p20+fast", "Ajwa", k, success=k >= damaged_by_p20, damage=k < damaged_by_p20) for k in range(20)]
+    rows += [_row("v2f-probe+fast", "Ajwa", k, success=k < 15) for k in range(20)]
+    rows += [_row("oracle+fast", "Ajwa", k, success=True) for k in range(20)]
+    (directory / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    return directory
+
+
+def test_the_default_rule_weighs_the_worst_seeds_damage_and_never_picks_the_oracle(tmp_path):
+    from v2f.campaign.rule import write_rule
+
+    # p20 places the most at both seeds but damages 1 in 20 at one of them; the oracle places everything.
+    dirs = [_campaign(tmp_path, 11, 0), _campaign(tmp_path, 12, 1)]
+    choice, text = write_rule(dirs, tmp_path / "rule")
+    assert choice == "v2f-probe+fast" and "The rule picks `v2f-probe+fast`." in text
+    table = (tmp_path / "rule" / "default_rule.csv").read_text()
+    assert "1/20" in table and (tmp_path / "rule" / "default_rule.md").is_file()
+    with pytest.raises(InputError, match="two or more seeds"):
+        write_rule(dirs[:1], tmp_path / "rule")
+
+
 def test_a_tiny_policy_campaign_runs_every_policy_on_one_fruit(small_model_dir, tmp_path):
     from v2f.campaign.runner import run_campaign
 
@@ -284,11 +333,11 @@ def test_a_tiny_policy_campaign_runs_every_policy_on_one_fruit(small_model_dir, 
         cultivars=("Ajwa",),
         hydrations=("Normal",),
         fruits_per_cell=1,
-        policies=("v2f", "v2f-refine", "fixed:0.3", "oracle"),
+        policies=("v2f", "v2f-refine", "v2f-probe", "fixed:0.3", "oracle"),
     )
     rows = run_campaign(campaign, out, workers=1, progress=False)
     by_policy = {r["policy"]: r for r in rows}
-    assert set(by_policy) == {"v2f", "v2f-refine", "fixed:0.3", "oracle"} and len({r["seed"] for r in rows}) == 1
+    assert set(by_policy) == {"v2f", "v2f-refine", "v2f-probe", "fixed:0.3", "oracle"} and len({r["seed"] for r in rows}) == 1
     assert by_policy["fixed:0.3"]["F_set_N"] == 0.3
     truth = by_policy["v2f"]["F_y_true_N"]
     assert all(r["F_y_true_N"] == truth for r in rows)  # one fruit, one truth

@@ -41,6 +41,7 @@ def _find(run_dir: Path, name: str) -> Path | None:
 
 
 REFERENCE = "v2f"
+IN_HAND_REFUSALS = ("released", "set aside")
 OUTCOMES = ("success", "damage", "slip", "refused")
 
 
@@ -57,7 +58,8 @@ def campaign_rows(records: list[dict]) -> pd.DataFrame:
     for column, default in defaults:
         if column not in rows:
             rows[column] = default
-    refused = rows.outcome.isin(["refused", "released"])  # released: refused in hand, after the closing curve
+    # Released or set aside: refused in hand, after the closing's first counts.
+    refused = rows.outcome.isin(["refused", *IN_HAND_REFUSALS])
     arm = (
         rows.policy
         + rows.assumption_error.map(lambda e: "" if e == "none" else f" ({e})")
@@ -150,6 +152,30 @@ def refinement_table(rows: pd.DataFrame) -> pd.DataFrame:
                 "prior_ratio": round(float(np.exp(np.median(prior))), 3),
                 "refined_ratio": round(float(np.exp(np.median(post))), 3),
                 "E_measured_over_predicted": round(float(np.median(g.E_star_measured_kPa / g.E_star_hat_kPa)), 3),
+            }
+        )
+    return pd.DataFrame(records)
+
+
+def in_hand_table(rows: pd.DataFrame) -> pd.DataFrame:
+    """Per arm that decides in hand (`v2f-probe`): the fruits vision refused and the probe touched, how many of
+    them it then placed intact, and of every fruit its in-hand decision let go (released or set aside), how many the
+    closing had already damaged (the probe's damage)."""
+    if "probed" not in rows:
+        return pd.DataFrame()
+    records = []
+    for arm, group in rows[rows.policy.str.startswith("v2f-probe")].groupby("arm", observed=True):
+        probed, let_go = group[group.probed.fillna(False).astype(bool)], group[group.outcome.isin(IN_HAND_REFUSALS)]
+        records.append(
+            {
+                "arm": str(arm),
+                "n": len(group),
+                "probed": len(probed),
+                "probed and placed intact": int(probed.success.sum()),
+                "released": int((group.outcome == "released").sum()),
+                "set aside": int((group.outcome == "set aside").sum()),
+                "damaged by the closing, then let go": int(let_go.damage.sum()),
+                "damaged": int(group.damage.sum()),
             }
         )
     return pd.DataFrame(records)
@@ -252,18 +278,69 @@ def cell_heatmap(rows: pd.DataFrame, out: Path) -> Path:
         for name in ("success", "damage")
     }
     arms, cells = tables["success"].index, tables["success"].columns
-    fig, axes = plt.subplots(1, 2, figsize=(2.5 + 1.1 * len(cells), 1.2 + 0.28 * len(arms)), sharey=True)
+    # Sized so that the 9-pt numbers stay about 10 px high with the figure shown 1366 px wide.
+    fig, axes = plt.subplots(1, 2, figsize=(3.0 + 1.5 * len(cells), 1.6 + 0.42 * len(arms)), sharey=True)
     for ax, (name, table), cmap in zip(axes, tables.items(), ("Greens", "Reds"), strict=True):
         values = table.to_numpy(float)
         ax.imshow(values, cmap=cmap, vmin=0.0, vmax=1.0, aspect="auto")
         for (i, j), v in np.ndenumerate(values):
             if np.isfinite(v):
-                ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=6, color="k" if v < 0.6 else "w")
-        ax.set_xticks(range(len(cells)), list(cells), fontsize=6)
-        ax.set_yticks(range(len(arms)), [str(a) for a in arms], fontsize=6)
-        ax.set_title(name, fontsize=8)
+                ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=9, color="k" if v < 0.6 else "w")
+        ax.set_xticks(range(len(cells)), list(cells), fontsize=8)
+        ax.set_yticks(range(len(arms)), [str(a) for a in arms], fontsize=8)
+        ax.set_title(name, fontsize=10)
     fig.tight_layout()
     path = out / "policy_cells.png"
+    save_figure(fig, path)
+    return path
+
+
+PHASE_GROUPS = {  # the stacked bar's segments: the controller's phases (CYCLE_PHASES), grouped
+    "perceive and predict": ("perceive", "predict"),
+    "approach": ("approach",),
+    "close": ("close",),
+    "lift, transport, place": ("lift", "transport", "place"),
+    "release": ("release",),
+    "retreat and home": ("retreat", "home"),
+}
+
+
+def phase_table(rows: pd.DataFrame) -> pd.DataFrame:
+    """Per arm, the mean seconds of each phase group over its placed fruits, and their sum (empty for rows from
+    before the breakdown)."""
+    placed = rows[rows.outcome == "placed"]
+    records = []
+    for arm, group in placed.groupby("arm", observed=True):
+        seconds = {
+            label: round(float(sum(group[f"phase_{p}_s"].fillna(0.0).mean() for p in phases)), 2)
+            for label, phases in PHASE_GROUPS.items()
+            if all(f"phase_{p}_s" in group for p in phases)
+        }
+        if seconds:
+            records.append({"arm": str(arm), "placed": len(group), **seconds, "sum": round(sum(seconds.values()), 2)})
+    return pd.DataFrame(records)
+
+
+def phase_figure(table: pd.DataFrame, out: Path) -> Path:
+    """A stacked bar of the phase groups' mean seconds per arm (placed fruits)."""
+    import matplotlib.pyplot as plt
+
+    labels = [c for c in PHASE_GROUPS if c in table]
+    fig, ax = plt.subplots(figsize=(7.5, 1.4 + 0.45 * len(table)))
+    left = np.zeros(len(table))
+    for label in labels:
+        ax.barh(table.arm, table[label], left=left, label=label)
+        left += table[label].to_numpy(float)
+    for i, total in enumerate(left):
+        ax.text(total + 0.05, i, f"{total:.2f} s", va="center", fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlim(0, float(left.max()) * 1.15 if len(left) else 1.0)
+    ax.set_xlabel("mean seconds per placed fruit")
+    ax.tick_params(labelsize=8)
+    ax.legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.35 if len(table) < 4 else -0.15))
+    ax.set_title("Cycle time by phase (placed fruits)", fontsize=10)
+    fig.tight_layout()
+    path = out / "phases.png"
     save_figure(fig, path)
     return path
 
@@ -375,6 +452,28 @@ def campaign_sections(rows: pd.DataFrame, out: Path) -> list[tuple[str, str, lis
                 [],
             )
         )
+    in_hand = in_hand_table(rows)
+    if len(in_hand):
+        sections.append(
+            (
+                "In-hand decisions",
+                "Fruits vision refused for their envelope are touched and probed below the Coulomb minimum and their "
+                "set-point; every fruit's bound follows the stiffness measured in hand. A fruit let go (released, or "
+                "set aside: its stiffness outside the calibration) counts as refused, and as damaged if the closing "
+                "had already passed its bioyield.\n\n" + markdown_table(in_hand),
+                [],
+            )
+        )
+    phases = phase_table(rows)
+    if len(phases):
+        sections.append(
+            (
+                "Cycle time by phase",
+                "Mean simulated seconds of each phase per placed fruit, from perception until the arm is home "
+                "(the cycle time).\n\n" + markdown_table(phases),
+                [("Cycle time by phase", phase_figure(phases, out))],
+            )
+        )
     reference = rows[(rows.policy == rows.policy.iloc[0]) & (rows.assumption_error == "none")]
     sections.append((f"Campaign cells ({rows.policy.iloc[0]})", markdown_table(_cell_table(reference)), figs[2:]))
     return sections
@@ -474,5 +573,12 @@ def _markdown_table_to_html(text: str) -> str:
 def markdown_table(frame: pd.DataFrame) -> str:
     header = "| " + " | ".join(map(str, frame.columns)) + " |"
     rule = "|" + "|".join("---" for _ in frame.columns) + "|"
-    rows = ["| " + " | ".join(str(v) for v in row) + " |" for row in frame.itertuples(index=False)]
+    rows = ["| " + " | ".join(_cell_text(v) for v in row) + " |" for row in frame.itertuples(index=False)]
     return "\n".join([header, rule, *rows])
+
+
+def _cell_text(value) -> str:
+    """A table cell: a value that could not be computed (None, NaN) reads "-"."""
+    if value is None or (isinstance(value, float) and not np.isfinite(value)):
+        return "-"
+    return str(value)

@@ -16,10 +16,12 @@ from pathlib import Path
 
 from v2f.campaign.plan import CampaignConfig, Rollout, plan
 from v2f.campaign.pool import bind_to_parent, sigterm_interrupts, terminate_workers
+from v2f.control import CYCLE_PHASES
 from v2f.errors import InputError
 from v2f.io import atomic_write, json_text
-from v2f.schema import MAYBE_NUMBER, Format, boolean, integer, nullable, of_dataclass, text
+from v2f.schema import MAYBE_NUMBER, Format, boolean, integer, nullable, of_dataclass, optional, text
 
+PHASE_COLUMNS = tuple(f"phase_{name}_s" for name in CYCLE_PHASES)  # the cycle's breakdown in a result row
 _MODELS: dict[str, tuple] = {}  # per worker process: model directory -> (model, metadata)
 CAMPAIGN_FORMAT = Format("campaign.json", "v2f-campaign/1", of_dataclass(CampaignConfig), "campaign plan")
 # One line of results.jsonl per rollout (the campaign's format versions it): the plan's rollout and what happened.
@@ -50,7 +52,10 @@ RESULT_ROW = Format(
             "cycle_time_s",
             "wall_s",
         )
-    },
+    }
+    # Rows from before the breakdown and the in-hand decision lack these.
+    | {column: optional(MAYBE_NUMBER) for column in PHASE_COLUMNS}
+    | {"probed": optional(boolean)},
     "campaign result row",
 )
 RESULTS = RESULT_ROW.file
@@ -82,9 +87,11 @@ def run_rollout(rollout: Rollout, campaign: CampaignConfig, model_dirs: dict[str
     if campaign.recordings:
         save_run(result, Path(model_dir), Path(out_dir) / "rollouts" / rollout.rollout_id)
     c, s, r = result.checks, result.log.setpoint, result.log.refinement
+    phases = result.log.phase_durations_s
     return {
         **dataclasses.asdict(rollout),
         "outcome": result.log.outcome,
+        "probed": result.log.probed,
         "success": c.success,
         "slip": bool(c.slip),
         "drop": bool(c.drop),
@@ -105,6 +112,7 @@ def run_rollout(rollout: Rollout, campaign: CampaignConfig, model_dirs: dict[str
         "simulated_slip_mm": c.simulated_slip_mm,
         "transport_accel_m_s2": result.log.transport_accel_m_s2,
         "cycle_time_s": result.log.cycle_time_s,
+        **{column: phases.get(name) for name, column in zip(CYCLE_PHASES, PHASE_COLUMNS, strict=True)},
         "mujoco_warnings": c.mujoco_warnings,
         "wall_s": time.perf_counter() - start,
     }

@@ -31,6 +31,24 @@ def add_report(sub) -> None:
     report.set_defaults(func=cmd_report)
 
 
+def add_pick_default(sub) -> None:
+    rule = sub.add_parser(
+        "pick-default", help="the default-policy rule over campaigns at two or more seeds (the worst seed decides)"
+    )
+    rule.add_argument("run_dirs", type=Path, nargs="+", metavar="RUN_DIR", help="campaign run directories")
+    rule.add_argument("--out", type=Path, required=True, help="directory for default_rule.md and default_rule.csv")
+    declare_output(rule, "out", "--out", "directory")
+    rule.set_defaults(func=cmd_pick_default)
+
+
+def cmd_pick_default(args: argparse.Namespace) -> int:
+    from v2f.campaign.rule import write_rule
+
+    _, text = write_rule(args.run_dirs, args.out)
+    print(text, end="")
+    return 0
+
+
 def cmd_campaign(args: argparse.Namespace) -> int:
     from v2f.campaign.plan import CampaignConfig, plan
     from v2f.campaign.runner import run_campaign

@@ -118,7 +118,7 @@ def out_dir(path: Path) -> Path:
 
 
 POLICY_HELP = (
-    f"{DEFAULT_POLICY} (default), v2f, v2f-paper (with --model of a paper-faithful model), v2f-least, v2f-refine, "
+    f"{DEFAULT_POLICY} (default), v2f, v2f-paper (with --model of a paper-faithful model), v2f-least, v2f-refine, v2f-probe, "
     "fixed:<N>, oracle (sim), learned:DIR (v2f train-bc); a v2f policy may end in :p<P>, the percentile of its lower "
     "bound (e.g. v2f-least:p20); any may end in +fast (the cell's motion limits, transport per fruit)"
 )

@@ -20,6 +20,7 @@ COMMANDS = (
     hw.add_handoff,
     campaign.add_campaign,
     campaign.add_report,
+    campaign.add_pick_default,
     episodes.add_replay,
     export.add_export,
     learn.add_train_bc,

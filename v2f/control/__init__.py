@@ -3,3 +3,6 @@
 # The policy every command uses unless told otherwise: the rule in docs/controller.md ("The default policy",
 # experiments/default_rule.toml) picked it on the repo's seeds, and one campaign at an unused seed confirmed it.
 DEFAULT_POLICY = "v2f:p20+fast"
+# The cycle, in order, from perception to the arm home again: each a mark of the controller's log (the re-scan after
+# "ready" overlaps the next fruit's cycle and is not one of them). Here, so that reports read it without the model.
+CYCLE_PHASES = ("perceive", "predict", "approach", "close", "lift", "transport", "place", "release", "retreat", "home")

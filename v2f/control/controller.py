@@ -9,6 +9,7 @@ speeds and the transport's acceleration (`v2f.control.policy`).
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Callable
@@ -16,7 +17,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from v2f.control import DEFAULT_POLICY
+from v2f.control import CYCLE_PHASES, DEFAULT_POLICY
 from v2f.control.motion import move_joints, move_linear
 from v2f.control.policy import FruitTruth, MotionLimits, Policy, Schedule, resolve_policy
 from v2f.control.refine import Refinement, fit_stiffness, refine_bioyield
@@ -24,6 +25,7 @@ from v2f.errors import DeviceUnreachable, InputError
 from v2f.model.eps_prior import prior_eps_y
 from v2f.model.features import fruit_row
 from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint, stress_force_n
+from v2f.physics.hertz import effective_modulus_pa
 from v2f.robot.command import GripperRequest
 from v2f.robot.faults import Abort, DeviceFault
 from v2f.robot.grasp import APPROACH_OFFSET_M, approach_poses, side_grasp_pose
@@ -31,7 +33,7 @@ from v2f.robot.gripper_2f85 import OBJ_AT_TARGET, POS_CLOSED, TOOL_OFFSET_M, pos
 from v2f.robot.interfaces import Robot, StereoImage
 from v2f.robot.pads import episode_pads, pad_rig
 from v2f.robot.ur10e import HOME_Q, solve_ik
-from v2f.schema import MAYBE_NUMBER, of_dataclass
+from v2f.schema import MAYBE_NUMBER, mapping, number, of_dataclass, one_of
 from v2f.vision.config import VisionConfig
 from v2f.vision.measure import Measurement
 from v2f.vision.pipeline import Detection, measure_frame
@@ -79,11 +81,13 @@ class EpisodeLog:
     rescan: Measurement | None = None
     setpoint: SetPoint | None = None
     policy: str = DEFAULT_POLICY
-    refinement: Refinement | None = None  # v2f-refine: the last in-hand update of F_y
+    refinement: Refinement | None = None  # v2f-refine, v2f-probe: the last in-hand update of F_y
+    probed: bool = False  # v2f-probe: vision refused the fruit for its envelope, and the closing probed it
     hold_force_n: float = 0.0
     peak_force_n: float = 0.0
     transport_accel_m_s2: float | None = None  # what the lift, transport and place used (the slip checks read it)
-    # "placed", "refused", "released" (refused in hand), "aborted", "lost" (released, then not found by the re-scan)
+    # "placed", "refused", "released" (refused in hand), "set aside" (in hand, outside the in-hand calibration),
+    # "aborted", "lost" (released, then not found by the re-scan)
     outcome: str = "not run"
     reason: str = ""
     grasp_pose: list[list[float]] | None = None
@@ -91,6 +95,15 @@ class EpisodeLog:
     rescan_contour: list[list[float]] | None = None
     wall_times_s: dict[str, float] = field(default_factory=dict)  # perf_counter at each phase (benchmarks)
     images: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # camera frames, not serialised
+
+    @property
+    def phase_durations_s(self) -> dict[str, float]:
+        """Seconds per phase of the cycle (`CYCLE_PHASES`), each from its mark to the next one reached; a phase the
+        episode never reached is left out, and an abort's last phase ends at the abort's end."""
+        marks = [(p, self.phase_times_s[p]) for p in (*CYCLE_PHASES, "ready") if p in self.phase_times_s]
+        if "ready" not in self.phase_times_s and "end" in self.phase_times_s:
+            marks.append(("end", self.phase_times_s["end"]))
+        return {name: later - t for (name, t), (_, later) in itertools.pairwise(marks) if name in CYCLE_PHASES}
 
     @property
     def cycle_time_s(self) -> float | None:
@@ -104,6 +117,7 @@ class EpisodeLog:
         data = asdict(self)
         del data["images"]
         data["cycle_time_s"] = self.cycle_time_s
+        data["phase_durations_s"] = self.phase_durations_s
         data["measurement"] = self.measurement.to_json() if self.measurement else None
         data["rescan"] = self.rescan.to_json() if self.rescan else None
         data["setpoint"] = self.setpoint.to_json() if self.setpoint else None
@@ -112,7 +126,10 @@ class EpisodeLog:
 
 
 # What `EpisodeLog.to_json` writes (result.json's "log"): its fields by their annotations, the frames left out.
-LOG_SCHEMA = of_dataclass(EpisodeLog, exclude=("images",)) | {"cycle_time_s": MAYBE_NUMBER}
+LOG_SCHEMA = of_dataclass(EpisodeLog, exclude=("images",)) | {
+    "cycle_time_s": MAYBE_NUMBER,
+    "phase_durations_s": mapping(one_of(*CYCLE_PHASES), number()),
+}
 
 PAD_PASS_CLEARANCE_M = 0.02  # the pads' half length along the approach (11 mm) and a margin
 FAST_CLOSING_GAP_M = 0.006  # the fast schedule's one request stops at the measured width + this
@@ -121,6 +138,10 @@ UNTOUCHED_SETTLE_S = 0.03  # before the pads touch, a count changes no force tha
 
 class InHandRefusal(Abort):
     """The closing curve's evidence leaves no safe force: release the fruit."""
+
+
+class SetAside(InHandRefusal):
+    """The in-hand stiffness lies outside what the in-hand bound was calibrated on: no bound is trusted."""
 
 
 def grasp_pose(measurement: Measurement) -> np.ndarray:
@@ -311,6 +332,12 @@ class GraspController:
         enveloped = self.policy.uses_envelope and self.config.force_override_n <= 0
         floor = self.envelope.slip_floor_n(setpoint.F_slip_N) if enveloped else 0.0
         touched: list[tuple[int, float]] = []  # (POS, force) in contact: the refinement's evidence
+        # A fruit vision refused for its envelope is probed: closed to the probe's ceiling, then decided in hand.
+        probing = self.policy.probes and not setpoint.feasible
+        if probing:
+            self.log.probed = True
+            target = min(setpoint.F_slip_N, setpoint.F_set_N)
+            self._event(f"probe: vision refused; touching up to {target:.3f} N")
         pos = int(np.floor(pos_of_width(self.open_width)))
         near = pos_of_width(self.log.measurement.Y0_cm / 100 + c.near_gap_m)  # fine steps from here on
         deadline = clock.now() + c.close_timeout_s
@@ -344,10 +371,25 @@ class GraspController:
                 # From the first touch on: the count that touched added at least what it reads.
                 increment = max(force - last, 0.0)
             last = force
-            if self.policy.refines_in_hand and force > c.contact_force_n:
+            if (self.policy.refines_in_hand or self.policy.probes) and force > c.contact_force_n:
                 touched.append((pos, force))
-                target = self._refined_target(setpoint, touched, target)
-            if force + 0.5 * increment >= target and force >= floor:
+                if self.policy.refines_in_hand:
+                    target = self._refined_target(setpoint, touched, target)
+                elif not probing:
+                    target, limit = self._in_hand_target(setpoint, touched, target, limit, decide=False)
+            if probing and force + 0.5 * increment >= target:
+                probing = False  # the probe is done: from here the closing grips, or the fruit is let go
+                target, limit = self._in_hand_target(setpoint, touched, target, limit, decide=True)
+                self.log.setpoint = replace(
+                    setpoint,
+                    F_set_N=target,
+                    feasible=True,
+                    slip_margin=target / setpoint.F_slip_N,
+                    bioyield_margin=setpoint.F_y_N / target,
+                    reason=f"in-hand: {self.envelope.safety_factor:g} x the in-hand lower-bound F_y",
+                )
+                self._event(f"probe: gripping at {target:.3f} N")
+            elif not probing and force + 0.5 * increment >= target and force >= floor:
                 break
         self.log.hold_force_n = last
         self.log.transport_accel_m_s2 = self.policy.transport_acceleration_m_s2(
@@ -357,6 +399,44 @@ class GraspController:
             f"holding at POS {pos}: {last:.3f} N (target {target:.3f} N, set-point {setpoint.F_set_N:.3f} N); "
             f"transport at {self.log.transport_accel_m_s2:.2f} m/s2"
         )
+
+    def _in_hand_target(
+        self, setpoint: SetPoint, touched: list[tuple[int, float]], target: float, limit: float, decide: bool
+    ) -> tuple[float, float]:
+        """(target force, force limit) after the touching counts so far, from the in-hand bound (`v2f.model.in_hand`):
+        never above the bound's safety factor x lower F_y, nor the limit above its median. Releases the fruit when
+        no force above the slip floor is left, sets it aside when its stiffness lies outside the calibration; with
+        `decide` (the probe's end) the target may rise to the bound's, and too few counts to fit release the fruit."""
+        m, floor = self.log.measurement, self.envelope.slip_floor_n(setpoint.F_slip_N)
+        pos, force = np.array(touched, float).T
+        fit = fit_stiffness(pos, force, m.Y0_cm / 100, m.Z0_cm / 100, self.pads.compliance_m_n)
+        if fit is None:
+            if decide:
+                raise InHandRefusal(
+                    f"in-hand probe: {len(touched)} touching counts up to {target:.3f} N are too few to fit a stiffness"
+                )
+            return target, limit
+        bound = self.model.in_hand_
+        e_star_hat = float(effective_modulus_pa(setpoint.E_kPa * 1e3, setpoint.nu))
+        delta = math.log(fit.e_star_pa / e_star_hat)
+        if not bound.covers(delta):
+            raise SetAside(
+                f"in-hand probe: stiffness {fit.e_star_pa / 1e3:.1f} kPa is exp({delta:+.2f}) x the model's, outside "
+                f"the calibrated exp({bound.delta_range[0]:+.2f})..exp({bound.delta_range[1]:+.2f})"
+            )
+        lower_kpa = bound.lower_bound_kpa(
+            math.log(setpoint.sigma_hat_kPa), delta, fit.rel_se, self.envelope.lower_bound_percentile
+        )
+        median = setpoint.F_y_N * math.exp(bound.slope * delta)
+        lower = float(stress_force_n(lower_kpa, setpoint.area_cm2))
+        self.log.refinement = Refinement(e_star_hat, fit.e_star_pa, setpoint.F_y_N, median, median, lower, fit.n_points)
+        allowed = self.envelope.safety_factor * lower
+        if allowed < floor:
+            raise InHandRefusal(
+                f"in-hand bound: F_y lower bound {lower:.3f} N leaves no force above "
+                f"{self.envelope.slip_margin_required} x the Coulomb minimum {setpoint.F_slip_N:.3f} N"
+            )
+        return (allowed if decide else min(target, allowed)), min(limit, max(median, allowed))
 
     def _refined_target(self, setpoint: SetPoint, touched: list[tuple[int, float]], target: float) -> float:
         """Lower the target force when the posterior's lower bound says so; release when no safe force is left."""
@@ -459,7 +539,8 @@ class GraspController:
             self.open_width = m.Y0_cm / 100 + self.config.open_clearance_m
             setpoint = self.predict(m, cultivar, hydration)
             self.log.setpoint = setpoint
-            if not setpoint.feasible:
+            # A fruit vision refused for its envelope alone (F_set > 0) is the in-hand decision's to make.
+            if not setpoint.feasible and not (self.policy.probes and setpoint.F_set_N > 0):
                 self.log.outcome, self.log.reason = "refused", setpoint.reason
                 self._event(f"refused: {setpoint.reason}")
                 self._mark("ready")  # the arm never left home
@@ -472,7 +553,7 @@ class GraspController:
         except Abort as exc:
             self._safe_stop(str(exc))
             if isinstance(exc, InHandRefusal):
-                self.log.outcome = "released"
+                self.log.outcome = "set aside" if isinstance(exc, SetAside) else "released"
         self._mark("end")
         self.log.peak_force_n = max((f for _, _, f in self.log.force_trace), default=0.0)
         return self.log

@@ -31,7 +31,7 @@ from v2f.vision.segmenters import make_segmenter
 
 HW_RESULT_FORMAT = Format(
     "result.json",
-    "v2f-cell-result/1",
+    "v2f-cell-result/2",
     {
         "backend": exactly("hw"),
         "hardware": of_dataclass(HardwareConfig, source=text),

@@ -7,6 +7,10 @@ closing's force limit, the closing and motion schedule, and the transport accele
 - `v2f-least`: the proposed model's envelope, gripped at its floor: the least force the slip margin allows
   (slip_margin_required x F_slip), refused where that lies above the safety factor x lower-bound F_y.
 - `v2f-refine`: `v2f`, then in-hand refinement of F_y from the closing curve (`v2f.control.refine`).
+- `v2f-probe`: `v2f`, then an in-hand decision on the closing's first counts (`GraspController.close`): a fruit
+  vision refuses for its envelope is touched and probed below the Coulomb minimum and its set-point, and every fruit's
+  bound follows the measured stiffness (`v2f.model.in_hand`): grip inside the new bounds, release the fruit, or set it
+  aside when its stiffness lies outside what the bound was calibrated on.
 - `fixed:<N>`: vision-blind, N newtons for every fruit; only the gripper's own force limit stops it.
 - `oracle`: knows the fruit's true bioyield force, mass and pad friction (the twin only): an upper bound.
 - `learned:<DIR>`: `v2f`'s set-point, with the motions of the behaviour-cloning policy in DIR (`v2f train-bc`,
@@ -120,6 +124,7 @@ class Policy:
     uses_envelope: ClassVar[bool] = True  # whether the envelope's assumptions (density, friction) enter its force
     needs_truth: ClassVar[bool] = False  # the twin's truth (FruitTruth): the sim backend only
     refines_in_hand: ClassVar[bool] = False
+    probes: ClassVar[bool] = False  # the in-hand decision (`v2f-probe`)
     takes_percentile: ClassVar[bool] = True
     takes_argument: ClassVar[bool] = False  # `fixed:<N>`, `learned:<DIR>`
 
@@ -218,6 +223,18 @@ class V2FRefine(Policy):
             raise InputError(
                 f"--policy {self.name}: the in-hand refinement needs V2F (proposed), whose stiffness spread it "
                 "updates; this model is the paper-faithful one"
+            )
+
+
+@register("v2f-probe")
+class V2FProbe(Policy):
+    probes: ClassVar[bool] = True
+
+    def check_model(self, model: object) -> None:
+        if not isinstance(model, V2FProposed):
+            raise InputError(
+                f"--policy {self.name}: the in-hand decision needs V2F (proposed), whose in-hand bound it reads; "
+                "this model is the paper-faithful one"
             )
 
 

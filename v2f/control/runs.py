@@ -34,7 +34,7 @@ RUN_FORMAT = Format(
 )
 RESULT_FORMAT = Format(
     "result.json",
-    "v2f-result/1",
+    "v2f-result/2",
     {
         "config": EPISODE_SCHEMA,
         "log": LOG_SCHEMA,

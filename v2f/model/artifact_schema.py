@@ -112,6 +112,7 @@ PROPOSED = {
     "conformal_residuals": sized(number(-20.0, 20.0), 1, 10**7),  # log(y / y_hat): e^20 is far beyond any fit
     "conformal_groups": sized(one_of(*GROUPS), 1, 10**7),  # the held-out group of each residual
     "conformal_prior_eps_residuals": sized(number(-20.0, 20.0), 1, 10**7),  # the same rows, eps_y from the prior
+    "conformal_stiffness_errors": sized(number(-20.0, 20.0), 1, 10**7),  # the same rows: held-out log E* error
     "stiffness_log_sd": number(0.0, 5.0, low_open=True),  # RMS of Stage 1's log E* error, training rows
     "stiffness_slope": number(-5.0, 5.0),  # d log(sigma residual) / d log E* error on the same rows
 }
@@ -132,5 +133,5 @@ def _by_kind(metadata: Any) -> str | None:
     return None
 
 
-MODEL_FORMAT = "v2f-model/5"
+MODEL_FORMAT = "v2f-model/6"
 MODEL_METADATA = Format("metadata.json", MODEL_FORMAT, _by_kind, "model metadata")

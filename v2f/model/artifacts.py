@@ -34,6 +34,7 @@ from v2f.model.artifact_schema import MODEL_FORMAT, MODEL_METADATA
 from v2f.model.conformal import LogConformal
 from v2f.model.domain import TrainingDomain
 from v2f.model.features import FEATURE_NAMES
+from v2f.model.in_hand import InHandBound
 from v2f.model.proposed import LinearStage, V2FProposed
 from v2f.model.v2f_model import ResidualNet, TrainingLog, V2FModel
 
@@ -111,6 +112,7 @@ def save_model(model: V2FModel | V2FProposed, directory: Path, extra: dict) -> N
             "conformal_residuals": model.conformal_.residuals.tolist(),
             "conformal_groups": model.conformal_.groups.tolist(),
             "conformal_prior_eps_residuals": model.conformal_prior_eps_.residuals.tolist(),
+            "conformal_stiffness_errors": model.stiffness_errors_.tolist(),
             "stiffness_log_sd": model.stiffness_log_sd_,
             "stiffness_slope": model.stiffness_slope_,
         }
@@ -256,10 +258,17 @@ def _load_proposed(directory: Path, metadata: dict) -> V2FProposed:
     model.selection_ = metadata["selection"]
     groups = np.array(metadata["conformal_groups"])
     prior_residuals = np.array(metadata["conformal_prior_eps_residuals"])
-    if len(prior_residuals) != len(groups):
-        raise ValueError("conformal_prior_eps_residuals: expected one per conformal group")
+    stiffness_errors = np.array(metadata["conformal_stiffness_errors"])
+    for name, values in (
+        ("conformal_prior_eps_residuals", prior_residuals),
+        ("conformal_stiffness_errors", stiffness_errors),
+    ):
+        if len(values) != len(groups):
+            raise ValueError(f"{name}: expected one per conformal group")
     model.conformal_ = LogConformal.fit(np.array(metadata["conformal_residuals"]), groups)
     model.conformal_prior_eps_ = LogConformal.fit(prior_residuals, groups)
+    model.stiffness_errors_ = stiffness_errors
+    model.in_hand_ = InHandBound.fit(prior_residuals, stiffness_errors, groups)
     model.stiffness_log_sd_ = float(_values("stiffness_log_sd", metadata["stiffness_log_sd"], 0.0, 10.0))
     model.stiffness_slope_ = float(_values("stiffness_slope", metadata["stiffness_slope"], -1e3, 1e3))
     model.residual_net_ = None

@@ -38,6 +38,7 @@ from v2f.model.conformal import LOWER_BOUND_PERCENTILE, LogConformal
 from v2f.model.domain import TrainingDomain
 from v2f.model.eps_prior import eps_y_prior, with_prior_eps_y
 from v2f.model.features import TARGET, groups_of
+from v2f.model.in_hand import InHandBound
 from v2f.model.logspace import huber_ridge, level_codes, log_inputs, ridge
 from v2f.model.threads import single_thread
 from v2f.model.v2f_model import ResidualNet
@@ -171,9 +172,11 @@ class V2FProposed(BaseEstimator, RegressorMixin):
         self.alpha_ = best["alpha"]
         self.modulus_, self.poisson_, self.hertz_, self.residual_net_ = self._fit_chosen(d, log_e, nu, log_y)
         dp = self._design(with_prior_eps_y(frame, self.eps_y_prior_), "training data")
-        oof, oof_prior, seen = self._calibration_predictions(d, dp, log_e, nu, log_y, groups)
+        oof, oof_prior, oof_stiffness, seen = self._calibration_predictions(d, dp, log_e, nu, log_y, groups)
         self.conformal_ = LogConformal.fit((log_y - oof)[seen], groups[seen])
         self.conformal_prior_eps_ = LogConformal.fit((log_y - oof_prior)[seen], groups[seen])
+        self.stiffness_errors_ = (_log_effective_modulus(log_e, nu) - oof_stiffness)[seen]
+        self.in_hand_ = InHandBound.fit(self.conformal_prior_eps_.residuals, self.stiffness_errors_, groups[seen])
         self._fit_stiffness_link(dp, log_e, nu, log_y)
         return self
 
@@ -210,25 +213,28 @@ class V2FProposed(BaseEstimator, RegressorMixin):
 
     def _calibration_predictions(
         self, d: Design, dp: Design, log_e, nu, log_y, groups
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Leave-one-group-out predictions of the chosen model, as measured and with eps_y from the prior (design
-        `dp`), and the rows that calibrate (their cultivar and hydration levels seen in the split's training rows).
+        `dp`), Stage 1's log E* with eps_y from the prior, and the rows that calibrate (their cultivar and hydration
+        levels seen in the split's training rows).
 
         The final model is trained on all G groups; its errors on a new group are those of a fit on G - 1 groups,
         not those of the selection's inner folds (3/4 of the groups: level effects from fewer groups, and splits
         whose training groups fall apart into two sets no level joins, so the effects between them are not
         identified). Calibrated on those, the intervals over-covered (skin lab 0.957, docs/model.md).
         """
-        oof, oof_prior = np.zeros(len(log_y)), np.zeros(len(log_y))
+        oof, oof_prior, oof_stiffness = np.zeros(len(log_y)), np.zeros(len(log_y)), np.zeros(len(log_y))
         seen = np.zeros(len(log_y), bool)
         for train, val in LeaveOneGroupOut().split(d.logs, groups=groups):
             seen[val] = (d.main[val] <= d.main[train].max(axis=0)).all(axis=1)
             stages = self._fit_chosen(_rows(d, train), log_e[train], nu[train], log_y[train])
+            held_out = _rows(dp, val)
             oof[val] = self._predict_with(_rows(d, val), stages)[1]
-            oof_prior[val] = self._predict_with(_rows(dp, val), stages)[1]
+            oof_prior[val] = self._predict_with(held_out, stages)[1]
+            oof_stiffness[val] = _log_effective_modulus(stages[0](held_out.stage1), stages[1](held_out.stage1))
         if len(set(groups[seen])) < 2:  # few groups: calibrate on every held-out row
             seen[:] = True
-        return oof, oof_prior, seen
+        return oof, oof_prior, oof_stiffness, seen
 
     def _select(self, d: Design, log_e, nu, log_y, groups) -> dict:
         """Inner group folds: the linear stages' penalties first (cheap), then Stage 3's capacity and alpha.

@@ -1,0 +1,100 @@
+"""The in-hand decision (`v2f-probe`): its bound against the distribution that generated the data and against fresh
+lab fruits, and the controller's three decisions in the twin."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from v2f.control.episode import EpisodeConfig, run_episode
+from v2f.control.policy import resolve_policy
+from v2f.errors import InputError
+from v2f.lab.dataset import make_dataset
+from v2f.model.eps_prior import with_prior_eps_y
+from v2f.model.features import TARGET
+from v2f.model.in_hand import InHandBound
+from v2f.model.v2f_model import V2FModel
+
+
+def _synthetic(rng: np.random.Generator, groups: int, per_group: int, slope: float):
+    """Residuals r = slope delta + u, u a group offset (sd 0.1) plus a within-group part (sd 0.3)."""
+    offsets = rng.normal(0.0, 0.1, groups)
+    labels = np.repeat([f"g{i}" for i in range(groups)], per_group)
+    delta = rng.normal(0.0, 0.15, labels.size)
+    u = np.repeat(offsets, per_group) + rng.normal(0.0, 0.3, labels.size)
+    return slope * delta + u, delta, labels
+
+
+def test_the_bound_recovers_the_slope_and_covers_fresh_draws_of_new_groups():
+    rng = np.random.default_rng(5)
+    bound = InHandBound.fit(*_synthetic(rng, 8, 60, -1.5))
+    assert bound.slope == pytest.approx(-1.5, abs=0.25)
+    r, delta, _ = _synthetic(rng, 40, 50, -1.5)  # fruits of 40 groups the fit never saw, log sigma_hat = 0
+    lower = np.array([np.log(bound.lower_bound_kpa(0.0, d, 0.0, 5.0)) for d in delta])
+    assert 0.93 <= np.mean(r >= lower) <= 0.99  # the one-sided 95 % bound, within its sampling spread
+    # Knowing delta narrows the bound: the unconditional residuals' 5 % quantile lies lower.
+    assert np.quantile(r, 0.05) < np.median(lower - bound.slope * delta)
+
+
+def test_a_measurement_error_only_lowers_the_bound_and_a_stiffness_beyond_the_calibration_is_not_covered():
+    bound = InHandBound.fit(*_synthetic(np.random.default_rng(6), 8, 60, -1.5))
+    exact, noisy = (bound.lower_bound_kpa(np.log(10.0), 0.1, se, 5.0) for se in (0.0, 0.2))
+    assert noisy < exact
+    for delta in (-0.1, 0.0, 0.2):  # whichever way the stiffness errs
+        assert bound.lower_bound_kpa(0.0, delta, 0.3, 5.0) < bound.lower_bound_kpa(0.0, delta, 0.0, 5.0)
+    low, high = bound.delta_range
+    assert bound.covers(low) and bound.covers(high) and not bound.covers(high + 0.01) and not bound.covers(low - 0.01)
+
+
+def test_a_trained_models_in_hand_bound_covers_fresh_lab_fruits(small_model):
+    # The lab's own fruits, drawn at a seed the model never saw; delta from the lab's measured E and nu.
+    model = small_model[0]
+    fresh = make_dataset(600, 424243, progress=False)
+    frame = with_prior_eps_y(fresh, model.eps_y_prior_)
+    detail = model.predict_details(frame, eps_y_from_prior=True, lower_percentile=5.0)
+    e_star = np.log(fresh.E_kPa.to_numpy(float)) - np.log1p(-np.clip(fresh.nu.to_numpy(float), 0, 0.499) ** 2)
+    e_star_hat = np.log(detail.E_kPa.to_numpy()) - np.log1p(-detail.nu.to_numpy() ** 2)
+    log_hat, truth = np.log(detail.sigma_hat_kPa.to_numpy()), fresh[TARGET].to_numpy(float)
+    lower = np.array(
+        [model.in_hand_.lower_bound_kpa(h, d, 0.0, 5.0) for h, d in zip(log_hat, e_star - e_star_hat, strict=True)]
+    )
+    assert np.mean(truth >= lower) >= 0.93
+
+
+def _probe(small_model, config: EpisodeConfig, policy: str = "v2f-probe"):
+    return run_episode(config, *small_model, policy=resolve_policy(policy), rescan_deformed=False)
+
+
+def test_a_fruit_vision_refuses_is_probed_below_its_coulomb_minimum_and_released_unharmed(small_model):
+    # A Normal Sagai: vision's lower-bound F_y leaves no force above the slip floor (test_episode's refusal).
+    result = _probe(small_model, EpisodeConfig(cultivar="Sagai", hydration="Normal", seed=3))
+    setpoint, log = result.log.setpoint, result.log
+    assert not setpoint.feasible and log.probed and log.outcome == "released"
+    ceiling = min(setpoint.F_slip_N, setpoint.F_set_N)
+    assert 0 < log.peak_force_n <= ceiling + 0.1  # the probe stops within one count (~0.09 N on foam) of its ceiling
+    assert result.checks.damage is False and result.checks.success is False
+    assert result.world.samples[-1].contact_force_n == (0.0, 0.0)  # opened
+
+
+def test_a_gripped_fruits_target_follows_its_in_hand_bound(small_model):
+    result = _probe(small_model, EpisodeConfig(cultivar="Ajwa", seed=3))
+    log, r = result.log, result.log.refinement
+    assert log.outcome == "placed" and not log.probed and r is not None and r.n_points >= 4
+    assert log.hold_force_n <= 0.9 * r.F_y_lower_N + 0.1  # the half-increment stop: within one count
+    assert result.checks.success
+
+
+def test_a_stiffness_outside_the_calibration_sets_the_fruit_aside(small_model):
+    # Pads stated 40 % stiffer than the twin's (700 N/m against 500): more of the closing is put down to the fruit,
+    # which reads about exp(-1.3) as stiff as predicted, beyond any held-out fruit's error; no bound is trusted.
+    base = EpisodeConfig(cultivar="Ajwa", seed=3)
+    result = _probe(small_model, replace(base, controller=replace(base.controller, pads="700")))
+    assert result.log.outcome == "set aside" and "outside the calibrated" in result.log.reason
+    assert result.checks.success is False and result.world.samples[-1].contact_force_n == (0.0, 0.0)
+
+
+def test_the_probe_refuses_the_paper_model():
+    with pytest.raises(InputError, match=r"needs V2F \(proposed\)"):
+        resolve_policy("v2f-probe").check_model(V2FModel())

@@ -38,14 +38,22 @@ def test_the_bound_recovers_the_slope_and_covers_fresh_draws_of_new_groups():
     assert np.quantile(r, 0.05) < np.median(lower - bound.slope * delta)
 
 
-def test_a_measurement_error_only_lowers_the_bound_and_a_stiffness_beyond_the_calibration_is_not_covered():
+def test_a_noisy_measurement_is_weighed_against_the_held_out_spread_and_a_useless_one_teaches_nothing():
     bound = InHandBound.fit(*_synthetic(np.random.default_rng(6), 8, 60, -1.5))
-    exact, noisy = (bound.lower_bound_kpa(np.log(10.0), 0.1, se, 5.0) for se in (0.0, 0.2))
-    assert noisy < exact
-    for delta in (-0.1, 0.0, 0.2):  # whichever way the stiffness errs
-        assert bound.lower_bound_kpa(0.0, delta, 0.3, 5.0) < bound.lower_bound_kpa(0.0, delta, 0.0, 5.0)
+    assert bound.delta_sd == pytest.approx(0.15, rel=0.15)  # the synthetic stiffness errors' spread
+    u_only = bound.conformal.lower_bound(np.array([np.log(10.0) + bound.slope * 0.1]), 5.0)[0]
+    assert bound.lower_bound_kpa(np.log(10.0), 0.1, 0.0, 5.0) == pytest.approx(u_only)  # exact: slope x delta
+    # Useless (se 100 x the spread): the same bound whichever way it reads, below u's alone by |slope| z s.
+    far_low, far_high = (bound.lower_bound_kpa(0.0, d, 15.0, 5.0) for d in (-0.3, 0.3))
+    assert far_low == pytest.approx(far_high, rel=1e-3)
+    u_zero = bound.conformal.lower_bound(np.array([0.0]), 5.0)[0]
+    assert np.log(u_zero / far_low) == pytest.approx(abs(bound.slope) * 1.6448536 * bound.delta_sd, rel=1e-3)
+    for delta in (-0.1, 0.0, 0.1):  # a little noise costs more than it shifts
+        assert bound.lower_bound_kpa(0.0, delta, 0.1, 5.0) < bound.lower_bound_kpa(0.0, delta, 0.0, 5.0)
     low, high = bound.delta_range
     assert bound.covers(low) and bound.covers(high) and not bound.covers(high + 0.01) and not bound.covers(low - 0.01)
+    # A noisy fit beyond the range may still be a calibrated fruit: only its whole 99 % interval outside is not.
+    assert bound.covers(high + 0.25, 0.1) and not bound.covers(high + 0.27, 0.1)
 
 
 def test_a_trained_models_in_hand_bound_covers_fresh_lab_fruits(small_model):
@@ -54,8 +62,8 @@ def test_a_trained_models_in_hand_bound_covers_fresh_lab_fruits(small_model):
     fresh = make_dataset(600, 424243, progress=False)
     frame = with_prior_eps_y(fresh, model.eps_y_prior_)
     detail = model.predict_details(frame, eps_y_from_prior=True, lower_percentile=5.0)
-    e_star = np.log(fresh.E_kPa.to_numpy(float)) - np.log1p(-np.clip(fresh.nu.to_numpy(float), 0, 0.499) ** 2)
-    e_star_hat = np.log(detail.E_kPa.to_numpy()) - np.log1p(-detail.nu.to_numpy() ** 2)
+    e_star = np.log(fresh.E_kPa.to_numpy(float)) - np.log1p(-(np.clip(fresh.nu.to_numpy(float), 0, 0.499) ** 2))
+    e_star_hat = np.log(detail.E_kPa.to_numpy()) - np.log1p(-(detail.nu.to_numpy() ** 2))
     log_hat, truth = np.log(detail.sigma_hat_kPa.to_numpy()), fresh[TARGET].to_numpy(float)
     lower = np.array(
         [model.in_hand_.lower_bound_kpa(h, d, 0.0, 5.0) for h, d in zip(log_hat, e_star - e_star_hat, strict=True)]

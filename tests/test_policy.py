@@ -337,7 +337,10 @@ def test_a_tiny_policy_campaign_runs_every_policy_on_one_fruit(small_model_dir, 
     )
     rows = run_campaign(campaign, out, workers=1, progress=False)
     by_policy = {r["policy"]: r for r in rows}
-    assert set(by_policy) == {"v2f", "v2f-refine", "v2f-probe", "fixed:0.3", "oracle"} and len({r["seed"] for r in rows}) == 1
+    assert (
+        set(by_policy) == {"v2f", "v2f-refine", "v2f-probe", "fixed:0.3", "oracle"}
+        and len({r["seed"] for r in rows}) == 1
+    )
     assert by_policy["fixed:0.3"]["F_set_N"] == 0.3
     truth = by_policy["v2f"]["F_y_true_N"]
     assert all(r["F_y_true_N"] == truth for r in rows)  # one fruit, one truth

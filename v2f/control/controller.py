@@ -419,9 +419,10 @@ class GraspController:
         bound = self.model.in_hand_
         e_star_hat = float(effective_modulus_pa(setpoint.E_kPa * 1e3, setpoint.nu))
         delta = math.log(fit.e_star_pa / e_star_hat)
-        if not bound.covers(delta):
+        if not bound.covers(delta, fit.rel_se):
             raise SetAside(
-                f"in-hand probe: stiffness {fit.e_star_pa / 1e3:.1f} kPa is exp({delta:+.2f}) x the model's, outside "
+                f"in-hand probe: stiffness {fit.e_star_pa / 1e3:.1f} kPa (log se {fit.rel_se:.2f}) is "
+                f"exp({delta:+.2f}) x the model's, outside "
                 f"the calibrated exp({bound.delta_range[0]:+.2f})..exp({bound.delta_range[1]:+.2f})"
             )
         lower_kpa = bound.lower_bound_kpa(

@@ -27,10 +27,10 @@ def check_connect_and_observe(robot: Robot) -> None:
 
 
 def check_time_advances(robot: Robot) -> None:
-    t0 = robot.clock.now()
+    t0, seen = robot.clock.now(), robot.arm.observe().timestamp_s
     robot.clock.sleep(0.05)
     assert robot.clock.now() >= t0 + 0.05 - 1e-9
-    assert robot.arm.observe().timestamp_s >= t0 + 0.05 - 1e-9
+    assert robot.arm.observe().timestamp_s > seen  # a newer state (its own clock: sim time, or the host's)
 
 
 def check_arm_moves(robot: Robot) -> None:

@@ -11,8 +11,8 @@ import threading
 import time
 
 import pytest
+from hw_fixtures import fresh_host
 
-from tests.hw_fixtures import fresh_host
 from v2f.robot.faults import DeviceFault
 
 GARBAGE = b"\x00\x05Zgarbage\xff\r\n"
@@ -99,7 +99,8 @@ def test_rtde_preflight_refuses_a_host_that_is_not_a_controller(garbage):
 
 
 def test_rtde_preflight_passes_the_emulated_controller():
-    from tests.hw_fixtures import ur_emulator
+    from hw_fixtures import ur_emulator
+
     from v2f.hw.emulators.ur import CONTROLLER_VERSION
     from v2f.hw.preflight import check_controller, rtde_handshake
 

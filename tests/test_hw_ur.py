@@ -41,7 +41,8 @@ def test_the_real_client_moves_with_movej_and_movel(ur):
     q0 = np.array(receive.getActualQ())
     target_q = q0 + np.array([0.1, -0.05, 0.05, 0.05, -0.05, 0.1])
     assert control.moveJ(target_q.tolist(), 1.0, 2.0)
-    assert np.allclose(receive.getActualQ(), target_q, atol=1e-4)  # the receive link may be a packet behind
+    # The receive link may trail the move's end by a few packets on a loaded machine; the arm then stays there.
+    assert wait_until(lambda: np.allclose(receive.getActualQ(), target_q, atol=1e-6))
     start = np.array(receive.getActualTCPPose())
     goal = start + np.array([0.03, -0.02, 0.04, 0.0, 0.0, 0.0])
     t0_s = receive.getTimestamp()
@@ -65,11 +66,23 @@ def test_the_real_client_stops_an_asynchronous_move(ur):
     assert wait_until(lambda: receive.getActualTCPPose()[2] > start[2] + 0.02)
     control.stopL(2.0)
     assert not control.getAsyncOperationProgressEx().isAsyncOperationRunning()
-    time.sleep(0.05)  # the receive stream's packets trail the stop on a loaded machine
-    stopped = receive.getActualTCPPose()[2]
-    time.sleep(0.2)
-    assert receive.getActualTCPPose()[2] == pytest.approx(stopped, abs=1e-5)  # at rest
-    assert stopped < goal[2] - 0.05
+    stopped = _height_at_rest(receive)  # the receive stream's packets trail the stop on a loaded machine
+    assert stopped is not None and stopped < goal[2] - 0.05  # at rest, short of the goal
+
+
+def _height_at_rest(receive, span_s: float = 0.2, timeout_s: float = 3.0) -> float | None:
+    """The TCP's height once it has stayed within 10 um over `span_s` of the controller's clock (None: still moving
+    after `timeout_s` of wall time)."""
+    deadline = time.monotonic() + timeout_s
+    t0, z0 = receive.getTimestamp(), receive.getActualTCPPose()[2]
+    while time.monotonic() < deadline:
+        time.sleep(0.01)
+        t, z = receive.getTimestamp(), receive.getActualTCPPose()[2]
+        if abs(z - z0) > 1e-5:
+            t0, z0 = t, z
+        elif t - t0 >= span_s:
+            return z0
+    return None
 
 
 def test_the_real_client_follows_a_servoj_stream_and_holds_its_last_target(ur):

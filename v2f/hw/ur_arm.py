@@ -131,7 +131,10 @@ class URArm:
                     self._stamp = (stamp, time.monotonic())
                 # A servo stream kicks the watchdog itself; a kick between its targets could hide one.
                 if not self._moving and time.monotonic() - self._last_servo_s > 0.5 / self.watchdog_hz:
-                    self.control.kickWatchdog()
+                    try:
+                        self.control.kickWatchdog()
+                    except RuntimeError:  # the link is gone: the kicks stop, and observe() and moves report it
+                        return
                     self._kicked = True
                     self._note_kick()
 

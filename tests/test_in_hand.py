@@ -80,10 +80,23 @@ def test_a_fruit_vision_refuses_is_probed_below_its_coulomb_minimum_and_released
     result = _probe(small_model, EpisodeConfig(cultivar="Sagai", hydration="Normal", seed=3))
     setpoint, log = result.log.setpoint, result.log
     assert not setpoint.feasible and log.probed and log.outcome == "released"
-    ceiling = min(setpoint.F_slip_N, setpoint.F_set_N)
+    ceiling = min(setpoint.F_slip_N, setpoint.F_set_N)  # at the default 5th percentile, the camera's own bound
     assert 0 < log.peak_force_n <= ceiling + 0.1  # the probe stops within one count (~0.09 N on foam) of its ceiling
     assert result.checks.damage is False and result.checks.success is False
     assert result.world.samples[-1].contact_force_n == (0.0, 0.0)  # opened
+
+
+def test_a_bolder_percentile_probes_no_harder_than_the_cameras_95_percent_bound(small_model):
+    # The envelope's density stated at 2 g/cm3 doubles the Coulomb minimum, so that both set-points lie below it:
+    # the 10th percentile's is the higher, and the probe still stops at the 5th percentile's.
+    base = EpisodeConfig(cultivar="Sagai", hydration="Normal", seed=3)
+    config = replace(base, envelope=replace(base.envelope, density_g_cm3=2.0))
+    default, bolder = _probe(small_model, config), _probe(small_model, config, "v2f-probe:p10")
+    low, high = (min(r.log.setpoint.F_slip_N, r.log.setpoint.F_set_N) for r in (default, bolder))
+    assert bolder.log.probed and high > low + 0.01  # its own set-point would let the probe press harder
+    cautious = default.log.setpoint.F_set_N  # 0.9 x the 5th percentile's bound
+    assert any(f"touching up to {cautious:.3f} N" in e for e in bolder.log.events), bolder.log.events
+    assert bolder.log.peak_force_n <= cautious + 0.1  # within one count
 
 
 def test_a_gripped_fruits_target_follows_its_in_hand_bound(small_model):

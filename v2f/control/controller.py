@@ -22,6 +22,7 @@ from v2f.control.motion import move_joints, move_linear
 from v2f.control.policy import FruitTruth, MotionLimits, Policy, Schedule, resolve_policy
 from v2f.control.refine import Refinement, fit_stiffness, refine_bioyield
 from v2f.errors import DeviceUnreachable, InputError
+from v2f.model.conformal import LOWER_BOUND_PERCENTILE
 from v2f.model.eps_prior import prior_eps_y
 from v2f.model.features import fruit_row
 from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint, stress_force_n
@@ -336,7 +337,7 @@ class GraspController:
         probing = self.policy.probes and not setpoint.feasible
         if probing:
             self.log.probed = True
-            target = min(setpoint.F_slip_N, setpoint.F_set_N)
+            target = self._probe_ceiling_n(setpoint)
             self._event(f"probe: vision refused; touching up to {target:.3f} N")
         pos = int(np.floor(pos_of_width(self.open_width)))
         near = pos_of_width(self.log.measurement.Y0_cm / 100 + c.near_gap_m)  # fine steps from here on
@@ -399,6 +400,16 @@ class GraspController:
             f"holding at POS {pos}: {last:.3f} N (target {target:.3f} N, set-point {setpoint.F_set_N:.3f} N); "
             f"transport at {self.log.transport_accel_m_s2:.2f} m/s2"
         )
+
+    def _probe_ceiling_n(self, setpoint: SetPoint) -> float:
+        """Where the probe stops: below the Coulomb minimum (the pads never hold the fruit) and below the safety
+        factor x the camera's 95 % lower-bound F_y, whatever the policy's percentile: a fruit refused at the 20th
+        percentile may yield below its Coulomb minimum, and a probe up to that pressed two such Sagai past bioyield."""
+        percentile = min(LOWER_BOUND_PERCENTILE, self.envelope.lower_bound_percentile)
+        log_hat = np.array([math.log(setpoint.sigma_hat_kPa)])
+        cautious_kpa = float(self.model.conformal_prior_eps_.lower_bound(log_hat, percentile)[0])
+        cautious_n = float(stress_force_n(cautious_kpa, setpoint.area_cm2))
+        return min(setpoint.F_slip_N, setpoint.F_set_N, self.envelope.safety_factor * cautious_n)
 
     def _in_hand_target(
         self, setpoint: SetPoint, touched: list[tuple[int, float]], target: float, limit: float, decide: bool

@@ -190,7 +190,7 @@ def _row(rollout_id: str) -> dict:
 
     rollout = plan(CampaignConfig(cultivars=("Ajwa",), hydrations=("Normal",), fruits_per_cell=1))[0]
     outcome = {k: 0.5 for k in RESULT_ROW.schema if k not in dataclasses.asdict(rollout)}
-    flags = {"success": True, "damage": False, "slip": False, "drop": False, "mujoco_warnings": 0}
+    flags = {"success": True, "damage": False, "slip": False, "drop": False, "probed": False, "mujoco_warnings": 0}
     return {**outcome, **dataclasses.asdict(rollout), "rollout_id": rollout_id, "outcome": "placed", **flags}
 
 

@@ -107,7 +107,7 @@ TOUR: tuple[Step, ...] = (
     Step(
         "v2f run --backend sim --cultivar Sagai --hydration Normal --seed 3 --out runs/sagai",
         "run --backend sim --cultivar Sagai --hydration Normal --seed 3 --model models/v2f --out runs/sagai",
-        ok=(0, 1),  # refused under the default (exit 1); the tour's small model may place it
+        ok=(0, 1),  # placed under the default; the tour's small model may leave it refused (exit 1)
     ),
     Step("v2f replay runs/sagai", "replay runs/sagai"),
     Step(

@@ -372,7 +372,8 @@ class GraspController:
                 # From the first touch on: the count that touched added at least what it reads.
                 increment = max(force - last, 0.0)
             last = force
-            if (self.policy.refines_in_hand or self.policy.probes) and force > c.contact_force_n:
+            # In hand, only on the envelope's own set-point: an override (an experiment) grips at what it says.
+            if (self.policy.refines_in_hand or self.policy.probes) and enveloped and force > c.contact_force_n:
                 touched.append((pos, force))
                 if self.policy.refines_in_hand:
                     target = self._refined_target(setpoint, touched, target)

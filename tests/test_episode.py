@@ -72,7 +72,8 @@ def test_over_force_opens_the_gripper_and_reports(small_model):
 def test_refused_envelope_does_not_grasp(small_model):
     base = EpisodeConfig(cultivar="Sagai", seed=3)
     config = replace(base, envelope=replace(base.envelope, slip_margin_required=10.0))
-    result = run_episode(config, *small_model, rescan_deformed=False)
+    # Under `v2f` (the default probes such a fruit in hand: tests/test_in_hand.py).
+    result = run_episode(config, *small_model, policy=resolve_policy("v2f"), rescan_deformed=False)
     assert result.log.outcome == "refused" and "infeasible envelope" in result.log.reason
     assert max(max(s.contact_force_n) for s in result.world.samples) == 0.0
 

@@ -861,7 +861,15 @@ def _result_line() -> str:
         plan(CampaignConfig(cultivars=("Ajwa",), hydrations=("Normal",), fruits_per_cell=1))[0]
     )
     outcome = {k: 0.5 for k in RESULT_ROW.schema if k not in rollout}
-    flags = {"outcome": "placed", "success": True, "slip": False, "drop": False, "damage": False, "mujoco_warnings": 0}
+    flags = {
+        "outcome": "placed",
+        "success": True,
+        "slip": False,
+        "drop": False,
+        "damage": False,
+        "probed": False,
+        "mujoco_warnings": 0,
+    }
     return json.dumps({**outcome, **rollout, **flags}) + "\n"
 
 

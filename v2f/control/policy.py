@@ -214,28 +214,28 @@ class V2FLeast(Policy):
         return least_force_setpoint(predicted, envelope, self.name) if predicted.feasible else predicted
 
 
-@register("v2f-refine")
-class V2FRefine(Policy):
-    refines_in_hand: ClassVar[bool] = True
+class InHand(Policy):
+    """A policy that reads what the proposed model alone calibrated for in-hand evidence (`needs`)."""
+
+    needs: ClassVar[str] = ""
 
     def check_model(self, model: object) -> None:
         if not isinstance(model, V2FProposed):
             raise InputError(
-                f"--policy {self.name}: the in-hand refinement needs V2F (proposed), whose stiffness spread it "
-                "updates; this model is the paper-faithful one"
+                f"--policy {self.name}: {self.needs} needs V2F (proposed); this model is the paper-faithful one"
             )
+
+
+@register("v2f-refine")
+class V2FRefine(InHand):
+    refines_in_hand: ClassVar[bool] = True
+    needs: ClassVar[str] = "the in-hand refinement, which updates its stiffness spread,"
 
 
 @register("v2f-probe")
-class V2FProbe(Policy):
+class V2FProbe(InHand):
     probes: ClassVar[bool] = True
-
-    def check_model(self, model: object) -> None:
-        if not isinstance(model, V2FProposed):
-            raise InputError(
-                f"--policy {self.name}: the in-hand decision needs V2F (proposed), whose in-hand bound it reads; "
-                "this model is the paper-faithful one"
-            )
+    needs: ClassVar[str] = "the in-hand decision, which reads its in-hand bound,"
 
 
 @register("fixed", "fixed:<N>")

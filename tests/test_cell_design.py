@@ -11,12 +11,12 @@ import pytest
 
 from v2f.campaign.plan import CampaignConfig, plan
 from v2f.campaign.report import campaign_rows, front_points, fruits_per_hour, place_labels
+from v2f.control.controller import ControllerConfig
 from v2f.control.episode import EpisodeConfig, run_episode
 from v2f.control.policy import (
-    FAST_SCHEDULE,
     POLICIES,
-    TRANSPORT_ACCEL_MAX_M_S2,
     Policy,
+    fast_schedule,
     fast_transport_acceleration_m_s2,
     register,
     resolve_policy,
@@ -25,6 +25,16 @@ from v2f.errors import InputError
 from v2f.hw.safety import SafetyLimits
 from v2f.physics.slip import coulomb_min_grip_force_n, max_acceleration_at_margin_m_s2, slip_margin
 from v2f.robot.pads import pad_rig
+from v2f.robot.ur10e import (
+    CELL_PRESETS,
+    DEFAULT_CELL,
+    FAR_HOME_Q,
+    FENCED_MARGIN,
+    UR10E_MAX_JOINT_SPEED_RAD_S,
+    UR10E_MAX_TCP_SPEED_M_S,
+)
+
+COLLABORATIVE = CELL_PRESETS[DEFAULT_CELL]
 
 
 def test_the_transport_acceleration_inverts_the_coulomb_minimum():
@@ -35,22 +45,36 @@ def test_the_transport_acceleration_inverts_the_coulomb_minimum():
     np.testing.assert_allclose(slip_margin(force, mass, mu, a), margin, rtol=1e-12)
     # Clamped: never below the envelope's a_max (the set-point clears it), never above the stated maximum.
     assert fast_transport_acceleration_m_s2(0.01, 0.01, 0.5, 1.5, 0.5) == 0.5
-    assert fast_transport_acceleration_m_s2(5.0, 0.01, 0.5, 1.5, 0.5) == TRANSPORT_ACCEL_MAX_M_S2
+    assert fast_transport_acceleration_m_s2(5.0, 0.01, 0.5, 1.5, 0.5) == COLLABORATIVE.tcp_accel_m_s2
+    assert fast_transport_acceleration_m_s2(50.0, 0.01, 0.5, 1.5, 0.5, 4.0) == 4.0
     between = margin * float(coulomb_min_grip_force_n(0.01, 0.5, 0.8))
     assert fast_transport_acceleration_m_s2(between, 0.01, 0.5, margin, 0.5) == pytest.approx(0.8, rel=1e-12)
 
 
 def test_fast_moves_at_the_cells_safety_limits():
-    limits = SafetyLimits()
-    assert (FAST_SCHEDULE.motion.joint_speed_rad_s, FAST_SCHEDULE.motion.joint_accel_rad_s2) == (
+    limits, fast = SafetyLimits(), fast_schedule(COLLABORATIVE).motion
+    assert (fast.joint_speed_rad_s, fast.joint_accel_rad_s2) == (
         limits.max_joint_speed_rad_s,
         limits.max_joint_accel_rad_s2,
     )
-    assert (FAST_SCHEDULE.motion.linear_speed_m_s, FAST_SCHEDULE.motion.free_accel_m_s2) == (
-        limits.max_tcp_speed_m_s,
-        limits.max_tcp_accel_m_s2,
+    assert (fast.linear_speed_m_s, fast.free_accel_m_s2) == (limits.max_tcp_speed_m_s, limits.max_tcp_accel_m_s2)
+    assert limits.max_tcp_accel_m_s2 >= COLLABORATIVE.tcp_accel_m_s2
+
+
+def test_the_fenced_preset_keeps_its_margin_below_the_ur10es_own_limits():
+    fenced = CELL_PRESETS["fenced"]
+    assert fenced.tcp_speed_m_s == pytest.approx(FENCED_MARGIN * UR10E_MAX_TCP_SPEED_M_S)
+    assert fenced.joint_speed_rad_s == pytest.approx(FENCED_MARGIN * UR10E_MAX_JOINT_SPEED_RAD_S)
+    assert fenced.tcp_speed_m_s > COLLABORATIVE.tcp_speed_m_s and fenced.joint_speed_rad_s > 1.0
+    # A safety layer may be set to the fenced preset: it stays within the devices' published limits.
+    SafetyLimits(
+        max_tcp_speed_m_s=fenced.tcp_speed_m_s,
+        max_tcp_accel_m_s2=fenced.tcp_accel_m_s2,
+        max_joint_speed_rad_s=fenced.joint_speed_rad_s,
+        max_joint_accel_rad_s2=fenced.joint_accel_rad_s2,
     )
-    assert limits.max_tcp_accel_m_s2 >= TRANSPORT_ACCEL_MAX_M_S2
+    with pytest.raises(InputError, match=r"controller\.cell"):
+        ControllerConfig(cell="reckless")
 
 
 def test_a_modifier_combines_with_every_set_point_policy():
@@ -200,3 +224,24 @@ def test_every_point_of_the_front_is_labelled_and_no_label_covers_another():
     assert len(texts) == len(points)
     assert not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1 :])
     plt.close(fig)
+
+
+def test_a_campaign_pairs_the_same_fruits_across_cells_and_homes():
+    config = CampaignConfig(
+        cultivars=("Ajwa",),
+        hydrations=("Normal",),
+        fruits_per_cell=1,
+        cells=("collaborative", "fenced"),
+        homes=("near", "far"),
+    )
+    rollouts = plan(config)
+    assert len(rollouts) == 4 and len({(r.seed, r.friction, r.mass_scale) for r in rollouts}) == 1
+    ids = {r.rollout_id for r in rollouts}
+    assert ids == {f"Ajwa-Normal-v2f-sf0.9{s}-000" for s in ("", "-fenced", "-homefar", "-fenced-homefar")}
+    fenced_far = next(r for r in rollouts if r.cell == "fenced" and r.home == "far")
+    settings = dict(o.split("=", 1) for o in fenced_far.overrides(config))
+    assert settings["controller.cell"] == "fenced"
+    assert np.allclose([float(v) for v in settings["controller.home_q"].split(",")], FAR_HOME_Q, rtol=0, atol=0)
+    for axis, value in (("cells", ("reckless",)), ("homes", ("moon",))):
+        with pytest.raises(InputError, match=f"{axis}: unknown"):
+            CampaignConfig(**{axis: value})

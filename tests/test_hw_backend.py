@@ -95,9 +95,10 @@ def test_a_dry_run_against_the_emulators_places_the_date(small_model_dir, tmp_pa
     result = json.loads((out / "result.json").read_text())
     log = result["log"]
     assert log["outcome"] == "placed" and result["safety"] == []
-    # The twin behind the emulators agrees: the date lies on the place stand, squeezed to about the set-point.
+    # The twin behind the emulators agrees: the date lies on the place stand, squeezed to about the force the load
+    # cell held it at, which the default's in-hand bound may have set below the camera's set-point.
     assert result["emulator"]["fruit_on_place_stand"]
-    assert result["emulator"]["peak_force_n"] == pytest.approx(log["setpoint"]["F_set_N"], rel=0.25)
+    assert result["emulator"]["peak_force_n"] == pytest.approx(log["hold_force_n"], rel=0.25)
     assert log["rescan"] is not None
     # Before the tare the load cell weighed its own pad, as the twin's force sensor carries it.
     (weighed,) = [e for e in log["events"] if "weighs its pad" in e]

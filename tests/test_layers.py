@@ -32,8 +32,9 @@ FORBIDDEN: tuple[tuple[str, str, str | None], ...] = (
     ("v2f.vision", "v2f.sim", "v2f.vision.synthetic"),  # one edge from vision to the twin: the synthetic data
 )
 # Third-party imports allowed in the pure layer, besides the standard library (physics needs scipy's elliptic
-# integrals and root finder for the Hertz contact).
-PURE: dict[str, tuple[str, ...]] = {"v2f.physics": ("numpy", "scipy"), "v2f.robot": ("numpy",)}
+# integrals and root finder for the Hertz contact; the robot model's planner, ruckig's trajectories: arithmetic
+# with no device, renderer or GPU behind it).
+PURE: dict[str, tuple[str, ...]] = {"v2f.physics": ("numpy", "scipy"), "v2f.robot": ("numpy", "ruckig")}
 HEAVY = ("mujoco", "cv2", "torch")  # never reached from v2f.robot, not even through another v2f module
 
 

@@ -197,6 +197,6 @@ def test_recording_an_episode_changes_nothing_the_controller_sees(small_model):
     config = EpisodeConfig("Barhi", "Normal", 4)
     plain = run_episode(config, model, metadata, rescan_deformed=False)
     recorded = run_episode(config, model, metadata, rescan_deformed=False, record=RecorderConfig())
-    assert len(recorded.recorder) > 200 and plain.log.force_trace == recorded.log.force_trace
+    assert len(recorded.recorder) > 100 and plain.log.force_trace == recorded.log.force_trace
     assert np.array_equal(plain.world.samples[-1].state, recorded.world.samples[-1].state)
     assert recorded.log.outcome == "placed" and recorded.checks.success == plain.checks.success

@@ -1,6 +1,6 @@
 """A fruit the judge cannot find is an outcome, "lost", never an input error: the episode exits 1 with its result,
-states and recording written. The fruit is driven out of the camera's view by a place offset 0.45 m along the
-table: the arm puts it down where the camera does not look."""
+states and recording written. The fruit is driven out of the camera's view by a place stand 0.45 m along the
+table (and the place offset that reaches it): the arm puts it down where the camera does not look."""
 
 from __future__ import annotations
 
@@ -18,13 +18,14 @@ from v2f.control.env_rollouts import EnvEpisode, env_checks
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.sim.suite import EpisodeFruit
 
-OUT_OF_VIEW = "controller.place_offset_m=0.0,0.45,0.0"
+OUT_OF_VIEW = ("scene.place_stand_m=0.8,0.4", "controller.place_offset_m=0.0,0.45,0.0")
+SET_OUT_OF_VIEW = [arg for setting in OUT_OF_VIEW for arg in ("--set", setting)]
 
 
 def test_a_twin_episode_whose_fruit_leaves_the_view_is_lost_with_everything_written(small_model_dir, tmp_path):
     out = tmp_path / "lost"
     command = ["run", "--backend", "sim", "--policy", "fixed:0.3", "--cultivar", "Ajwa", "--seed", "0"]
-    assert main([*command, "--model", str(small_model_dir), "--set", OUT_OF_VIEW, "--out", str(out)]) == 1
+    assert main([*command, "--model", str(small_model_dir), *SET_OUT_OF_VIEW, "--out", str(out)]) == 1
     result = json.loads((out / "result.json").read_text())
     assert result["checks"]["outcome"] == "lost" and result["checks"]["success"] is False
     assert "re-scan found no fruit" in result["checks"]["reason"]
@@ -45,7 +46,7 @@ def test_a_campaign_counts_a_lost_fruit_and_goes_on(small_model_dir, tmp_path):
         fruits_per_cell=1,
         safety_factors=(0.6,),
         policies=("fixed:0.3", "fixed:0.4"),
-        episode_overrides=(OUT_OF_VIEW,),
+        episode_overrides=OUT_OF_VIEW,
     )
     rows = run_campaign(config, out, workers=1, progress=False)
     assert len(rows) == 2 and {r["outcome"] for r in rows} == {"lost"}
@@ -65,7 +66,7 @@ def test_a_dry_run_whose_fruit_leaves_the_view_is_lost(small_model_dir, tmp_path
     out = tmp_path / "cell"
     command = ["run", "--backend", "hw", "--emulate", "--emulator-host", fresh_host(), "--cultivar", "Sagai"]
     files = ["--hydration", "Dried", "--model", str(small_model_dir), "--out", str(out)]
-    assert main([*command, *files, "--set", OUT_OF_VIEW]) == 1
+    assert main([*command, *files, *SET_OUT_OF_VIEW]) == 1
     result = json.loads((out / "result.json").read_text())
     assert result["log"]["outcome"] == "lost"
     assert "re-scan found no fruit" in result["log"]["reason"] and result["checks"]["success"] is False

@@ -213,6 +213,7 @@ def _row(policy, cultivar, k, success, damage=False, slip=False, outcome="placed
 
     unmeasured = dict.fromkeys(RESULT_ROW.schema)  # every column of a row; a number not measured is null
     rollout = {"seed": k, "friction": 0.5, "mass_scale": 1.0, "stiffness_scale": 1.0, "pads": "foam"}
+    rollout |= {"cell": "collaborative", "home": "near"}
     return (
         unmeasured
         | rollout

@@ -18,6 +18,7 @@ from v2f.errors import InputError
 from v2f.lab.priors import CULTIVARS, HYDRATION_STATES, check_group
 from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.robot.pads import DEFAULT_PADS, pad_rig
+from v2f.robot.ur10e import CELL_PRESETS, DEFAULT_CELL, DEFAULT_HOME, HOME_POSES
 
 _ASSUMPTION = re.compile(r"^(friction|density)([+-]\d+(?:\.\d+)?)%$")
 
@@ -37,6 +38,10 @@ class CampaignConfig:
     safety_factors: tuple[float, ...] = (0.9,)
     policies: tuple[str, ...] = ("v2f",)  # v2f.control.policy names
     pads: tuple[str, ...] = (DEFAULT_PADS,)  # the rigs (v2f.robot.pads), each meeting the same fruits
+    # The cells' motion limits (CELL_PRESETS: collaborative, fenced) and home poses (HOME_POSES: near, far), each
+    # meeting the same fruits.
+    cells: tuple[str, ...] = (DEFAULT_CELL,)
+    homes: tuple[str, ...] = (DEFAULT_HOME,)
     # The envelope's assumptions against the twin's truth: "none", or "friction-30%", "density+15%", ... (only the
     # policies that use the envelope run under a misstated one)
     assumption_errors: tuple[str, ...] = ("none",)
@@ -62,7 +67,8 @@ class CampaignConfig:
                 f"{source}: name {self.name!r} must be a plain name (letters, digits, '.', '_', '-'; no path)"
             )
         # The axes are sets: an empty one plans no rollout, a repeated value two rollouts of one id.
-        for axis in ("cultivars", "hydrations", "safety_factors", "policies", "assumption_errors", "pads"):
+        axes = ("cultivars", "hydrations", "safety_factors", "policies", "assumption_errors", "pads", "cells", "homes")
+        for axis in axes:
             values = list(getattr(self, axis))
             if not values:
                 raise InputError(f"{source}: {axis} is empty: it needs at least one value")
@@ -80,6 +86,8 @@ class CampaignConfig:
             * len(self.cultivars)
             * len(self.hydrations)
             * len(self.pads)
+            * len(self.cells)
+            * len(self.homes)
             * len(self.policies)
             * len(self.safety_factors)
             * len(self.assumption_errors)
@@ -88,6 +96,10 @@ class CampaignConfig:
             raise InputError(
                 f"{source}: {size} rollouts is more than a campaign holds ({MAX_ROLLOUTS}); split it into campaigns"
             )
+        for axis, known in (("cells", CELL_PRESETS), ("homes", HOME_POSES)):
+            unknown = [v for v in getattr(self, axis) if v not in known]
+            if unknown:
+                raise InputError(f"{source}: {axis}: unknown {', '.join(map(repr, unknown))}; expected {list(known)}")
         rigs = [pad_rig(text, f"{source}: pads").name for text in self.pads]
         if len(set(rigs)) != len(rigs):
             raise InputError(f"{source}: pads {list(self.pads)} repeat a rig")
@@ -134,6 +146,8 @@ class Rollout:
     mass_scale: float
     stiffness_scale: float
     pads: str = DEFAULT_PADS
+    cell: str = DEFAULT_CELL
+    home: str = DEFAULT_HOME
 
     def overrides(self, campaign: CampaignConfig) -> list[str]:
         quantity, error = assumption_error(self.assumption_error)
@@ -146,6 +160,8 @@ class Rollout:
             f"scene.stiffness_scale={self.stiffness_scale}",
             f"scene.camera_jitter_m={campaign.camera_jitter_m}",
             f"scene.pads={self.pads}",
+            f"controller.cell={self.cell}",
+            f"controller.home_q={','.join(repr(float(v)) for v in HOME_POSES[self.home])}",
             # The envelope's assumptions: the twin's truth unless this rollout misstates one.
             f"envelope.friction_coefficient={friction:.6g}",
             f"envelope.density_g_cm3={density:.6g}",
@@ -176,12 +192,22 @@ def plan(campaign: CampaignConfig) -> list[Rollout]:
             friction = round(float(rng.uniform(*campaign.friction_range)), 4)
             mass_scale = round(float(rng.uniform(*campaign.mass_scale_range)), 4)
             stiffness_scale = round(float(rng.uniform(*campaign.stiffness_scale_range)), 4)
-            for pads, policy, safety, error in itertools.product(
-                campaign.pads, campaign.policies, campaign.safety_factors, campaign.assumption_errors
+            for pads, cell, home, policy, safety, error in itertools.product(
+                campaign.pads,
+                campaign.cells,
+                campaign.homes,
+                campaign.policies,
+                campaign.safety_factors,
+                campaign.assumption_errors,
             ):
                 if error != "none" and not resolve_policy(policy).uses_envelope:
                     continue  # a misstated envelope cannot change a vision-blind force or the oracle's
-                suffix = ("" if error == "none" else f"-{error}") + ("" if pads == DEFAULT_PADS else f"-pads{pads}")
+                suffix = (
+                    ("" if error == "none" else f"-{error}")
+                    + ("" if pads == DEFAULT_PADS else f"-pads{pads}")
+                    + ("" if cell == DEFAULT_CELL else f"-{cell}")
+                    + ("" if home == DEFAULT_HOME else f"-home{home}")
+                )
                 rollouts.append(
                     Rollout(
                         rollout_id=f"{cultivar}-{hydration}-{policy_label(policy)}-sf{safety:g}{suffix}-{k:03d}",
@@ -196,6 +222,8 @@ def plan(campaign: CampaignConfig) -> list[Rollout]:
                         mass_scale=mass_scale,
                         stiffness_scale=stiffness_scale,
                         pads=pads,
+                        cell=cell,
+                        home=home,
                     )
                 )
     return rollouts

@@ -19,6 +19,7 @@ from v2f.campaign.stats import paired_against, rate_with_interval, wilson_interv
 from v2f.errors import InputError
 from v2f.io import atomic_write_text
 from v2f.plots import save_figure
+from v2f.robot.ur10e import DEFAULT_CELL, DEFAULT_HOME
 
 
 def _text(path: Path) -> str:
@@ -53,6 +54,8 @@ def campaign_rows(records: list[dict]) -> pd.DataFrame:
         ("assumption_error", "none"),
         ("k", -1),
         ("pads", "foam"),
+        ("cell", DEFAULT_CELL),
+        ("home", DEFAULT_HOME),
         ("cycle_time_s", None),
     )
     for column, default in defaults:
@@ -64,6 +67,8 @@ def campaign_rows(records: list[dict]) -> pd.DataFrame:
         rows.policy
         + rows.assumption_error.map(lambda e: "" if e == "none" else f" ({e})")
         + rows.pads.map(lambda p: "" if p == "foam" else f" [{p} pads]")
+        + rows.cell.fillna(DEFAULT_CELL).map(lambda c: "" if c == DEFAULT_CELL else f" [{c}]")
+        + rows.home.fillna(DEFAULT_HOME).map(lambda h: "" if h == DEFAULT_HOME else f" [{h} home]")
     )
     order = sorted(set(arm), key=lambda a: _arm_rank(rows.policy[arm == a].iloc[0], a))
     return rows.assign(

@@ -19,16 +19,18 @@ from v2f.campaign.pool import bind_to_parent, sigterm_interrupts, terminate_work
 from v2f.control import CYCLE_PHASES
 from v2f.errors import InputError
 from v2f.io import atomic_write, json_text
-from v2f.schema import MAYBE_NUMBER, Format, boolean, integer, nullable, of_dataclass, optional, text
+from v2f.robot.ur10e import CELL_PRESETS, HOME_POSES
+from v2f.schema import MAYBE_NUMBER, Format, boolean, integer, nullable, of_dataclass, one_of, optional, text
 
 PHASE_COLUMNS = tuple(f"phase_{name}_s" for name in CYCLE_PHASES)  # the cycle's breakdown in a result row
 _MODELS: dict[str, tuple] = {}  # per worker process: model directory -> (model, metadata)
-CAMPAIGN_FORMAT = Format("campaign.json", "v2f-campaign/1", of_dataclass(CampaignConfig), "campaign plan")
+CAMPAIGN_FORMAT = Format("campaign.json", "v2f-campaign/2", of_dataclass(CampaignConfig), "campaign plan")
 # One line of results.jsonl per rollout (the campaign's format versions it): the plan's rollout and what happened.
 RESULT_ROW = Format(
     "results.jsonl",
     None,
-    of_dataclass(Rollout)
+    of_dataclass(Rollout, exclude=("cell", "home"))
+    | {"cell": optional(one_of(*CELL_PRESETS)), "home": optional(one_of(*HOME_POSES))}  # rows from before the axes
     | {name: boolean for name in ("success", "slip", "drop", "damage")}
     | {"outcome": text, "mujoco_warnings": nullable(integer(0, 2**31))}
     | {

@@ -18,22 +18,23 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from v2f.control import CYCLE_PHASES, DEFAULT_POLICY
-from v2f.control.motion import move_joints, move_linear
+from v2f.control.motion import move_joints, move_linear, tool_pose
 from v2f.control.policy import FruitTruth, MotionLimits, Policy, Schedule, resolve_policy
-from v2f.control.refine import Refinement, fit_stiffness, refine_bioyield
+from v2f.control.refine import MIN_POINTS, Refinement, fit_stiffness, refine_bioyield
 from v2f.errors import DeviceUnreachable, InputError
 from v2f.model.conformal import LOWER_BOUND_PERCENTILE
 from v2f.model.eps_prior import prior_eps_y
 from v2f.model.features import fruit_row
 from v2f.model.setpoint import GraspEnvelopeConfig, SetPoint, compute_setpoint, stress_force_n
-from v2f.physics.hertz import effective_modulus_pa
+from v2f.physics.geometry import pinch_radii_m
+from v2f.physics.hertz import effective_modulus_pa, two_plate_deformation_m
 from v2f.robot.command import GripperRequest
 from v2f.robot.faults import Abort, DeviceFault
 from v2f.robot.grasp import APPROACH_OFFSET_M, approach_poses, side_grasp_pose
-from v2f.robot.gripper_2f85 import OBJ_AT_TARGET, POS_CLOSED, TOOL_OFFSET_M, pos_of_width
+from v2f.robot.gripper_2f85 import OBJ_AT_TARGET, POS_CLOSED, STROKE_PER_COUNT_M, TOOL_OFFSET_M, pos_of_width
 from v2f.robot.interfaces import Robot, StereoImage
 from v2f.robot.pads import episode_pads, pad_rig
-from v2f.robot.ur10e import HOME_Q, solve_ik
+from v2f.robot.ur10e import CELL_PRESETS, DEFAULT_CELL, HOME_Q, CellLimits, solve_ik
 from v2f.schema import MAYBE_NUMBER, mapping, number, of_dataclass, one_of
 from v2f.vision.config import VisionConfig
 from v2f.vision.measure import Measurement
@@ -58,6 +59,9 @@ class ControllerConfig(MotionLimits):
     # The pads (`v2f.robot.pads`): "foam", "acrylic" or a layer stiffness in N/m; empty: the scene's, or the default
     # rig on a real cell (`episode_pads`). In-hand refinement subtracts the layer's compression from the closing.
     pads: str = ""
+    # The cell's motion limits (`CELL_PRESETS`): what `+fast` moves at, and the TCP speed every joint move keeps
+    # under. "collaborative" (0.25 m/s, 1 rad/s) or "fenced" (the UR10e's own limits, less a 20 % margin).
+    cell: str = DEFAULT_CELL
 
     def __post_init__(self) -> None:
         super().__post_init__()  # the motion limits
@@ -65,6 +69,14 @@ class ControllerConfig(MotionLimits):
             raise InputError("controller: speeds, accelerations and the settle time must be positive")
         if self.pads:
             pad_rig(self.pads, "controller.pads")
+        if self.cell not in CELL_PRESETS:
+            raise InputError(
+                f"controller.cell: {self.cell!r} is not a cell preset; expected one of {list(CELL_PRESETS)}"
+            )
+
+    @property
+    def cell_limits(self) -> CellLimits:
+        return CELL_PRESETS[self.cell]
 
     @property
     def schedule(self) -> Schedule:
@@ -134,7 +146,9 @@ LOG_SCHEMA = of_dataclass(EpisodeLog, exclude=("images",)) | {
 
 PAD_PASS_CLEARANCE_M = 0.02  # the pads' half length along the approach (11 mm) and a margin
 FAST_CLOSING_GAP_M = 0.006  # the fast schedule's one request stops at the measured width + this
+FAST_CLOSING_SPE = 64  # that request's speed: ~52 mm/s, a quarter of the way from the 2F-85's slowest to its fastest
 UNTOUCHED_SETTLE_S = 0.03  # before the pads touch, a count changes no force that must settle
+OPEN_TIMEOUT_S = 2.0  # the 2F-85 opens fully in under a second
 
 
 class InHandRefusal(Abort):
@@ -209,7 +223,7 @@ class GraspController:
         self.vision, self.envelope, self.config = vision, self.policy.envelope_for(envelope), config
         self.eps_y_prior = eps_y_prior
         self.truth = truth
-        self.schedule = self.policy.schedule(config.schedule)
+        self.schedule = self.policy.schedule(config.schedule, config.cell_limits)
         self.pads = pad_rig(episode_pads(config.pads), "controller.pads")
         self.log = EpisodeLog(policy=self.policy.name)
         # Run once connected, before the tare; returns what it found, raises DeviceFault (the cell's pad weighing).
@@ -232,42 +246,63 @@ class GraspController:
 
     def _grip_until_there(self, position: int, speed: int, deadline_s: float, poll_s: float) -> None:
         """Request POS `position`, then wait until the gripper reports it reached it (or the deadline passes)."""
-        robot = self.robot
         self._grip(position, speed, 0.02)
+        self._wait_for_gripper(deadline_s, poll_s)
+
+    def _wait_for_gripper(self, deadline_s: float, poll_s: float = 0.02) -> None:
+        robot = self.robot
         while robot.gripper.observe().object_status != OBJ_AT_TARGET and robot.clock.now() < deadline_s:
             robot.wait(poll_s)
 
-    def _open(self, width_m: float) -> None:
-        self._grip_until_there(int(np.floor(pos_of_width(width_m))), 255, self.robot.clock.now() + 2.0, 0.02)
+    @property
+    def _open_position(self) -> int:
+        return int(np.floor(pos_of_width(self.open_width)))
+
+    @property
+    def _pad_pass_m(self) -> float:
+        """How far along the approach axis the open pads overlap the fruit: from its end to its centre, plus the pads'
+        half length and a margin (never more than the approach offset)."""
+        return min(self.log.measurement.Z0_cm / 200 + PAD_PASS_CLEARANCE_M, self.config.approach_offset_m)
+
+    def _open(self) -> None:
+        self._grip_until_there(self._open_position, 255, self.robot.clock.now() + OPEN_TIMEOUT_S, 0.02)
 
     def _safe_stop(self, reason: str) -> None:
         self.log.outcome, self.log.reason = "aborted", reason
         self._event(f"abort: {reason}")
         # Best effort: a device that failed may fail again here; that must not hide the first reason.
-        for action, step in (("stop the arm", self.robot.stop), ("open", lambda: self._open(self.open_width))):
+        for action, step in (("stop the arm", self.robot.stop), ("open", self._open)):
             try:
                 step()
             except Exception as exc:  # any device error: the abort is already recorded
                 self._event(f"safe stop: could not {action}: {exc}")
 
     def _move_joints_to(self, pose: np.ndarray, what: str, stop: bool = True) -> None:
-        """A joint move to the IK solution for `pose` nearest the home pose (`stop`: see `move_joints`)."""
-        c = self.config
+        """A joint move to the IK solution for `pose` nearest the home pose, the TCP under the cell's speed limit
+        (`stop`: see `move_joints`)."""
+        c, motion = self.config, self.schedule.motion
         try:
             q = solve_ik(pose, np.asarray(c.home_q, float), tool_offset_m=TOOL_OFFSET_M)
         except ValueError:
             raise Abort(f"{what}: the joint move's pose is out of reach") from None
         stop = stop or self.schedule.settle_every_move
-        if not move_joints(
-            self.robot, q, self.schedule.motion.joint_speed_rad_s, self.schedule.motion.joint_accel_rad_s2, stop
-        ):
+        tcp_limit = c.cell_limits.tcp_speed_m_s
+        if not move_joints(self.robot, q, motion.joint_speed_rad_s, motion.joint_accel_rad_s2, stop, tcp_limit):
             raise Abort(f"{what}: the joint move did not settle")
 
     def _move_linear(
-        self, pose: np.ndarray, accel: float, what: str, stop: bool = True, speed: float | None = None
+        self,
+        pose: np.ndarray,
+        accel: float,
+        what: str,
+        stop: bool = True,
+        speed: float | None = None,
+        slow_from: tuple[float, float] | None = None,
     ) -> None:
         stop = stop or self.schedule.settle_every_move
-        if not move_linear(self.robot, pose, speed or self.schedule.motion.linear_speed_m_s, accel, stop):
+        speed = speed or self.schedule.motion.linear_speed_m_s
+        joint_speed = self.schedule.motion.joint_speed_rad_s
+        if not move_linear(self.robot, pose, speed, accel, stop, slow_from, joint_speed):
             raise Abort(f"{what}: the arm could not follow the line (no IK or not settled)")
 
     # --- phases -------------------------------------------------------------------------------------------------
@@ -305,20 +340,24 @@ class GraspController:
 
     def approach(self, target: np.ndarray) -> None:
         self._mark("approach")
-        c = self.config
+        c, motion = self.config, self.schedule.motion
         above, pre = approach_poses(target, c.approach_offset_m)
-        self._open(self.open_width)
-        self._move_joints_to(above, "approach to the pre-grasp pose", stop=False)
-        self._move_linear(pre, self.schedule.motion.free_accel_m_s2, "approach", stop=False)
-        if self.schedule.motion.linear_speed_m_s > c.linear_speed_m_s:
-            # Fast to where the pads' leading edges reach the fruit's end; the rest, where the open pads pass the
-            # fruit with a few millimetres to spare, at the configured speed (faster, the arm's tracking error pushed
-            # soft fruits off the stand in the twin).
-            reach = min(self.log.measurement.Z0_cm / 200 + PAD_PASS_CLEARANCE_M, c.approach_offset_m)
-            self._move_linear(
-                _shifted(target, -reach * target[:3, 2]), self.schedule.motion.free_accel_m_s2, "approach"
-            )
-        self._move_linear(target, c.free_accel_m_s2, "approach", speed=c.linear_speed_m_s)
+        if self.schedule.settle_every_move:
+            self._open()
+            self._move_joints_to(above, "approach to the pre-grasp pose")
+            self._move_linear(pre, motion.free_accel_m_s2, "approach")
+            self._move_linear(target, c.free_accel_m_s2, "approach", speed=c.linear_speed_m_s)
+            return
+        # The gripper opens to the fruit's width while the arm goes straight from home to the pre-grasp pose (the
+        # shortest path at the cell's TCP speed limit; from home it comes from behind and above the fruit). Then one
+        # line in: fast to where the pads' leading edges reach the fruit's end, the rest (the open pads pass the
+        # fruit with a few millimetres to spare) at the configured speed (faster, the arm's tracking error pushed
+        # soft fruits off the stand in the twin).
+        deadline = self.robot.clock.now() + OPEN_TIMEOUT_S
+        self.robot.send_action(self.robot.hold(GripperRequest(self._open_position, 255, 0)))
+        self._move_linear(pre, motion.free_accel_m_s2, "approach to the pre-grasp pose", stop=False)
+        self._wait_for_gripper(deadline)
+        self._move_linear(target, motion.free_accel_m_s2, "approach", slow_from=(self._pad_pass_m, c.linear_speed_m_s))
 
     def close(self, setpoint: SetPoint) -> None:
         """One count at a time until the load cell reads F_set; stop half an increment early (bounded overshoot) but
@@ -339,20 +378,24 @@ class GraspController:
             self.log.probed = True
             target = self._probe_ceiling_n(setpoint)
             self._event(f"probe: vision refused; touching up to {target:.3f} N")
-        pos = int(np.floor(pos_of_width(self.open_width)))
+        pos = self._open_position
         near = pos_of_width(self.log.measurement.Y0_cm / 100 + c.near_gap_m)  # fine steps from here on
         deadline = clock.now() + c.close_timeout_s
         early = int(np.floor(pos_of_width(self.log.measurement.Y0_cm / 100 + FAST_CLOSING_GAP_M)))
         if self.schedule.fast_closing and pos < early:
-            # One request to near the fruit at the closing's own speed (SPE 0): at full speed the pads' momentum
+            # One request to near the fruit at a moderate speed (FAST_CLOSING_SPE): at full speed the pads' momentum
             # reads as force on the load cells and carries the fingers into a soft fruit.
             pos = early
-            self._grip_until_there(pos, 0, deadline, 0.01)
-        last, increment = 0.0, 0.0
+            self._grip_until_there(pos, FAST_CLOSING_SPE, deadline, 0.01)
+        last, increment = 0.0, 0.0  # increment: the force the last touching step added, per count
         while True:
             touching = last > c.contact_force_n
             fine = touching or pos >= near
-            pos += 1 if fine else 2
+            # The fast schedule strides two counts in contact too while even two more counts' force at the last
+            # rate, twice over, stays below the target (a stiff fruit's long climb); a probe steps singly (its fit).
+            far = self.schedule.fast_closing and touching and not probing and last + 4 * increment < target
+            stride = 2 if far or not fine else 1
+            pos += stride
             if pos > POS_CLOSED or clock.now() > deadline:
                 raise Abort(f"close: force {last:.3f} N not reached {setpoint.F_set_N:.3f} N at full close or timeout")
             # Untouched, a count changes no force to settle: the fast schedule reads the cell at once.
@@ -370,7 +413,7 @@ class GraspController:
                 raise Abort(f"over-force: load cell {force:.3f} N above the limit {limit:.3f} N")
             if force > c.contact_force_n:
                 # From the first touch on: the count that touched added at least what it reads.
-                increment = max(force - last, 0.0)
+                increment = max(force - last, 0.0) / stride
             last = force
             # In hand, only on the envelope's own set-point: an override (an experiment) grips at what it says.
             if (self.policy.refines_in_hand or self.policy.probes) and enveloped and force > c.contact_force_n:
@@ -395,11 +438,28 @@ class GraspController:
                 break
         self.log.hold_force_n = last
         self.log.transport_accel_m_s2 = self.policy.transport_acceleration_m_s2(
-            last, setpoint, self.envelope, self.truth
+            last, setpoint, self.envelope, self.truth, self.config.cell_limits
         )
         self._event(
             f"holding at POS {pos}: {last:.3f} N (target {target:.3f} N, set-point {setpoint.F_set_N:.3f} N); "
             f"transport at {self.log.transport_accel_m_s2:.2f} m/s2"
+        )
+
+    def _unprobeable(self, setpoint: SetPoint) -> str:
+        """Why probing this fruit cannot decide it ("" when it can): the counts the pads give below the probe's
+        ceiling, at the force per count of the two pad layers and the fruit (Hertz at the model's E*) in series at
+        that force, are fewer than the stiffness fit needs. Refused at once, the fruit costs no approach."""
+        m, ceiling = self.log.measurement, self._probe_ceiling_n(setpoint)
+        r1, r1p = pinch_radii_m(m.Y0_cm / 100, m.Z0_cm / 100)
+        e_star = float(effective_modulus_pa(setpoint.E_kPa * 1e3, setpoint.nu))
+        fruit = float(two_plate_deformation_m(ceiling, float(r1), float(r1p), e_star)) / (1.5 * ceiling)
+        per_count_n = STROKE_PER_COUNT_M / (2.0 * self.pads.compliance_m_n + fruit)
+        counts = int(ceiling / per_count_n)
+        if counts >= MIN_POINTS:
+            return ""
+        return (
+            f"{setpoint.reason}; no probe: about {counts} POS counts of {per_count_n:.3f} N below its ceiling "
+            f"{ceiling:.3f} N, fewer than the {MIN_POINTS} the stiffness fit needs"
         )
 
     def _probe_ceiling_n(self, setpoint: SetPoint) -> float:
@@ -480,7 +540,7 @@ class GraspController:
         return refined
 
     def transport_and_place(self, target: np.ndarray) -> None:
-        c = self.config
+        c, motion = self.config, self.schedule.motion
         a_max = self.log.transport_accel_m_s2
         self._mark("lift")
         lifted = _shifted(target, np.array([0.0, 0.0, c.lift_m]))
@@ -491,18 +551,36 @@ class GraspController:
         self._mark("place")
         self._move_linear(_shifted(place, np.array([0.0, 0.0, 0.001])), a_max, "place")
         self._mark("release")
-        self._open(self.open_width)
-        self._mark("retreat")
-        retreat = _shifted(place, -c.approach_offset_m * place[:3, 2])
-        self._move_linear(retreat, self.schedule.motion.free_accel_m_s2, "retreat", stop=False)
-        self._mark("home")
-        move_joints(
-            self.robot,
-            np.asarray(c.home_q, float),
-            self.schedule.motion.joint_speed_rad_s,
-            self.schedule.motion.joint_accel_rad_s2,
-        )
+        home = np.asarray(c.home_q, float)
+        if self.schedule.settle_every_move:
+            self._open()
+            self._mark("retreat")
+            self._move_linear(_shifted(place, -c.approach_offset_m * place[:3, 2]), motion.free_accel_m_s2, "retreat")
+            self._mark("home")
+            move_joints(
+                self.robot, home, motion.joint_speed_rad_s, motion.joint_accel_rad_s2, True, c.cell_limits.tcp_speed_m_s
+            )
+        else:
+            self._release_while_retreating(place)
+            self._mark("home")
+            # Straight home: at the cell's TCP speed limit the line is the shortest way (a joint move's TCP curves).
+            # No settle: the next fruit's perception needs the arm out of view, not at rest, and its first plan
+            # starts from this one's last target.
+            self._move_linear(tool_pose(home), motion.free_accel_m_s2, "home", stop=False)
         self._mark("ready")
+
+    def _release_while_retreating(self, place: np.ndarray) -> None:
+        """The pads open, and the arm backs off as soon as they have let go of the fruit, straight out along the
+        approach axis until the pads' leading edges clear the fruit's end."""
+        c, robot = self.config, self.robot
+        deadline = robot.clock.now() + OPEN_TIMEOUT_S
+        robot.send_action(robot.hold(GripperRequest(self._open_position, 255, 0)))
+        while robot.load_cell.observe().force_n > c.contact_force_n and robot.clock.now() < deadline:
+            robot.wait(robot.arm.period_s)
+        self._mark("retreat")
+        clear = _shifted(place, -self._pad_pass_m * place[:3, 2])
+        self._move_linear(clear, self.schedule.motion.free_accel_m_s2, "retreat", stop=False)
+        self._wait_for_gripper(deadline, robot.arm.period_s)
 
     def rescan(self) -> None:
         self.robot.wait(self.config.rescan_delay_s)
@@ -552,10 +630,13 @@ class GraspController:
             self.open_width = m.Y0_cm / 100 + self.config.open_clearance_m
             setpoint = self.predict(m, cultivar, hydration)
             self.log.setpoint = setpoint
-            # A fruit vision refused for its envelope alone (F_set > 0) is the in-hand decision's to make.
-            if not setpoint.feasible and not (self.policy.probes and setpoint.F_set_N > 0):
-                self.log.outcome, self.log.reason = "refused", setpoint.reason
-                self._event(f"refused: {setpoint.reason}")
+            # A fruit vision refused for its envelope alone (F_set > 0) is the in-hand decision's to make, where the
+            # pads can give the probe's fit its counts below the probe's ceiling.
+            probe = self.policy.probes and setpoint.F_set_N > 0 and not setpoint.feasible
+            reason = setpoint.reason if not probe else self._unprobeable(setpoint)
+            if not setpoint.feasible and (not probe or reason):
+                self.log.outcome, self.log.reason = "refused", reason
+                self._event(f"refused: {reason}")
                 self._mark("ready")  # the arm never left home
                 return self.log
             target = grasp_pose(m)

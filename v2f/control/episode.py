@@ -25,10 +25,12 @@ from v2f.model.setpoint import GraspEnvelopeConfig
 from v2f.physics.fruit import FruitBody
 from v2f.robot.pads import PAD_FRICTION, episode_pads
 from v2f.robot.so3 import matvec3
+from v2f.robot.ur10e import HOME_Q
 from v2f.schema import of_dataclass
 from v2f.sim.backend import SimWorld, sim_robot
 from v2f.sim.config import SceneConfig
 from v2f.sim.contact import twin_bioyield_force_n
+from v2f.sim.layout import layout_problem
 from v2f.sim.scene import DateInstance, Twin
 from v2f.sim.snapshot import make_twin
 from v2f.vision.config import VisionConfig
@@ -195,8 +197,13 @@ def run_episode(
 ):
     """Build the twin for the episode's fruit, run the controller (with `policy`, v2f by default) on the sim
     backend, judge the result; with `record`, record it at the protocol boundary."""
+    c = config.controller
+    if problem := layout_problem(config.scene, c.home_q, c.place_offset_m, c.approach_offset_m):
+        raise InputError(f"layout: {problem}")
     segmenter = segmenter or make_segmenter(config.vision)
     twin = make_twin(config.scene, config.cultivar, config.hydration, config.seed)
+    if not np.array_equal(c.home_q, HOME_Q):
+        twin.set_arm_home(np.asarray(c.home_q, float))
     world = SimWorld(twin, seed=config.seed)
     robot = sim_robot(world)
     truth = fruit_truth(twin)

@@ -272,4 +272,15 @@ def handoff_checks(hw: HardwareConfig, episode: EpisodeConfig) -> list[dict]:
         {"linear_m_s": hw.safety.max_tcp_speed_m_s, "joint_rad_s": hw.safety.max_joint_speed_rad_s},
         "the cell's clamps would otherwise change the twin's motion",
     )
+    preset, safety = c.cell_limits, hw.safety
+    check(
+        "cell preset",
+        preset.tcp_speed_m_s <= safety.max_tcp_speed_m_s
+        and preset.tcp_accel_m_s2 <= safety.max_tcp_accel_m_s2
+        and preset.joint_speed_rad_s <= safety.max_joint_speed_rad_s
+        and preset.joint_accel_rad_s2 <= safety.max_joint_accel_rad_s2,
+        {"cell": preset.name, "tcp_m_s": preset.tcp_speed_m_s, "joint_rad_s": preset.joint_speed_rad_s},
+        {"tcp_m_s": safety.max_tcp_speed_m_s, "joint_rad_s": safety.max_joint_speed_rad_s},
+        "+fast moves at the preset's limits: a safety layer set tighter would slow or stop every motion",
+    )
     return rows

@@ -510,7 +510,7 @@ class LearnedController(GraspController):
         robot = self.robot
         goal = fruit_goal(self.log.measurement, setpoint)
         self._mark("approach")
-        self._open(self.open_width)
+        self._open()
         opened = robot.last_request.position
         has_closed = released = False
         for _ in range(MAX_STEPS):
@@ -529,7 +529,7 @@ class LearnedController(GraspController):
                 has_closed = True
             elif kind == "open":
                 self._mark("release")
-                self._open(self.open_width)
+                self._open()
                 released = True
             else:
                 pose = waypoint_pose(waypoint, goal)

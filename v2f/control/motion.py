@@ -1,5 +1,5 @@
-"""The controller's arm motions on any backend: planned as joint targets at the arm's own tick (`v2f.robot.planner`),
-sent one tick at a time through `Robot.send_action`, then held until the arm has settled.
+"""The controller's arm motions on any backend: planned by ruckig as joint targets at the arm's own tick
+(`v2f.robot.planner`), sent one tick at a time through `Robot.send_action`, then held until the arm has settled.
 
 The same plan runs on the twin (a 2 ms tick) and on the UR10e (servoJ at the driver's tick), so that a motion
 differs between them only by what the servos do with it.
@@ -54,18 +54,42 @@ def settle(robot: Robot, goal: np.ndarray) -> bool:
         stalled += hold.dt_s
 
 
-def move_joints(robot: Robot, q: np.ndarray, speed_rad_s: float, accel_rad_s2: float, stop: bool = True) -> bool:
-    """A joint move (movej): all joints start and stop together on a trapezoid; False if it does not settle.
-    With `stop` False the next move's plan starts from this one's last target at once (it starts at rest, so the arm
-    only lags the plan by its tracking error): for a move that nothing needs the arm at rest after."""
-    goal = np.asarray(q, float)
-    follow(robot, joint_trajectory(_start(robot), goal, speed_rad_s, accel_rad_s2, robot.arm.period_s))
-    return settle(robot, goal) if stop else True
+def move_joints(
+    robot: Robot,
+    q: np.ndarray,
+    speed_rad_s: float,
+    accel_rad_s2: float,
+    stop: bool = True,
+    tcp_speed_m_s: float | None = None,
+) -> bool:
+    """A joint move (movej) to `q` on one straight line in joint space (`v2f.robot.planner`); False if it does not
+    settle. With `tcp_speed_m_s` the move slows until the TCP stays under it. With `stop` False the next move's plan starts from this one's last target at once (it starts at rest, so the arm only lags the
+    plan by its tracking error): for a move that nothing needs the arm at rest after."""
+    targets = joint_trajectory(
+        _start(robot),
+        q,
+        speed_rad_s,
+        accel_rad_s2,
+        robot.arm.period_s,
+        lambda joints: tool_pose(joints)[:3, 3],
+        tcp_speed_m_s,
+    )
+    follow(robot, targets)
+    return settle(robot, targets[-1]) if stop else True
 
 
-def move_linear(robot: Robot, pose: np.ndarray, speed_m_s: float, accel_m_s2: float, stop: bool = True) -> bool:
-    """A straight TCP line to `pose` (movel; the orientation on the geodesic); False when a waypoint has no IK or
-    the arm does not settle (`stop` as for `move_joints`)."""
+def move_linear(
+    robot: Robot,
+    pose: np.ndarray,
+    speed_m_s: float,
+    accel_m_s2: float,
+    stop: bool = True,
+    slow_from: tuple[float, float] | None = None,
+    joint_speed_rad_s: float | None = None,
+) -> bool:
+    """A straight TCP line to `pose` (movel; the orientation on the geodesic); `slow_from` (metres before `pose`,
+    speed) slows its last part without a stop, and the line slows where a joint would pass `joint_speed_rad_s`. False
+    when a waypoint has no IK or the arm does not settle (`stop` as for `move_joints`)."""
     q0 = _start(robot)
     start = tool_pose(q0)
     try:
@@ -77,6 +101,8 @@ def move_linear(robot: Robot, pose: np.ndarray, speed_m_s: float, accel_m_s2: fl
             accel_m_s2,
             robot.arm.period_s,
             lambda waypoint, seed: solve_ik(waypoint, seed, tool_offset_m=TOOL_OFFSET_M),
+            slow_from,
+            joint_speed_rad_s,
         )
     except ValueError:
         return False

@@ -20,7 +20,8 @@ Modifiers, in this order:
 - `:p<P>` (model policies), e.g. `v2f-least:p20`: start from the lower bound at percentile P of the predicted yield
   stress instead of the envelope's `lower_bound_percentile` (5), so one campaign can hold every point of the
   trade-off between refusals and damage.
-- `+fast` (any policy): move at the cell's motion limits (`CELL_MAX_*` in `v2f.robot.ur10e`) instead of the
+- `+fast` (any policy): move at the cell's motion limits (`[controller] cell`, a preset of `CELL_PRESETS` in
+  `v2f.robot.ur10e`: collaborative or fenced) instead of the
   controller's configured speeds, close in one request until near the fruit, and transport each fruit at the largest
   acceleration its hold force keeps the required slip margin at (`transport_acceleration_m_s2`).
 
@@ -40,12 +41,7 @@ from v2f.model.proposed import V2FProposed
 from v2f.model.setpoint import LIMITS, GraspEnvelopeConfig, SetPoint
 from v2f.physics.slip import coulomb_min_grip_force_n, max_acceleration_at_margin_m_s2
 from v2f.robot.gripper_2f85 import FORCE_RANGE_N
-from v2f.robot.ur10e import (
-    CELL_MAX_JOINT_ACCEL_RAD_S2,
-    CELL_MAX_JOINT_SPEED_RAD_S,
-    CELL_MAX_TCP_ACCEL_M_S2,
-    CELL_MAX_TCP_SPEED_M_S,
-)
+from v2f.robot.ur10e import CELL_PRESETS, DEFAULT_CELL, CellLimits
 
 FAST = "+fast"
 
@@ -90,25 +86,27 @@ class Schedule:
     settle_every_move: bool = True
 
 
-FAST_SCHEDULE = Schedule(
-    MotionLimits(
-        CELL_MAX_JOINT_SPEED_RAD_S, CELL_MAX_JOINT_ACCEL_RAD_S2, CELL_MAX_TCP_SPEED_M_S, CELL_MAX_TCP_ACCEL_M_S2
-    ),
-    fast_closing=True,
-    settle_every_move=False,
-)
-# The transport's stated maximum: the cell's TCP acceleration limit, which its safety layer enforces anyway.
-TRANSPORT_ACCEL_MAX_M_S2 = CELL_MAX_TCP_ACCEL_M_S2
+def fast_schedule(cell: CellLimits) -> Schedule:
+    """`+fast`: the cell's own motion limits, one closing request until near the fruit, and settles only where the
+    next step needs the arm at rest."""
+    motion = MotionLimits(cell.joint_speed_rad_s, cell.joint_accel_rad_s2, cell.tcp_speed_m_s, cell.tcp_accel_m_s2)
+    return Schedule(motion, fast_closing=True, settle_every_move=False)
 
 
 def fast_transport_acceleration_m_s2(
-    hold_force_n: float, mass_kg: float, friction_coefficient: float, slip_margin: float, floor_m_s2: float
+    hold_force_n: float,
+    mass_kg: float,
+    friction_coefficient: float,
+    slip_margin: float,
+    floor_m_s2: float,
+    ceiling_m_s2: float = CELL_PRESETS[DEFAULT_CELL].tcp_accel_m_s2,
 ) -> float:
     """The largest transport acceleration at which a two-pad hold still keeps `slip_margin` over the Coulomb minimum
     (solving hold >= margin m (g + a) / (2 mu) for a); never below `floor_m_s2` (the envelope's a_max, which the
-    set-point already clears) and never above TRANSPORT_ACCEL_MAX_M_S2."""
+    set-point already clears) and never above `ceiling_m_s2`, the cell's TCP acceleration limit (its safety layer
+    enforces it anyway)."""
     a = float(max_acceleration_at_margin_m_s2(hold_force_n, mass_kg, friction_coefficient, slip_margin))
-    return float(min(max(a, floor_m_s2), max(TRANSPORT_ACCEL_MAX_M_S2, floor_m_s2)))
+    return float(min(max(a, floor_m_s2), max(ceiling_m_s2, floor_m_s2)))
 
 
 @dataclass(frozen=True)
@@ -155,19 +153,24 @@ class Policy:
         """Abort and open above this force while closing."""
         return setpoint.F_y_N
 
-    def schedule(self, configured: Schedule) -> Schedule:
+    def schedule(self, configured: Schedule, cell: CellLimits) -> Schedule:
         """The motions: the controller's configured ones, or the cell's limits with `+fast`."""
-        return FAST_SCHEDULE if self.fast else configured
+        return fast_schedule(cell) if self.fast else configured
 
     def slip_inputs(self, setpoint: SetPoint, envelope: GraspEnvelopeConfig, truth: FruitTruth | None):
         """(mass kg, friction coefficient) this policy judges slip with: the envelope's, from the camera's volume."""
         return setpoint.mass_g / 1000, envelope.friction_coefficient
 
     def transport_acceleration_m_s2(
-        self, hold_force_n: float, setpoint: SetPoint, envelope: GraspEnvelopeConfig, truth: FruitTruth | None
+        self,
+        hold_force_n: float,
+        setpoint: SetPoint,
+        envelope: GraspEnvelopeConfig,
+        truth: FruitTruth | None,
+        cell: CellLimits,
     ) -> float:
         """The acceleration of the lift, transport and place: the envelope's a_max, or with `+fast` the largest the
-        smaller of the hold force and F_set keeps the required slip margin at."""
+        smaller of the hold force and F_set keeps the required slip margin at, within the cell's TCP limit."""
         if not self.fast:
             return envelope.max_acceleration_m_s2
         mass_kg, friction = self.slip_inputs(setpoint, envelope, truth)
@@ -177,6 +180,7 @@ class Policy:
             friction,
             envelope.slip_margin_required,
             envelope.max_acceleration_m_s2,
+            cell.tcp_accel_m_s2,
         )
 
 

@@ -6,6 +6,7 @@ and the controller's period."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -38,9 +39,48 @@ UR10E_MAX_TCP_SPEED_M_S = 1.0
 UR10E_MAX_JOINT_ACCEL_RAD_S2 = 5.0 * CELL_MAX_JOINT_ACCEL_RAD_S2
 UR10E_MAX_TCP_ACCEL_M_S2 = 5.0 * CELL_MAX_TCP_ACCEL_M_S2
 UR10E_REACH_M = 1.3
-# Home: the TCP at (0.5, -0.05, 0.2) m in the base frame, pointing +x, elbow up: out of the camera's view, and on
-# the same IK branch as the grasps at the stands.
-HOME_Q = np.array([2.0805, -1.9343, 2.7953, -0.861, 0.5097, -1.5708])
+
+
+@dataclass(frozen=True)
+class CellLimits:
+    """A cell's motion limits: what `+fast` moves at, and what its safety layer (`v2f.hw.safety`) lets through."""
+
+    name: str
+    tcp_speed_m_s: float
+    tcp_accel_m_s2: float
+    joint_speed_rad_s: float
+    joint_accel_rad_s2: float
+
+
+# A fenced cell (guarded, no one inside while it runs) may move at the UR10e's own limits. It keeps 20 % below them:
+# the servos overshoot a plan by their tracking error, and a target at the limit would trip the controller's own
+# safety system (a protective stop) where the plan leaves none.
+FENCED_MARGIN = 0.8
+CELL_PRESETS = {
+    "collaborative": CellLimits(
+        "collaborative",
+        CELL_MAX_TCP_SPEED_M_S,
+        CELL_MAX_TCP_ACCEL_M_S2,
+        CELL_MAX_JOINT_SPEED_RAD_S,
+        CELL_MAX_JOINT_ACCEL_RAD_S2,
+    ),
+    "fenced": CellLimits(
+        "fenced",
+        FENCED_MARGIN * UR10E_MAX_TCP_SPEED_M_S,
+        FENCED_MARGIN * UR10E_MAX_TCP_ACCEL_M_S2,
+        FENCED_MARGIN * UR10E_MAX_JOINT_SPEED_RAD_S,
+        FENCED_MARGIN * UR10E_MAX_JOINT_ACCEL_RAD_S2,
+    ),
+}
+DEFAULT_CELL = "collaborative"
+# Home: the TCP at (0.6, 0.0, 0.12) m in the base frame, pointing +x, elbow up, midway between the stands and 8 cm
+# short of where the arm enters the camera's view (`v2f.sim.layout` checks both); on the same IK branch as the
+# grasps at the stands. (The first layout's home, 0.5 m out and 0.2 m up, was 0.3 m from the stands: 1.6 s more per
+# cycle at the collaborative cell's 0.25 m/s, experiments/layout.toml.)
+HOME_Q = np.array([2.5808, -1.4002, 2.663, -1.2628, 1.01, -1.5708])
+FAR_HOME_Q = np.array([2.0805, -1.9343, 2.7953, -0.861, 0.5097, -1.5708])
+HOME_POSES = {"near": HOME_Q, "far": FAR_HOME_Q}  # the layouts a campaign compares (`homes`)
+DEFAULT_HOME = "near"
 # IK: how far past [-1, 1] a cosine may round before the pose counts as out of reach, the sine of joint 5 below
 # which the wrist is singular, and the residual the solution is checked against (m, and rotation matrix entries).
 IK_DOMAIN_SLACK = 1e-12

@@ -347,6 +347,18 @@ class Twin:
         mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
         mujoco.mj_forward(self.model, self.data)
 
+    def set_arm_home(self, q: np.ndarray) -> None:
+        """Put the arm at rest at joints `q`, its servos holding them, and make them the home keyframe's: a layout
+        whose home is not HOME_Q (the fruit, already settled, stays as it lies)."""
+        q = [float(v) for v in q]
+        for joint, (qpos, dof, actuator) in enumerate(
+            zip(self.ids.arm_qpos, self.ids.arm_dofs, self.ids.arm_actuators, strict=True)
+        ):
+            self.model.key_qpos[0, qpos] = self.data.qpos[qpos] = q[joint]
+            self.model.key_ctrl[0, actuator] = self.data.ctrl[actuator] = q[joint]
+            self.data.qvel[dof] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
 
 def pad_contacts(model, data, ids: SceneIds) -> tuple[tuple[float, float], tuple[float, float]]:
     """(penetration, normal force) of each pad on the date, left and right; zeros where they do not touch."""

@@ -63,8 +63,9 @@ def move_joints(
     tcp_speed_m_s: float | None = None,
 ) -> bool:
     """A joint move (movej) to `q` on one straight line in joint space (`v2f.robot.planner`); False if it does not
-    settle. With `tcp_speed_m_s` the move slows until the TCP stays under it. With `stop` False the next move's plan starts from this one's last target at once (it starts at rest, so the arm only lags the
-    plan by its tracking error): for a move that nothing needs the arm at rest after."""
+    settle. With `tcp_speed_m_s` the move slows until the TCP stays under it. With `stop` False the next move's plan
+    starts from this one's last target at once (it starts at rest, so the arm only lags the plan by its tracking
+    error): for a move that nothing needs the arm at rest after."""
     targets = joint_trajectory(
         _start(robot),
         q,

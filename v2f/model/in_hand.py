@@ -8,8 +8,9 @@ whose out-of-group distribution `LogConformal` turns into a lower bound. A measu
 se is weighed against the held-out spread s of delta (its root mean square): delta's posterior mean is
 g delta_m with g = s^2 / (s^2 + se^2) and its variance g se^2, so the prediction moves by slope g delta_m and the
 bound drops by |slope| z sqrt(g) se more (z at the bound's percentile). An exact fit moves it by slope delta; a
-useless one (se >> s) not at all, and then the bound pays |slope| z s for the stiffness it did not learn. A delta outside the held-out range lies beyond what was
-calibrated (beyond its 99 % interval): `covers` says so, and the controller then trusts no bound (it sets the fruit aside).
+useless one (se >> s) not at all, and then the bound pays |slope| z s for the stiffness it did not learn. A delta
+outside the held-out range lies beyond what was calibrated (beyond its 99 % interval): `covers` says so, and the
+controller then trusts no bound (it sets the fruit aside).
 """
 
 from __future__ import annotations

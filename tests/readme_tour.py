@@ -1,6 +1,7 @@
 """The README's tour of the CLI, command by command, at small sizes: `python tests/readme_tour.py WORKDIR` runs it
 in WORKDIR and prints one JSON line per command (what the README says, what ran, the exit status, the last stderr
-lines). `tests/test_readme_tour.py` runs it inside an empty network namespace and reads the README against `TOUR`.
+and stdout lines: a verdict's exit 1 says why on stdout). `tests/test_readme_tour.py` runs it inside an empty network
+namespace and reads the README against `TOUR`.
 
 Each entry is (the README's command as written, the argv that runs it here, where stdout goes, the exit statuses
 that mean its normal path). Sizes shrink (fewer fruits, epochs, rollouts); paths stay. The real cell's commands run
@@ -193,7 +194,7 @@ def readme_commands(readme: Path) -> list[str]:
     return commands
 
 
-def _run_in_process(argv: list[str], stdout_file: str | None) -> tuple[int, str]:
+def _run_in_process(argv: list[str], stdout_file: str | None) -> tuple[int, str, str]:
     from v2f.cli import main
 
     out, err = io.StringIO(), io.StringIO()
@@ -207,7 +208,7 @@ def _run_in_process(argv: list[str], stdout_file: str | None) -> tuple[int, str]
             code = -1
     if stdout_file:
         Path(stdout_file).write_text(out.getvalue(), encoding="utf-8")
-    return code, err.getvalue()
+    return code, err.getvalue(), out.getvalue()
 
 
 def run_tour(workdir: Path):
@@ -233,14 +234,21 @@ def run_tour(workdir: Path):
                 line = emulator.stdout.readline()
                 ready = json.loads(line) if line.startswith("{") else {}
                 code = 0 if ready.get("ready") else emulator.wait(timeout=30)
-                stderr = "" if code == 0 else emulator.stderr.read()
+                stderr, stdout = ("", "") if code == 0 else (emulator.stderr.read(), emulator.stdout.read())
                 config = ready.get("config", "")
                 fields |= {"config": config, "loadcell": ready.get("loadcell", "")}
                 if config:
                     fields["gripper"] = _gripper_url(Path(config))
             else:
-                code, stderr = _run_in_process(argv, step.stdout)
-            yield {"readme": step.readme, "argv": argv, "code": code, "ok": step.ok, "stderr": stderr[-2000:]}
+                code, stderr, stdout = _run_in_process(argv, step.stdout)
+            yield {
+                "readme": step.readme,
+                "argv": argv,
+                "code": code,
+                "ok": step.ok,
+                "stderr": stderr[-2000:],
+                "stdout": stdout[-2000:],
+            }
     finally:
         if emulator is not None:
             emulator.terminate()

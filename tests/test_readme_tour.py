@@ -44,7 +44,7 @@ def test_the_readme_tour_runs_every_command_on_its_normal_path(tmp_path):
     results = [json.loads(line) for line in done.stdout.splitlines() if line.startswith("{")]
     assert done.returncode == 0 and len(results) == len(TOUR), done.stderr[-3000:]
     failed = [
-        f"v2f {' '.join(r['argv'])}: exit {r['code']}: {r['stderr'][-600:]}"
+        f"v2f {' '.join(r['argv'])}: exit {r['code']}: {r['stderr'][-600:]}{r['stdout'][-600:]}"
         for r in results
         if r["code"] not in r["ok"] or "Traceback" in r["stderr"]
     ]
